@@ -1,0 +1,82 @@
+//! Service names: the one place where every iceoryx2 service name of a run is built.
+//!
+//! All services of a run live under `swarm/<run_id>/`, so two swarms on one machine
+//! never meet.
+
+/// The names of one run's services.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ServiceNames {
+    prefix: String,
+}
+
+impl ServiceNames {
+    /// Names under `swarm/<run_id>/`. `run_id` must be non-empty and free of `/`.
+    pub fn new(run_id: &str) -> Self {
+        Self { prefix: format!("swarm/{run_id}") }
+    }
+
+    pub fn prefix(&self) -> &str {
+        &self.prefix
+    }
+
+    /// Pub-sub, world → agent `id`: the agent's perception.
+    pub fn perception(&self, id: u32) -> String {
+        format!("{}/agent/{id}/perception", self.prefix)
+    }
+
+    /// Event, world and navigator → agent `id`: "something for you arrived".
+    pub fn agent_wake(&self, id: u32) -> String {
+        format!("{}/agent/{id}/wake", self.prefix)
+    }
+
+    /// Pub-sub, every agent → world: commands.
+    pub fn commands(&self) -> String {
+        format!("{}/commands", self.prefix)
+    }
+
+    /// Event, agents → world: "a command arrived".
+    pub fn world_wake(&self) -> String {
+        format!("{}/world/wake", self.prefix)
+    }
+
+    /// Pub-sub, navigator → agents and world: the reference.
+    pub fn reference(&self) -> String {
+        format!("{}/reference", self.prefix)
+    }
+
+    /// Pub-sub, world → navigator (and anyone): the clock.
+    pub fn clock(&self) -> String {
+        format!("{}/clock", self.prefix)
+    }
+
+    /// Event, world → navigator: "the clock advanced".
+    pub fn navigator_wake(&self) -> String {
+        format!("{}/navigator/wake", self.prefix)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_are_under_the_run_prefix_and_distinct() {
+        let n = ServiceNames::new("r1");
+        let all = [
+            n.perception(0),
+            n.perception(1),
+            n.agent_wake(0),
+            n.commands(),
+            n.world_wake(),
+            n.reference(),
+            n.clock(),
+            n.navigator_wake(),
+        ];
+        for s in &all {
+            assert!(s.starts_with("swarm/r1/"), "{s}");
+        }
+        let set: std::collections::BTreeSet<_> = all.iter().collect();
+        assert_eq!(set.len(), all.len());
+        assert_ne!(ServiceNames::new("r2").commands(), n.commands());
+    }
+}

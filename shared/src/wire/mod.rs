@@ -1,0 +1,16 @@
+//! Wire types: the `#[repr(C)]` payloads that cross shared memory, named by direction.
+//!
+//! Plain arrays and integers only, no heap, no pointers, so iceoryx2 can hand them
+//! between processes without serialisation. Every sample carries its tick. Timestamps
+//! are CLOCK_MONOTONIC nanoseconds written by the process that sends (0 when unused);
+//! they feed the latency benchmark and never the control law.
+
+pub mod agent_to_world;
+pub mod navigator_to_agent;
+pub mod world_to_agent;
+pub mod world_to_navigator;
+
+pub use agent_to_world::Command;
+pub use navigator_to_agent::Reference;
+pub use world_to_agent::{NeighbourSample, PerceptionHeader};
+pub use world_to_navigator::Clock;
