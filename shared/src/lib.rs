@@ -4,11 +4,16 @@
 //! reference simulator call the same functions, so they agree bit for bit.
 
 pub mod control;
+pub mod events;
 pub mod formation;
+pub mod metrics;
+pub mod monitor;
 pub mod names;
 pub mod neighbours;
 pub mod potential;
+pub mod record;
 pub mod scenario;
+pub mod sim;
 pub mod trajectory;
 pub mod wire;
 

@@ -1,0 +1,124 @@
+//! The figures every run reports (SPEC section 1, Metrics): distances, the weighted
+//! Laplacian's rank and algebraic connectivity (Lemma 1), tracking errors, energy (eq. 19).
+
+use crate::control::RefState;
+use crate::potential::{adjacency, psi, ControlParams};
+use crate::Vec3;
+use nalgebra::DMatrix;
+
+/// Eigenvalues above this count towards the Laplacian's rank.
+pub const RANK_EPS: f64 = 1e-9;
+
+/// The metrics of one tick's state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TickMetrics {
+    /// Smallest pairwise distance at this tick (infinite for one agent).
+    pub min_distance: f64,
+    pub laplacian_rank: usize,
+    /// Second smallest eigenvalue of `L = D - A`; 0 for one agent.
+    pub lambda2: f64,
+    pub max_velocity_error: f64,
+    pub max_formation_error: f64,
+    pub energy: f64,
+}
+
+/// Rank and `lambda2` of the weighted Laplacian with `a_ij` of eq. 8.
+pub fn laplacian_spectrum(pairs: &[(usize, usize, f64)], n: usize, p: &ControlParams) -> (usize, f64) {
+    if n < 2 {
+        return (0, 0.0);
+    }
+    let mut l = DMatrix::<f64>::zeros(n, n);
+    for &(i, j, d) in pairs {
+        let a = adjacency(d, p);
+        l[(i, j)] -= a;
+        l[(j, i)] -= a;
+        l[(i, i)] += a;
+        l[(j, j)] += a;
+    }
+    let mut ev: Vec<f64> = l.symmetric_eigenvalues().iter().copied().collect();
+    ev.sort_by(f64::total_cmp);
+    let rank = ev.iter().filter(|&&e| e > RANK_EPS).count();
+    (rank, ev[1].max(0.0))
+}
+
+/// `max_i |v_i - v_r|`
+pub fn velocity_error(v: &[Vec3], r: &RefState) -> f64 {
+    v.iter().map(|vi| (vi - r.v).norm()).fold(0.0, f64::max)
+}
+
+/// `max_i |x_i - p_i* - x_r|`
+pub fn formation_error(x: &[Vec3], offsets: &[Vec3], r: &RefState) -> f64 {
+    x.iter().zip(offsets).map(|(xi, pi)| (xi - pi - r.x).norm()).fold(0.0, f64::max)
+}
+
+/// The Lyapunov function of eq. 19 (the `psi` terms only when the potential is on).
+pub fn energy(x: &[Vec3], v: &[Vec3], offsets: &[Vec3], r: &RefState, pairs: &[(usize, usize, f64)], p: &ControlParams) -> f64 {
+    let mut e = 0.0;
+    for i in 0..x.len() {
+        let ei = x[i] - offsets[i];
+        e += 0.5 * ((v[i] - r.v).norm_squared() + (ei - r.x).norm_squared());
+    }
+    // Each unordered pair appears twice in the double sum of eq. 19.
+    for &(i, j, d) in pairs {
+        let a = adjacency(d, p);
+        if p.potential {
+            e += a * psi(d, p);
+        }
+        let de = (x[i] - offsets[i]) - (x[j] - offsets[j]);
+        e += 0.5 * a * de.norm_squared();
+    }
+    e
+}
+
+/// Union-find connectivity of the graph of pairs within `R`.
+pub fn is_connected(pairs: &[(usize, usize, f64)], n: usize) -> bool {
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn find(p: &mut [usize], mut i: usize) -> usize {
+        while p[i] != i {
+            p[i] = p[p[i]];
+            i = p[i];
+        }
+        i
+    }
+    let mut groups = n;
+    for &(i, j, _) in pairs {
+        let (a, b) = (find(&mut parent, i), find(&mut parent, j));
+        if a != b {
+            parent[a] = b;
+            groups -= 1;
+        }
+    }
+    groups <= 1
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_path_of_three_has_rank_two_and_positive_lambda2() {
+        let p = ControlParams::paper();
+        let pairs = [(0, 1, 8.0), (1, 2, 8.0)];
+        let (rank, l2) = laplacian_spectrum(&pairs, 3, &p);
+        assert_eq!(rank, 2);
+        // Unit weights (8/10 < h): the path P3 has eigenvalues 0, 1, 3.
+        assert!((l2 - 1.0).abs() < 1e-12, "{l2}");
+        assert!(is_connected(&pairs, 3));
+        let (rank, l2) = laplacian_spectrum(&pairs[..1], 3, &p);
+        assert_eq!((rank, l2), (1, 0.0));
+        assert!(!is_connected(&pairs[..1], 3));
+    }
+
+    #[test]
+    fn energy_is_zero_in_formation_on_the_navigator() {
+        let p = ControlParams::paper();
+        let offsets = [Vec3::zeros(), Vec3::new(8.0, 0.0, 0.0)];
+        let r = RefState { x: Vec3::new(1.0, 2.0, 0.0), v: Vec3::new(1.0, 0.0, 0.0), f: Vec3::zeros() };
+        let x = [r.x + offsets[0], r.x + offsets[1]];
+        let v = [r.v, r.v];
+        let e = energy(&x, &v, &offsets, &r, &[(0, 1, 8.0)], &p);
+        assert!(e.abs() < 1e-12, "{e}");
+        assert_eq!(velocity_error(&v, &r), 0.0);
+        assert!(formation_error(&x, &offsets, &r) < 1e-15);
+    }
+}

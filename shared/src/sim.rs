@@ -1,0 +1,88 @@
+//! The in-process reference simulator: every multi-process run must agree with it
+//! bit for bit. The same functions, in the same order, as world, navigator and agents.
+
+use crate::control::{control, step};
+use crate::monitor::Monitor;
+use crate::neighbours::Perception;
+use crate::record::{RunSink, TickRecord};
+use crate::scenario::Scenario;
+use crate::Vec3;
+
+/// Run the scenario; records go to `sink`. Returns the monitor holding the figures.
+pub fn simulate(s: &Scenario, sink: &mut dyn RunSink) -> Monitor {
+    let n = s.n();
+    let mut x = s.positions.clone();
+    let mut v = s.velocities.clone();
+    let mut u = vec![Vec3::zeros(); n];
+    let mut perception = Perception::default();
+    let mut monitor = Monitor::new(s.params, s.offsets.clone(), s.record_every, s.ticks);
+    for tick in 0..=s.ticks {
+        let t = s.time(tick);
+        let r = s.trajectory.eval(t);
+        perception.update(&x, &v, s.params.r_sense);
+        for i in 0..n {
+            u[i] = control(i, x[i], v[i], &perception.lists[i], &s.offsets, &r, &s.params);
+        }
+        if let Some(m) = monitor.observe(tick, t, &x, &v, &r, &perception) {
+            sink.record(&TickRecord { tick, t, x: &x, v: &v, u: &u, reference: &r, metrics: &m });
+        }
+        for e in monitor.drain_events() {
+            sink.event(&e);
+        }
+        if !sink.tick_done(tick) {
+            break;
+        }
+        if tick < s.ticks {
+            for i in 0..n {
+                step(&mut x[i], &mut v[i], u[i], s.dt);
+            }
+        }
+    }
+    monitor
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::NullSink;
+    use crate::scenario::{builtin, Scenario};
+
+    fn run(name: &str, overrides: &[&str]) -> crate::monitor::Summary {
+        let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+        let s = Scenario::parse(builtin(name).unwrap(), &o).unwrap();
+        simulate(&s, &mut NullSink).summary(&s, "sim")
+    }
+
+    #[test]
+    fn paper_triangle_reaches_the_equilibrium_distances() {
+        let sum = run("paper-triangle", &[]);
+        let a = 8.0;
+        let mut d = sum.final_distances.clone();
+        d.sort_by(f64::total_cmp);
+        // 9 edges at a, 3 at sqrt(3) a, 3 at 2a (SPEC section 2: 13.856, not 13.68).
+        let want: Vec<f64> = [vec![a; 9], vec![3f64.sqrt() * a; 3], vec![2.0 * a; 3]].concat();
+        for (g, w) in d.iter().zip(&want) {
+            assert!((g - w).abs() < 1e-3, "{d:?}");
+        }
+        assert_eq!(sum.final_laplacian_rank, 5);
+        assert!(sum.final_velocity_error < 1e-3, "{}", sum.final_velocity_error);
+        assert!(sum.min_distance > 6.0, "{}", sum.min_distance);
+        assert_eq!(sum.collisions, 0);
+        assert!(sum.energy_final < sum.energy_initial);
+    }
+
+    #[test]
+    fn hexagon_without_potential_collides() {
+        let sum = run("paper-hexagon-no-potential", &[]);
+        assert!(sum.min_distance < 6.0, "{}", sum.min_distance);
+        assert!(sum.collisions > 0);
+    }
+
+    #[test]
+    fn octahedron_converges_in_3d() {
+        let sum = run("octahedron-helix", &[]);
+        assert!(sum.final_formation_error < 1e-2, "{}", sum.final_formation_error);
+        assert!(sum.final_velocity_error < 1e-2, "{}", sum.final_velocity_error);
+        assert_eq!(sum.final_laplacian_rank, 5);
+    }
+}

@@ -1,0 +1,583 @@
+//! The parsed contents of a finished run folder.
+//!
+//! Owns [`RunData`] and [`read_run`]: the one place that knows the run folder's
+//! file names, columns and tolerances. `scenario.toml` and `trajectory.csv` are
+//! required; `reference.csv`, `metrics.csv` and `events.jsonl` may be missing
+//! (a run killed early), in which case their tables are empty and a warning
+//! says so. `summary.json` is not read.
+
+use std::path::{Path, PathBuf};
+
+use crate::csv::{read_bytes, split_lines, Table};
+use crate::error::ReadError;
+
+/// Scenario file name inside a run folder.
+pub const SCENARIO_FILE: &str = "scenario.toml";
+/// Trajectory file name inside a run folder.
+pub const TRAJECTORY_FILE: &str = "trajectory.csv";
+/// Navigator reference file name inside a run folder.
+pub const REFERENCE_FILE: &str = "reference.csv";
+/// Per-tick metrics file name inside a run folder.
+pub const METRICS_FILE: &str = "metrics.csv";
+/// Events file name inside a run folder.
+pub const EVENTS_FILE: &str = "events.jsonl";
+
+/// The scenario parameters the figures and the log need.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    /// 2 or 3.
+    pub dimensions: usize,
+    /// Body radius `r_in` (m); contact at `d <= 2 r_in`.
+    pub body_radius: f64,
+    /// Avoidance radius `r_out` (m), if the file has it.
+    pub avoidance_radius: Option<f64>,
+    /// Sensing radius `R` (m).
+    pub sensing_radius: f64,
+    /// Formation offsets `p_i*` (z = 0 for 2-D offsets); empty if absent.
+    pub offsets: Vec<[f64; 3]>,
+    /// Tick length (s), if the file has it.
+    pub dt: Option<f64>,
+    /// The file's text, kept for the MCAP metadata.
+    pub text: String,
+}
+
+impl Scenario {
+    /// Contact distance `c = 2 r_in`.
+    pub fn contact_distance(&self) -> f64 {
+        2.0 * self.body_radius
+    }
+
+    /// Formation spacing `a = r_in + r_out`, if `r_out` is known.
+    pub fn spacing(&self) -> Option<f64> {
+        self.avoidance_radius.map(|r| r + self.body_radius)
+    }
+}
+
+/// Agent states, one row per agent per recorded tick; index `k * agents + i`.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Trajectory {
+    /// Number of agents `n`.
+    pub agents: usize,
+    /// Recorded tick numbers, strictly ascending.
+    pub ticks: Vec<u64>,
+    /// Time (s) of each recorded tick.
+    pub t: Vec<f64>,
+    /// Positions.
+    pub x: Vec<[f64; 3]>,
+    /// Velocities.
+    pub v: Vec<[f64; 3]>,
+    /// Control inputs.
+    pub u: Vec<[f64; 3]>,
+}
+
+impl Trajectory {
+    /// Number of recorded ticks.
+    pub fn len(&self) -> usize {
+        self.ticks.len()
+    }
+
+    /// True when no tick was recorded.
+    pub fn is_empty(&self) -> bool {
+        self.ticks.is_empty()
+    }
+
+    /// Position of agent `i` at recorded tick index `k`.
+    pub fn pos(&self, k: usize, i: usize) -> [f64; 3] {
+        self.x[k * self.agents + i]
+    }
+
+    /// Velocity of agent `i` at recorded tick index `k`.
+    pub fn vel(&self, k: usize, i: usize) -> [f64; 3] {
+        self.v[k * self.agents + i]
+    }
+
+    /// Control input of agent `i` at recorded tick index `k`.
+    pub fn control(&self, k: usize, i: usize) -> [f64; 3] {
+        self.u[k * self.agents + i]
+    }
+}
+
+/// The navigator's `x_r, v_r, f_r` per recorded tick.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Reference {
+    /// Tick numbers, strictly ascending.
+    pub ticks: Vec<u64>,
+    /// Times (s).
+    pub t: Vec<f64>,
+    /// `x_r`.
+    pub x: Vec<[f64; 3]>,
+    /// `v_r`.
+    pub v: Vec<[f64; 3]>,
+    /// `f_r`.
+    pub f: Vec<[f64; 3]>,
+}
+
+/// The world's metrics per recorded tick (non-finite values are kept).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Metrics {
+    /// Tick numbers, strictly ascending.
+    pub ticks: Vec<u64>,
+    /// Times (s).
+    pub t: Vec<f64>,
+    /// Smallest pairwise distance at that tick (m).
+    pub min_distance: Vec<f64>,
+    /// Rank of the weighted Laplacian.
+    pub laplacian_rank: Vec<u32>,
+    /// Algebraic connectivity.
+    pub lambda2: Vec<f64>,
+    /// `max_i |v_i - v_r|` (m/s).
+    pub max_velocity_error: Vec<f64>,
+    /// `max_i |x_i - p_i* - x_r|` (m).
+    pub max_formation_error: Vec<f64>,
+    /// `E` of eq. (19).
+    pub energy: Vec<f64>,
+}
+
+/// One line of `events.jsonl`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Event {
+    /// `"contact"`, `"connectivity_lost"`, `"deadline_miss"`, ...
+    pub kind: String,
+    /// Tick of the event.
+    pub tick: u64,
+    /// Time of the event (s).
+    pub t: f64,
+    /// For a contact: the pair `(i, j)`.
+    pub pair: Option<(usize, usize)>,
+    /// For a contact: the distance (m).
+    pub distance: Option<f64>,
+    /// The whole object as written.
+    pub json: serde_json::Map<String, serde_json::Value>,
+}
+
+/// Everything [`read_run`] parsed from a run folder.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunData {
+    /// The run folder.
+    pub dir: PathBuf,
+    /// From `scenario.toml`.
+    pub scenario: Scenario,
+    /// From `trajectory.csv`.
+    pub trajectory: Trajectory,
+    /// From `reference.csv` (empty if missing).
+    pub reference: Reference,
+    /// From `metrics.csv` (empty if missing).
+    pub metrics: Metrics,
+    /// From `events.jsonl` (empty if missing), ordered by tick.
+    pub events: Vec<Event>,
+    /// Things tolerated while reading: torn last lines, missing optional files.
+    pub warnings: Vec<String>,
+}
+
+impl RunData {
+    /// Number of agents.
+    pub fn agents(&self) -> usize {
+        self.trajectory.agents
+    }
+
+    /// Number of contact events.
+    pub fn contacts(&self) -> usize {
+        self.events.iter().filter(|e| e.kind == "contact").count()
+    }
+}
+
+/// Reads and checks a finished run folder.
+///
+/// Torn last lines (no final newline) are dropped and reported in
+/// [`RunData::warnings`]; a malformed line anywhere else is an error naming
+/// the file and line.
+pub fn read_run(dir: &Path) -> anyhow::Result<RunData> {
+    let mut warnings = Vec::new();
+    let scenario = read_scenario(&dir.join(SCENARIO_FILE))?;
+    let trajectory = read_trajectory(&dir.join(TRAJECTORY_FILE), &mut warnings)?;
+    let reference = match optional(&dir.join(REFERENCE_FILE), &mut warnings)? {
+        Some((path, bytes)) => read_reference(&path, &bytes, &mut warnings)?,
+        None => Reference::default(),
+    };
+    let metrics = match optional(&dir.join(METRICS_FILE), &mut warnings)? {
+        Some((path, bytes)) => read_metrics(&path, &bytes, &mut warnings)?,
+        None => Metrics::default(),
+    };
+    let events = match optional(&dir.join(EVENTS_FILE), &mut warnings)? {
+        Some((path, bytes)) => read_events(&path, &bytes, &mut warnings)?,
+        None => Vec::new(),
+    };
+    if !scenario.offsets.is_empty() && scenario.offsets.len() != trajectory.agents {
+        warnings.push(format!(
+            "{}: {} formation offsets for {} agents; offsets ignored",
+            dir.join(SCENARIO_FILE).display(),
+            scenario.offsets.len(),
+            trajectory.agents
+        ));
+    }
+    Ok(RunData {
+        dir: dir.to_path_buf(),
+        scenario,
+        trajectory,
+        reference,
+        metrics,
+        events,
+        warnings,
+    })
+}
+
+fn optional(path: &Path, warnings: &mut Vec<String>) -> Result<Option<(PathBuf, Vec<u8>)>, ReadError> {
+    match std::fs::read(path) {
+        Ok(bytes) => Ok(Some((path.to_path_buf(), bytes))),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            warnings.push(format!("{}: missing", path.display()));
+            Ok(None)
+        }
+        Err(source) => Err(ReadError::Io {
+            path: path.to_path_buf(),
+            source,
+        }),
+    }
+}
+
+fn note_torn(path: &Path, torn: Option<usize>, warnings: &mut Vec<String>) {
+    if let Some(line) = torn {
+        warnings.push(format!(
+            "{}:{line}: torn last line (no final newline) dropped",
+            path.display()
+        ));
+    }
+}
+
+// ---------------------------------------------------------------- scenario
+
+fn read_scenario(path: &Path) -> Result<Scenario, ReadError> {
+    let bytes = read_bytes(path)?;
+    let text = String::from_utf8(bytes).map_err(|_| ReadError::Toml {
+        path: path.to_path_buf(),
+        message: "not valid UTF-8".into(),
+    })?;
+    let root: toml::Value = toml::from_str(&text).map_err(|e| ReadError::Toml {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    let key_error = |key: &str, message: String| ReadError::Key {
+        path: path.to_path_buf(),
+        key: key.into(),
+        message,
+    };
+
+    let body_radius = positive(path, &root, &["agent.body_radius", "body_radius"])?
+        .ok_or_else(|| key_error("agent.body_radius", "missing (expected a positive number, r_in in m)".into()))?;
+    let sensing_radius = positive(path, &root, &["agent.sensing_radius", "sensing_radius"])?
+        .ok_or_else(|| key_error("agent.sensing_radius", "missing (expected a positive number, R in m)".into()))?;
+    let avoidance_radius = positive(path, &root, &["agent.avoidance_radius", "avoidance_radius"])?;
+    let dt = positive(path, &root, &["run.dt", "dt"])?;
+
+    let offsets = match lookup(&root, "formation.offsets") {
+        None => Vec::new(),
+        Some(value) => parse_offsets(value).map_err(|m| key_error("formation.offsets", m))?,
+    };
+    let dimensions = match lookup(&root, "dimensions").or_else(|| lookup(&root, "run.dimensions")) {
+        Some(toml::Value::Integer(d @ (2 | 3))) => *d as usize,
+        Some(other) => {
+            return Err(key_error(
+                "dimensions",
+                format!("`{other}` is not valid (expected 2 or 3)"),
+            ))
+        }
+        // Loose fallback: the offsets say it.
+        None => match offsets.iter().any(|o| o[2] != 0.0) {
+            true => 3,
+            false => 2,
+        },
+    };
+    Ok(Scenario {
+        dimensions,
+        body_radius,
+        avoidance_radius,
+        sensing_radius,
+        offsets,
+        dt,
+        text,
+    })
+}
+
+fn lookup<'v>(root: &'v toml::Value, dotted: &str) -> Option<&'v toml::Value> {
+    dotted.split('.').try_fold(root, |v, part| v.get(part))
+}
+
+/// The first of `keys` present, as a positive finite number.
+fn positive(path: &Path, root: &toml::Value, keys: &[&str]) -> Result<Option<f64>, ReadError> {
+    for key in keys {
+        let Some(value) = lookup(root, key) else {
+            continue;
+        };
+        let number = match value {
+            toml::Value::Float(f) => *f,
+            toml::Value::Integer(i) => *i as f64,
+            _ => f64::NAN,
+        };
+        if !(number.is_finite() && number > 0.0) {
+            return Err(ReadError::Key {
+                path: path.to_path_buf(),
+                key: (*key).into(),
+                message: format!("`{value}` is not valid (expected a positive number)"),
+            });
+        }
+        return Ok(Some(number));
+    }
+    Ok(None)
+}
+
+fn parse_offsets(value: &toml::Value) -> Result<Vec<[f64; 3]>, String> {
+    let rows = value
+        .as_array()
+        .ok_or("expected an array of [x, y] or [x, y, z] arrays")?;
+    rows.iter()
+        .enumerate()
+        .map(|(i, row)| {
+            let bad = || format!("entry {i} `{row}` is not [x, y] or [x, y, z] of numbers");
+            let items = row.as_array().ok_or_else(bad)?;
+            if !(2..=3).contains(&items.len()) {
+                return Err(bad());
+            }
+            let mut out = [0.0; 3];
+            for (slot, item) in out.iter_mut().zip(items) {
+                *slot = match item {
+                    toml::Value::Float(f) if f.is_finite() => *f,
+                    toml::Value::Integer(n) => *n as f64,
+                    _ => return Err(bad()),
+                };
+            }
+            Ok(out)
+        })
+        .collect()
+}
+
+// -------------------------------------------------------------- trajectory
+
+fn read_trajectory(path: &Path, warnings: &mut Vec<String>) -> Result<Trajectory, ReadError> {
+    let bytes = read_bytes(path)?;
+    let table = Table::parse(path, &bytes)?;
+    note_torn(path, table.torn, warnings);
+    let [c_tick, c_t, c_agent] = table.columns(["tick", "t", "agent"])?;
+    let cx = table.columns(["x", "y", "z"])?;
+    let cv = table.columns(["vx", "vy", "vz"])?;
+    let cu = table.columns(["ux", "uy", "uz"])?;
+
+    let inconsistent = |line: usize, message: String| ReadError::Inconsistent {
+        path: path.to_path_buf(),
+        line,
+        message,
+    };
+
+    let mut out = Trajectory::default();
+    // Rows of the tick being collected: (agent, line, t, x, v, u).
+    let mut group: Vec<(usize, usize, f64, [f64; 3], [f64; 3], [f64; 3])> = Vec::new();
+    let mut group_tick: Option<(u64, usize)> = None;
+    let mut agents: Option<usize> = None;
+
+    // Moves a finished tick into `out`, checking it has every agent once.
+    let flush = |group: &mut Vec<(usize, usize, f64, [f64; 3], [f64; 3], [f64; 3])>,
+                 tick: u64,
+                 agents: &mut Option<usize>,
+                 out: &mut Trajectory|
+     -> Result<(), ReadError> {
+        let n = *agents.get_or_insert(group.len());
+        if group.len() != n {
+            let line = group.last().map_or(0, |g| g.1);
+            return Err(inconsistent(
+                line,
+                format!("tick {tick} has {} rows, expected one per agent ({n})", group.len()),
+            ));
+        }
+        group.sort_by_key(|g| g.0);
+        for (expected, row) in group.iter().enumerate() {
+            if row.0 != expected {
+                return Err(inconsistent(
+                    row.1,
+                    format!(
+                        "tick {tick}: agent ids must be 0..{} once each, found {} (duplicate or out of range)",
+                        n - 1,
+                        row.0
+                    ),
+                ));
+            }
+        }
+        out.ticks.push(tick);
+        out.t.push(group[0].2);
+        for row in group.drain(..) {
+            out.x.push(row.3);
+            out.v.push(row.4);
+            out.u.push(row.5);
+        }
+        Ok(())
+    };
+
+    for line in &table.rows {
+        let f = table.fields(line)?;
+        let tick = f.u64(c_tick)?;
+        let t = f.finite(c_t)?;
+        let agent = f.u64(c_agent)? as usize;
+        let row = (agent, line.number, t, f.vec3(cx)?, f.vec3(cv)?, f.vec3(cu)?);
+        match group_tick {
+            Some((current, _)) if current == tick => {}
+            Some((current, _)) if tick < current => {
+                return Err(inconsistent(
+                    line.number,
+                    format!("tick {tick} after tick {current} (ticks must ascend)"),
+                ))
+            }
+            Some((current, _)) => {
+                flush(&mut group, current, &mut agents, &mut out)?;
+                group_tick = Some((tick, line.number));
+            }
+            None => group_tick = Some((tick, line.number)),
+        }
+        if let Some(n) = agents {
+            if agent >= n {
+                return Err(inconsistent(
+                    line.number,
+                    format!("agent {agent} out of range (the first tick has agents 0..{})", n - 1),
+                ));
+            }
+        }
+        group.push(row);
+    }
+    if let Some((tick, first_line)) = group_tick {
+        // The final tick may be short if the writer was killed.
+        let complete = agents.is_none_or(|n| group.len() == n);
+        if complete {
+            flush(&mut group, tick, &mut agents, &mut out)?;
+        } else {
+            warnings.push(format!(
+                "{}:{first_line}: last tick {tick} is incomplete ({} of {} agents); dropped",
+                path.display(),
+                group.len(),
+                agents.unwrap_or(0)
+            ));
+        }
+    }
+    out.agents = agents.unwrap_or(0);
+    if out.is_empty() || out.agents == 0 {
+        return Err(ReadError::NoData {
+            path: path.to_path_buf(),
+        });
+    }
+    Ok(out)
+}
+
+/// Checks that `tick` follows `previous` strictly.
+fn ascending(path: &Path, line: usize, previous: Option<&u64>, tick: u64) -> Result<(), ReadError> {
+    match previous {
+        Some(&p) if tick <= p => Err(ReadError::Inconsistent {
+            path: path.to_path_buf(),
+            line,
+            message: format!("tick {tick} after tick {p} (ticks must strictly ascend)"),
+        }),
+        _ => Ok(()),
+    }
+}
+
+fn read_reference(path: &Path, bytes: &[u8], warnings: &mut Vec<String>) -> Result<Reference, ReadError> {
+    let table = Table::parse(path, bytes)?;
+    note_torn(path, table.torn, warnings);
+    let [c_tick, c_t] = table.columns(["tick", "t"])?;
+    let cx = table.columns(["x", "y", "z"])?;
+    let cv = table.columns(["vx", "vy", "vz"])?;
+    let cf = table.columns(["fx", "fy", "fz"])?;
+    let mut out = Reference::default();
+    for line in &table.rows {
+        let f = table.fields(line)?;
+        let tick = f.u64(c_tick)?;
+        ascending(path, line.number, out.ticks.last(), tick)?;
+        let t = f.finite(c_t)?;
+        let (x, v, fr) = (f.vec3(cx)?, f.vec3(cv)?, f.vec3(cf)?);
+        out.ticks.push(tick);
+        out.t.push(t);
+        out.x.push(x);
+        out.v.push(v);
+        out.f.push(fr);
+    }
+    Ok(out)
+}
+
+fn read_metrics(path: &Path, bytes: &[u8], warnings: &mut Vec<String>) -> Result<Metrics, ReadError> {
+    let table = Table::parse(path, bytes)?;
+    note_torn(path, table.torn, warnings);
+    let [c_tick, c_t, c_min, c_rank, c_l2, c_ve, c_fe, c_e] = table.columns([
+        "tick",
+        "t",
+        "min_distance",
+        "laplacian_rank",
+        "lambda2",
+        "max_velocity_error",
+        "max_formation_error",
+        "energy",
+    ])?;
+    let mut out = Metrics::default();
+    for line in &table.rows {
+        let f = table.fields(line)?;
+        let tick = f.u64(c_tick)?;
+        ascending(path, line.number, out.ticks.last(), tick)?;
+        let row = (
+            f.finite(c_t)?,
+            f.f64(c_min)?,
+            f.count(c_rank)?,
+            f.f64(c_l2)?,
+            f.f64(c_ve)?,
+            f.f64(c_fe)?,
+            f.f64(c_e)?,
+        );
+        out.ticks.push(tick);
+        out.t.push(row.0);
+        out.min_distance.push(row.1);
+        out.laplacian_rank.push(row.2);
+        out.lambda2.push(row.3);
+        out.max_velocity_error.push(row.4);
+        out.max_formation_error.push(row.5);
+        out.energy.push(row.6);
+    }
+    Ok(out)
+}
+
+fn read_events(path: &Path, bytes: &[u8], warnings: &mut Vec<String>) -> Result<Vec<Event>, ReadError> {
+    let lines = split_lines(path, bytes)?;
+    note_torn(path, lines.torn, warnings);
+    let mut events = Vec::with_capacity(lines.lines.len());
+    for line in &lines.lines {
+        let bad = |message: String| ReadError::Json {
+            path: path.to_path_buf(),
+            line: line.number,
+            message,
+        };
+        let value: serde_json::Value =
+            serde_json::from_str(line.text).map_err(|e| bad(format!("not JSON: {e}")))?;
+        let serde_json::Value::Object(json) = value else {
+            return Err(bad("expected a JSON object".into()));
+        };
+        let kind = json
+            .get("kind")
+            .and_then(|k| k.as_str())
+            .ok_or_else(|| bad("missing string key \"kind\"".into()))?
+            .to_string();
+        let tick = json
+            .get("tick")
+            .and_then(|k| k.as_u64())
+            .ok_or_else(|| bad("missing unsigned integer key \"tick\"".into()))?;
+        let t = json
+            .get("t")
+            .and_then(|k| k.as_f64())
+            .filter(|t| t.is_finite())
+            .ok_or_else(|| bad("missing number key \"t\"".into()))?;
+        let index = |key: &str| json.get(key).and_then(|v| v.as_u64()).map(|v| v as usize);
+        let pair = index("i").zip(index("j"));
+        let distance = json.get("distance").and_then(|v| v.as_f64());
+        events.push(Event {
+            kind,
+            tick,
+            t,
+            pair,
+            distance,
+            json,
+        });
+    }
+    events.sort_by_key(|e| e.tick);
+    Ok(events)
+}
