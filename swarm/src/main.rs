@@ -1,1 +1,61 @@
-fn main() {}
+//! `swarm`: the launcher and the user's front door (sim, sweep, run, bench, soak, ...).
+
+mod cli;
+mod cmd_sim;
+mod cmd_sweep;
+mod load;
+mod progress;
+mod signals;
+
+use clap::Parser;
+use std::process::ExitCode;
+
+/// Exit codes, documented in `swarm --help`.
+pub mod exit {
+    /// Success.
+    pub const OK: u8 = 0;
+    /// The run failed: a process died, a write failed, an invariant broke.
+    pub const FAILED: u8 = 1;
+    /// Bad input: usage, a broken scenario file, an invalid option.
+    pub const BAD_INPUT: u8 = 2;
+    /// Stopped by SIGINT or SIGTERM (the run folder is complete up to the last tick).
+    pub const INTERRUPTED: u8 = 130;
+}
+
+/// An error with the exit code it maps to.
+#[derive(Debug)]
+pub struct Failure {
+    pub code: u8,
+    pub error: anyhow::Error,
+}
+
+impl Failure {
+    pub fn bad_input(e: impl Into<anyhow::Error>) -> Self {
+        Self { code: exit::BAD_INPUT, error: e.into() }
+    }
+}
+
+impl<E: Into<anyhow::Error>> From<E> for Failure {
+    fn from(e: E) -> Self {
+        Self { code: exit::FAILED, error: e.into() }
+    }
+}
+
+pub type CmdResult = Result<u8, Failure>;
+
+fn main() -> ExitCode {
+    let args = cli::Cli::parse();
+    let result = match args.command {
+        cli::Command::Scenarios => cmd_sim::scenarios(),
+        cli::Command::Check(a) => cmd_sim::check(&a),
+        cli::Command::Sim(a) => cmd_sim::sim(&a),
+        cli::Command::Sweep(a) => cmd_sweep::sweep(&a),
+    };
+    match result {
+        Ok(code) => ExitCode::from(code),
+        Err(f) => {
+            eprintln!("swarm: error: {:#}", f.error);
+            ExitCode::from(f.code)
+        }
+    }
+}

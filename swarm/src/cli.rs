@@ -1,0 +1,90 @@
+//! Raw command-line arguments (clap). Validation into settings happens in each command.
+
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "swarm",
+    version,
+    about = "Formation tracking swarm (Qiao et al., Drones 2022) over iceoryx2 shared memory",
+    long_about = "Formation tracking swarm (Qiao et al., Drones 2022): the in-process reference simulator, \
+and a multi-process runtime (world, navigator and one process per agent over iceoryx2 shared memory).\n\n\
+SCENARIO is the name of a built-in scenario (see `swarm scenarios`) or the path of a TOML file.",
+    after_help = "Exit codes: 0 success; 1 the run failed (a process died, a write failed, an invariant broke); \
+2 bad input (usage, a broken scenario file); 130 interrupted by SIGINT/SIGTERM."
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// List the built-in scenarios.
+    Scenarios,
+    /// Validate a scenario without running it.
+    Check(CheckArgs),
+    /// Run the in-process reference simulator and write a run folder.
+    Sim(SimArgs),
+    /// Run many independent velocity draws in parallel: the contact rate and the d_min distribution.
+    Sweep(SweepArgs),
+}
+
+/// Which scenario, and changes to it.
+#[derive(Args, Debug, Clone)]
+pub struct ScenarioArgs {
+    /// Built-in scenario name or path to a TOML file.
+    #[arg(default_value = "paper-triangle")]
+    pub scenario: String,
+    /// Override a scenario key, e.g. `--set control.bump_h=0.8` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Override `run.duration` (seconds).
+    #[arg(long)]
+    pub duration: Option<f64>,
+}
+
+#[derive(Args, Debug)]
+pub struct CheckArgs {
+    /// Built-in scenario name or path to a TOML file.
+    pub scenario: String,
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Print the resolved scenario (every drawn value written out).
+    #[arg(long)]
+    pub resolved: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct SimArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Output folder (default: a new folder under runs/).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Record every K-th tick (overrides `run.record_every`; the first and last tick always).
+    #[arg(long, value_name = "K")]
+    pub record_every: Option<u64>,
+    /// Print the summary as JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct SweepArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Number of velocity draws (seeds).
+    #[arg(long, default_value_t = 100)]
+    pub seeds: u64,
+    /// First seed.
+    #[arg(long, default_value_t = 1)]
+    pub first_seed: u64,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Output folder for sweep.csv and sweep.json (default: a new folder under runs/).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}

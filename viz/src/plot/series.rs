@@ -1,0 +1,425 @@
+//! The time-series figures of a run: `distances.png` (Figs. 7/12),
+//! `velocities.png` (Fig. 8), `controls.png` (Fig. 9), `connectivity.png`
+//! (Fig. 10) and `energy.png` (eq. 19).
+//!
+//! Every line is min-max decimated to at most [`MAX_POINTS`] points, so a
+//! momentary near-contact or spike stays visible however long the run.
+
+use std::path::Path;
+
+use plotters::prelude::*;
+
+use super::{
+    agent_color, agent_entries, chart, dashed, extent, line, mesh, padded, render, side_legend,
+    split_legend, time_range, titled, Entry, AXES, CONTACT_RED, LINK_GREY, NAVIGATOR,
+};
+use crate::decimate::{minmax_indices, series, MAX_POINTS};
+use crate::run::RunData;
+
+const TIME: &str = "time t (s)";
+/// Above this many agents the distance figure shows a band, not every pair.
+const MAX_PAIR_AGENTS: usize = 12;
+/// Upper bound on vertical event markers per kind.
+const MAX_EVENT_MARKERS: usize = 60;
+
+/// tab20, for pair distances.
+const PAIR_COLORS: [RGBColor; 20] = [
+    RGBColor(31, 119, 180),
+    RGBColor(174, 199, 232),
+    RGBColor(255, 127, 14),
+    RGBColor(255, 187, 120),
+    RGBColor(44, 160, 44),
+    RGBColor(152, 223, 138),
+    RGBColor(148, 103, 189),
+    RGBColor(197, 176, 213),
+    RGBColor(140, 86, 75),
+    RGBColor(196, 156, 148),
+    RGBColor(227, 119, 194),
+    RGBColor(247, 182, 210),
+    RGBColor(127, 127, 127),
+    RGBColor(199, 199, 199),
+    RGBColor(188, 189, 34),
+    RGBColor(219, 219, 141),
+    RGBColor(23, 190, 207),
+    RGBColor(158, 218, 229),
+    RGBColor(57, 59, 121),
+    RGBColor(99, 121, 57),
+];
+
+fn norm(p: [f64; 3]) -> f64 {
+    (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt()
+}
+
+fn sub(p: [f64; 3], q: [f64; 3]) -> [f64; 3] {
+    [p[0] - q[0], p[1] - q[1], p[2] - q[2]]
+}
+
+/// For each recorded trajectory tick, the index of the reference row of the
+/// same tick, if there is one.
+fn reference_rows(run: &RunData) -> Vec<Option<usize>> {
+    let refs = &run.reference.ticks;
+    let mut j = 0;
+    run.trajectory
+        .ticks
+        .iter()
+        .map(|&tick| {
+            while j < refs.len() && refs[j] < tick {
+                j += 1;
+            }
+            (j < refs.len() && refs[j] == tick).then_some(j)
+        })
+        .collect()
+}
+
+/// A horizontal line across `t`.
+fn hline(t: &std::ops::Range<f64>, y: f64) -> Vec<(f64, f64)> {
+    vec![(t.start, y), (t.end, y)]
+}
+
+// ---------------------------------------------------------------- distances
+
+pub(super) fn distances(run: &RunData, path: &Path) -> anyhow::Result<()> {
+    let traj = &run.trajectory;
+    let sc = &run.scenario;
+    let (n, len) = (traj.agents, traj.len());
+    let contact = sc.contact_distance();
+    let t = &traj.t;
+    let tr = time_range(t);
+
+    let pairs: Vec<(usize, usize)> = (0..n).flat_map(|i| ((i + 1)..n).map(move |j| (i, j))).collect();
+    // Minimum over all ticks and pairs, at full resolution.
+    let mut d_min: Option<(f64, usize, (usize, usize))> = None;
+    let mut d_max = 0.0_f64;
+    let per_pair: Vec<Vec<f64>> = if n <= MAX_PAIR_AGENTS {
+        pairs
+            .iter()
+            .map(|&(i, j)| {
+                (0..len)
+                    .map(|k| norm(sub(traj.pos(k, i), traj.pos(k, j))))
+                    .collect()
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    // Nearest-neighbour band for large swarms: min, median and max over agents
+    // of each agent's nearest-neighbour distance.
+    let mut band: Vec<[f64; 3]> = Vec::new();
+    if n > MAX_PAIR_AGENTS {
+        band.reserve(len);
+        let mut nn = vec![f64::INFINITY; n];
+        for k in 0..len {
+            nn.iter_mut().for_each(|d| *d = f64::INFINITY);
+            for &(i, j) in &pairs {
+                let d = norm(sub(traj.pos(k, i), traj.pos(k, j)));
+                nn[i] = nn[i].min(d);
+                nn[j] = nn[j].min(d);
+                if d_min.is_none_or(|m| d < m.0) {
+                    d_min = Some((d, k, (i, j)));
+                }
+            }
+            let mut sorted = nn.clone();
+            sorted.sort_by(f64::total_cmp);
+            band.push([sorted[0], sorted[n / 2], sorted[n - 1]]);
+            d_max = d_max.max(sorted[n - 1]);
+        }
+    }
+    for (p, d) in per_pair.iter().enumerate() {
+        for (k, &v) in d.iter().enumerate() {
+            if d_min.is_none_or(|m| v < m.0) {
+                d_min = Some((v, k, pairs[p]));
+            }
+            d_max = d_max.max(v);
+        }
+    }
+
+    let title = match d_min {
+        Some((d, k, (i, j))) => format!(
+            "Pairwise distances — d_min = {d:.2} m at t = {:.1} s (agents {i}, {j}); contacts: {}",
+            t[k],
+            run.contacts()
+        ),
+        None => "Pairwise distances — fewer than two agents".to_string(),
+    };
+    let top = d_max.max(sc.sensing_radius).max(contact) * 1.06;
+
+    render(path, |root| {
+        let body = titled(root, &title)?;
+        let (main, strip) = split_legend(&body);
+        let mut chart = chart(&main, "", tr.clone(), 0.0..top, TIME, "distance d_ij (m)")?;
+        let mut entries = Vec::new();
+        if n <= MAX_PAIR_AGENTS {
+            for (p, d) in per_pair.iter().enumerate() {
+                let color = PAIR_COLORS[p % PAIR_COLORS.len()];
+                line(&mut chart, series(t, d), color, 2, None)?;
+                if pairs.len() <= 21 {
+                    entries.push(Entry::solid(format!("d {}-{}", pairs[p].0, pairs[p].1), color));
+                }
+            }
+            if pairs.len() > 21 {
+                entries.push(Entry::solid(format!("{} pairs", pairs.len()), PAIR_COLORS[0]));
+            }
+        } else {
+            let lo: Vec<f64> = band.iter().map(|b| b[0]).collect();
+            let mid: Vec<f64> = band.iter().map(|b| b[1]).collect();
+            let hi: Vec<f64> = band.iter().map(|b| b[2]).collect();
+            let blue = RGBColor(31, 119, 180);
+            // Band polygon: upper edge forward, lower edge back.
+            let mut polygon = series(t, &hi);
+            polygon.extend(series(t, &lo).into_iter().rev());
+            chart.draw_series(std::iter::once(Polygon::new(polygon, blue.mix(0.18).filled())))?;
+            line(&mut chart, series(t, &mid), RGBColor(90, 150, 200), 2, None)?;
+            line(&mut chart, series(t, &lo), blue, 3, None)?;
+            entries.push(Entry::solid("min distance", blue));
+            entries.push(Entry::solid("median NN distance", RGBColor(90, 150, 200)));
+            entries.push(Entry::solid("NN band (min..max)", RGBColor(190, 210, 235)));
+        }
+        if let Some(a) = sc.spacing() {
+            dashed(&mut chart, hline(&tr, a), RGBColor(90, 90, 90), 2, None)?;
+            entries.push(Entry::dashed(format!("a = r_in + r_out = {a} m"), RGBColor(90, 90, 90)));
+        }
+        dashed(&mut chart, hline(&tr, sc.sensing_radius), LINK_GREY, 2, None)?;
+        entries.push(Entry::dashed(format!("R = {} m", sc.sensing_radius), LINK_GREY));
+        dashed(&mut chart, hline(&tr, contact), CONTACT_RED, 3, None)?;
+        entries.push(Entry::dashed(format!("contact 2 r_in = {contact} m"), CONTACT_RED));
+        side_legend(&strip, &entries)
+    })
+}
+
+// --------------------------------------------------------------- velocities
+
+pub(super) fn velocities(run: &RunData, path: &Path) -> anyhow::Result<()> {
+    let traj = &run.trajectory;
+    let (n, len, dims) = (traj.agents, traj.len(), run.scenario.dimensions);
+    let t = &traj.t;
+    let tr = time_range(t);
+    let rows = reference_rows(run);
+    let reference = &run.reference;
+
+    render(path, |root| {
+        let body = titled(root, "Velocities of the agents and the navigator, and velocity errors")?;
+        let (main, strip) = split_legend(&body);
+        let panels = main.split_evenly((dims + 1, 1));
+        for axis in 0..dims {
+            let values: Vec<Vec<f64>> = (0..n)
+                .map(|i| (0..len).map(|k| traj.vel(k, i)[axis]).collect())
+                .collect();
+            let ext = extent(
+                values
+                    .iter()
+                    .flatten()
+                    .copied()
+                    .chain(reference.v.iter().map(|v| v[axis])),
+            );
+            let name = AXES[axis];
+            let mut chart = chart(
+                &panels[axis],
+                &format!("({}) velocity v_{name}", (b'a' + axis as u8) as char),
+                tr.clone(),
+                padded(ext, 0.05),
+                TIME,
+                &format!("v_{name} (m/s)"),
+            )?;
+            for (i, v) in values.iter().enumerate() {
+                line(&mut chart, series(t, v), agent_color(i), 2, None)?;
+            }
+            if !reference.ticks.is_empty() {
+                let vr: Vec<f64> = reference.v.iter().map(|v| v[axis]).collect();
+                dashed(&mut chart, series(&reference.t, &vr), NAVIGATOR, 3, None)?;
+            }
+        }
+        // |v_i - v_r| where the reference of the same tick is known.
+        let errors: Vec<Vec<f64>> = (0..n)
+            .map(|i| {
+                (0..len)
+                    .map(|k| match rows[k] {
+                        Some(r) => norm(sub(traj.vel(k, i), reference.v[r])),
+                        None => f64::NAN,
+                    })
+                    .collect()
+            })
+            .collect();
+        let ext = extent(errors.iter().flatten().copied()).map(|(_, hi)| (0.0, hi));
+        let mut chart = chart(
+            &panels[dims],
+            &format!("({}) velocity error |v_i − v_r|", (b'a' + dims as u8) as char),
+            tr.clone(),
+            padded(ext, 0.05),
+            TIME,
+            "|v_i − v_r| (m/s)",
+        )?;
+        for (i, e) in errors.iter().enumerate() {
+            line(&mut chart, series(t, e), agent_color(i), 2, None)?;
+        }
+        let mut entries = agent_entries(n);
+        if !reference.ticks.is_empty() {
+            entries.push(Entry::dashed("navigator v_r", NAVIGATOR));
+        }
+        side_legend(&strip, &entries)
+    })
+}
+
+// ----------------------------------------------------------------- controls
+
+pub(super) fn controls(run: &RunData, path: &Path) -> anyhow::Result<()> {
+    let traj = &run.trajectory;
+    let (n, len, dims) = (traj.agents, traj.len(), run.scenario.dimensions);
+    let t = &traj.t;
+    let tr = time_range(t);
+    render(path, |root| {
+        let body = titled(root, "Control inputs u_i per axis")?;
+        let (main, strip) = split_legend(&body);
+        let panels = main.split_evenly((dims, 1));
+        for axis in 0..dims {
+            let values: Vec<Vec<f64>> = (0..n)
+                .map(|i| (0..len).map(|k| traj.control(k, i)[axis]).collect())
+                .collect();
+            let name = AXES[axis];
+            let ext = extent(values.iter().flatten().copied());
+            let mut chart = chart(
+                &panels[axis],
+                &format!("({}) u_{name}", (b'a' + axis as u8) as char),
+                tr.clone(),
+                padded(ext, 0.05),
+                TIME,
+                &format!("u_{name} (m/s²)"),
+            )?;
+            for (i, v) in values.iter().enumerate() {
+                line(&mut chart, series(t, v), agent_color(i), 2, None)?;
+            }
+        }
+        side_legend(&strip, &agent_entries(n))
+    })
+}
+
+// ------------------------------------------------------------- connectivity
+
+/// A step line through `(t_k, y_k)`: the value holds until the next sample.
+fn steps(t: &[f64], y: &[f64]) -> Vec<(f64, f64)> {
+    let mut out: Vec<(f64, f64)> = Vec::new();
+    for (k, (&tk, &yk)) in t.iter().zip(y).enumerate() {
+        if k == 0 {
+            out.push((tk, yk));
+        } else if y[k - 1] != yk {
+            out.push((tk, y[k - 1]));
+            out.push((tk, yk));
+        } else if k + 1 == t.len() {
+            out.push((tk, yk));
+        }
+    }
+    if out.len() > 2 * MAX_POINTS {
+        // A chattering rank: fall back to min-max decimation of the samples.
+        let idx = minmax_indices(y, MAX_POINTS);
+        return idx.into_iter().map(|k| (t[k], y[k])).collect();
+    }
+    out
+}
+
+pub(super) fn connectivity(run: &RunData, path: &Path) -> anyhow::Result<()> {
+    let m = &run.metrics;
+    let n = run.agents();
+    let tr = time_range(&m.t);
+    let rank: Vec<f64> = m.laplacian_rank.iter().map(|&r| f64::from(r)).collect();
+    let markers = |kind: &str| -> Vec<f64> {
+        run.events
+            .iter()
+            .filter(|e| e.kind == kind)
+            .take(MAX_EVENT_MARKERS)
+            .map(|e| e.t)
+            .collect()
+    };
+    let (lost, regained) = (markers("connectivity_lost"), markers("connectivity_regained"));
+    let green = RGBColor(44, 160, 44);
+
+    render(path, |root| {
+        let body = titled(root, "Connectivity — rank of the Laplacian and λ₂ (connected iff rank = n − 1)")?;
+        let (main, strip) = split_legend(&body);
+        let panels = main.split_evenly((2, 1));
+        let top = rank.iter().copied().fold(n as f64, f64::max) + 0.6;
+        let mut c = chart(&panels[0], "(a) Laplacian rank", tr.clone(), -0.3..top, TIME, "rank L")?;
+        dashed(&mut c, hline(&tr, n.saturating_sub(1) as f64), green, 2, None)?;
+        for (times, color) in [(&lost, RGBColor(235, 150, 150)), (&regained, RGBColor(150, 210, 150))] {
+            for &te in times.iter() {
+                line(&mut c, vec![(te, -0.3), (te, top)], color, 2, None)?;
+            }
+        }
+        line(&mut c, steps(&m.t, &rank), RGBColor(31, 119, 180), 3, None)?;
+
+        let ext = extent(m.lambda2.iter().copied().chain([0.0]));
+        let mut c = chart(&panels[1], "(b) algebraic connectivity λ₂", tr.clone(), padded(ext, 0.06), TIME, "λ₂")?;
+        dashed(&mut c, hline(&tr, 0.0), LINK_GREY, 2, None)?;
+        line(&mut c, series(&m.t, &m.lambda2), RGBColor(148, 103, 189), 3, None)?;
+
+        let mut entries = vec![
+            Entry::solid("rank L", RGBColor(31, 119, 180)),
+            Entry::dashed(format!("n − 1 = {}", n.saturating_sub(1)), green),
+            Entry::solid("λ₂", RGBColor(148, 103, 189)),
+        ];
+        if !lost.is_empty() {
+            entries.push(Entry::solid("connectivity lost", RGBColor(235, 150, 150)));
+        }
+        if !regained.is_empty() {
+            entries.push(Entry::solid("connectivity regained", RGBColor(150, 210, 150)));
+        }
+        side_legend(&strip, &entries)
+    })
+}
+
+// ------------------------------------------------------------------- energy
+
+pub(super) fn energy(run: &RunData, path: &Path) -> anyhow::Result<()> {
+    let m = &run.metrics;
+    let tr = time_range(&m.t);
+    let blue = RGBColor(31, 119, 180);
+    let orange = RGBColor(255, 127, 14);
+    let ext = extent(m.energy.iter().copied());
+    let positive = extent(m.energy.iter().copied().filter(|&e| e > 0.0));
+    // Log scale when E spans decades and never reaches zero or below.
+    let log = match (ext, positive) {
+        (Some((lo, hi)), Some(_)) => lo > 0.0 && hi / lo > 100.0,
+        _ => false,
+    };
+    render(path, |root| {
+        let body = titled(root, "Energy E(t) of eq. (19) and formation error")?;
+        let (main, strip) = split_legend(&body);
+        let panels = main.split_evenly((2, 1));
+        if let (true, Some((lo, hi))) = (log, ext) {
+            let mut c = super::builder(&panels[0], "(a) energy E (log scale)")
+                .build_cartesian_2d(tr.clone(), (lo / 1.5..hi * 1.5).log_scale())?;
+            mesh(&mut c, TIME, "E")?;
+            line(&mut c, series(&m.t, &m.energy), blue, 3, None)?;
+        } else {
+            let mut c = chart(&panels[0], "(a) energy E", tr.clone(), padded(ext, 0.05), TIME, "E")?;
+            line(&mut c, series(&m.t, &m.energy), blue, 3, None)?;
+        }
+        let ext = extent(m.max_formation_error.iter().copied().chain([0.0]));
+        let mut c = chart(
+            &panels[1],
+            "(b) formation error max_i |x_i − p_i* − x_r|",
+            tr.clone(),
+            padded(ext, 0.05),
+            TIME,
+            "error (m)",
+        )?;
+        line(&mut c, series(&m.t, &m.max_formation_error), orange, 3, None)?;
+        side_legend(
+            &strip,
+            &[
+                Entry::solid("energy E", blue),
+                Entry::solid("max formation error", orange),
+            ],
+        )
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn steps_hold_the_value_until_it_changes() {
+        let t = [0.0, 1.0, 2.0, 3.0];
+        let y = [1.0, 1.0, 2.0, 2.0];
+        assert_eq!(steps(&t, &y), vec![(0.0, 1.0), (2.0, 1.0), (2.0, 2.0), (3.0, 2.0)]);
+    }
+}

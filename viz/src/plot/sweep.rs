@@ -1,0 +1,194 @@
+//! The figure of a sweep over random seeds: the contact rate with its 95 %
+//! Wilson interval, and the distribution of each run's `d_min` against the
+//! contact distance `2 r_in` (the SPEC's "sensitivity is a result to show").
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context};
+use plotters::prelude::*;
+
+use super::{builder, chart, dashed, render, side_legend, split_legend, titled, Entry, CONTACT_RED};
+
+/// Writes the sweep figure to `out` (a PNG path) and returns it.
+///
+/// `d_min[s]` is run `s`'s smallest pairwise distance and `contacts[s]`
+/// whether that run had a contact; both slices must have the same non-zero
+/// length and `d_min` must be finite.
+pub fn plot_sweep(
+    out: &Path,
+    d_min: &[f64],
+    contacts: &[bool],
+    contact_distance: f64,
+) -> anyhow::Result<PathBuf> {
+    if d_min.len() != contacts.len() {
+        bail!(
+            "plot_sweep: {} d_min values but {} contact flags (one of each per seed)",
+            d_min.len(),
+            contacts.len()
+        );
+    }
+    if d_min.is_empty() {
+        bail!("plot_sweep: no runs to plot");
+    }
+    if let Some((s, d)) = d_min.iter().enumerate().find(|(_, d)| !d.is_finite()) {
+        bail!("plot_sweep: d_min[{s}] = {d} is not a finite distance");
+    }
+    if !(contact_distance.is_finite() && contact_distance > 0.0) {
+        bail!("plot_sweep: contact distance {contact_distance} is not a positive number");
+    }
+    let runs = d_min.len();
+    let hits = contacts.iter().filter(|&&c| c).count();
+    let rate = hits as f64 / runs as f64;
+    let (ci_lo, ci_hi) = wilson(hits, runs);
+    let bins = Bins::new(d_min, contact_distance);
+    let counts = bins.counts(d_min);
+    let max_count = counts.iter().copied().max().unwrap_or(1).max(1);
+
+    let title = format!(
+        "Seed sweep — {runs} runs, contact in {hits} ({:.1} %, 95 % CI {:.1}–{:.1} %)",
+        100.0 * rate,
+        100.0 * ci_lo,
+        100.0 * ci_hi
+    );
+    render(out, |root| {
+        let body = titled(root, &title)?;
+        let (main, strip) = split_legend(&body);
+        let (w, _) = main.dim_in_pixel();
+        let (left, right) = main.split_horizontally(w * 3 / 10);
+
+        let mut c = builder(&left, "(a) contact rate").build_cartesian_2d(0.0..1.0, 0.0..100.0)?;
+        c.configure_mesh()
+            .disable_x_mesh()
+            .x_labels(0)
+            .y_desc("runs with a contact (%)")
+            .label_style((super::FONT, super::TICK_SIZE))
+            .axis_desc_style((super::FONT, super::AXIS_DESC_SIZE))
+            .light_line_style(RGBColor(232, 232, 232))
+            .draw()?;
+        c.draw_series(std::iter::once(Rectangle::new(
+            [(0.3, 0.0), (0.7, 100.0 * rate)],
+            CONTACT_RED.mix(0.75).filled(),
+        )))?;
+        c.draw_series(std::iter::once(ErrorBar::new_vertical(
+            0.5,
+            100.0 * ci_lo,
+            100.0 * rate,
+            100.0 * ci_hi,
+            BLACK.stroke_width(3),
+            24,
+        )))?;
+        c.draw_series(std::iter::once(Text::new(
+            format!("{hits} / {runs}"),
+            (0.5, (100.0 * ci_hi + 4.0).min(96.0)),
+            TextStyle::from((super::FONT, super::LEGEND_SIZE).into_font())
+                .pos(Pos::new(HPos::Center, VPos::Bottom)),
+        )))?;
+
+        let x = bins.start..bins.end();
+        let mut h = chart(
+            &right,
+            "(b) distribution of d_min over seeds",
+            x.clone(),
+            0.0..max_count as f64 * 1.1,
+            "d_min of a run (m)",
+            "runs",
+        )?;
+        let blue = RGBColor(31, 119, 180);
+        for (b, &count) in counts.iter().enumerate() {
+            let (lo, hi) = (bins.edge(b), bins.edge(b + 1));
+            let color = if hi <= contact_distance + 1e-12 { CONTACT_RED } else { blue };
+            h.draw_series(std::iter::once(Rectangle::new(
+                [(lo, 0.0), (hi, count as f64)],
+                color.mix(0.7).filled(),
+            )))?;
+            h.draw_series(std::iter::once(Rectangle::new(
+                [(lo, 0.0), (hi, count as f64)],
+                color.stroke_width(1),
+            )))?;
+        }
+        let top = max_count as f64 * 1.1;
+        dashed(&mut h, vec![(contact_distance, 0.0), (contact_distance, top)], CONTACT_RED, 3, None)?;
+        side_legend(
+            &strip,
+            &[
+                Entry::solid("runs with contact", CONTACT_RED),
+                Entry::solid("runs without", blue),
+                Entry::dashed(format!("2 r_in = {contact_distance} m"), CONTACT_RED),
+            ],
+        )
+    })
+    .with_context(|| format!("drawing {}", out.display()))?;
+    Ok(out.to_path_buf())
+}
+
+/// 95 % Wilson score interval of `hits` successes in `n` trials.
+fn wilson(hits: usize, n: usize) -> (f64, f64) {
+    let z = 1.959_963_984_540_054_f64;
+    let (k, n) = (hits as f64, n as f64);
+    let p = k / n;
+    let denom = 1.0 + z * z / n;
+    let center = (p + z * z / (2.0 * n)) / denom;
+    let half = z * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt() / denom;
+    ((center - half).max(0.0), (center + half).min(1.0))
+}
+
+/// Equal-width histogram bins with an edge exactly at the contact distance.
+struct Bins {
+    start: f64,
+    width: f64,
+    count: usize,
+}
+
+impl Bins {
+    fn new(values: &[f64], contact: f64) -> Self {
+        let lo = values.iter().copied().fold(contact, f64::min);
+        let hi = values.iter().copied().fold(contact, f64::max);
+        let target = ((values.len() as f64).sqrt().round() as usize).clamp(6, 40);
+        let mut width = (hi - lo) / target as f64;
+        if width <= 0.0 {
+            width = (contact * 0.05).max(0.1);
+        }
+        let below = ((contact - lo) / width).ceil().max(1.0);
+        let start = contact - below * width;
+        let count = (((hi - start) / width).floor() as usize + 1).max(below as usize + 1);
+        Self { start, width, count }
+    }
+
+    fn edge(&self, b: usize) -> f64 {
+        self.start + b as f64 * self.width
+    }
+
+    fn end(&self) -> f64 {
+        self.edge(self.count)
+    }
+
+    fn counts(&self, values: &[f64]) -> Vec<usize> {
+        let mut counts = vec![0; self.count];
+        for &v in values {
+            let b = ((v - self.start) / self.width).floor().max(0.0) as usize;
+            counts[b.min(self.count - 1)] += 1;
+        }
+        counts
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wilson_interval_contains_the_rate() {
+        let (lo, hi) = wilson(7, 50);
+        assert!(lo < 0.14 && 0.14 < hi);
+        assert_eq!(wilson(0, 10).0, 0.0);
+    }
+
+    #[test]
+    fn bins_have_an_edge_at_the_contact_distance() {
+        let values = [5.1, 6.5, 7.2, 7.9, 6.01];
+        let bins = Bins::new(&values, 6.0);
+        assert!((0..=bins.count).any(|b| (bins.edge(b) - 6.0).abs() < 1e-9));
+        assert_eq!(bins.counts(&values).iter().sum::<usize>(), values.len());
+        assert!(bins.end() >= 7.9);
+    }
+}
