@@ -110,7 +110,7 @@ impl<'a> Table<'a> {
     }
 
     /// Splits one data line into exactly as many fields as the header has.
-    pub fn fields<'l>(&self, line: &'l Line<'a>) -> Result<Fields<'l, 'a>, ReadError> {
+    pub fn fields<'l>(&'l self, line: &'l Line<'a>) -> Result<Fields<'l, 'a>, ReadError> {
         let values: Vec<&'a str> = line.text.split(',').map(str::trim).collect();
         if values.len() != self.header.len() {
             return Err(ReadError::FieldCount {

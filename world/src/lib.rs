@@ -1,4 +1,6 @@
-//! The world process's library: the run folder writer (also used by `swarm sim`)
-//! and the world loop that owns the state, integrates it and talks to the agents.
+//! The world process's library: the run folder writer (also used by `swarm sim`),
+//! its iceoryx2 ports, and the world loop that owns the state.
 
 pub mod output;
+pub mod ports;
+pub mod runtime;

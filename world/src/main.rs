@@ -1,1 +1,82 @@
-fn main() {}
+//! `swarm-world`: the world process of a run (normally started by `swarm run`).
+
+use anyhow::Result;
+use clap::Parser;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+use transport::cli::CommonArgs;
+use world::runtime::{self, NoObserver, WorldSettings};
+
+/// The world of a swarm run: owns the true state, integrates the dynamics, applies the
+/// sensing-radius filter, publishes one perception per agent over iceoryx2 shared memory,
+/// collects the agents' commands and records the run folder.
+///
+/// Start it first; then the navigator and the agents with the same --run-id, --scenario
+/// and --wait (any order). It waits for all of them before tick 0.
+/// Exit codes: 0 run complete; 1 error; 2 bad arguments; 130 stopped by SIGINT/SIGTERM
+/// (files complete up to the last tick).
+#[derive(Parser, Debug)]
+#[command(name = "swarm-world", version)]
+struct Args {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Run folder to write.
+    #[arg(long)]
+    out: PathBuf,
+    /// lockstep: wait for every command; realtime: tick on the wall clock at 1/dt.
+    #[arg(long, default_value = "lockstep")]
+    mode: String,
+    /// Print `progress tick=...` lines on stdout every half second.
+    #[arg(long)]
+    progress: bool,
+    /// Realtime: seconds without a valid command before an agent gets the braking failsafe (0: off).
+    #[arg(long, default_value_t = 1.0)]
+    watchdog: f64,
+    /// Failsafe braking time constant tau in u = -v / tau (seconds).
+    #[arg(long, default_value_t = 1.0)]
+    brake_tau: f64,
+    /// Reject commands with |u| above this.
+    #[arg(long, default_value_t = 1e6)]
+    max_command: f64,
+}
+
+fn settings(a: &Args) -> Result<WorldSettings> {
+    let c = a.common.start(Some(a.out.join("logs/world.log")))?;
+    for (name, v) in [("--watchdog", a.watchdog), ("--brake-tau", a.brake_tau), ("--max-command", a.max_command)] {
+        anyhow::ensure!(v.is_finite() && v >= 0.0, "{name} must be a finite number >= 0, not {v}");
+    }
+    anyhow::ensure!(a.brake_tau > 0.0, "--brake-tau must be > 0");
+    Ok(WorldSettings {
+        run_id: c.run_id,
+        scenario: c.scenario,
+        out: a.out.clone(),
+        mode: a.mode.parse()?,
+        wait: c.wait,
+        start_timeout: c.start_timeout,
+        progress: a.progress,
+        watchdog: if a.watchdog > 0.0 { Some(Duration::from_secs_f64(a.watchdog)) } else { None },
+        brake_tau: a.brake_tau,
+        max_command: a.max_command,
+    })
+}
+
+fn main() -> ExitCode {
+    let a = Args::parse();
+    let s = match settings(&a) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("swarm-world: error: {e:#}");
+            return ExitCode::from(2);
+        }
+    };
+    match runtime::run(&s, &mut NoObserver) {
+        Ok(o) if o.interrupted => ExitCode::from(130),
+        Ok(_) => ExitCode::SUCCESS,
+        Err(e) => {
+            tracing::error!("{e:#}");
+            eprintln!("swarm-world: error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}

@@ -17,9 +17,12 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use anyhow::{anyhow, Context};
+use plotters::coord::ranged1d::ValueFormatter;
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
+use plotters::element::DashedPathElement;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use crate::run::{read_run, RunData};
 
@@ -195,7 +198,62 @@ fn write_png(path: &Path, w: u32, h: u32, rgb: &[u8]) -> anyhow::Result<()> {
 
 /// Splits off a figure title and returns the area below it.
 pub(crate) fn titled<'b>(root: &Area<'b>, title: &str) -> anyhow::Result<Area<'b>> {
-    Ok(root.titled(title, (FONT, TITLE_SIZE))?)
+    Ok(root.margin(14, 0, 0, 0).titled(title, (FONT, TITLE_SIZE))?)
+}
+
+/// Tick labels without float noise: `40` not `40.0`, `0.35`, `1e-4`.
+pub(crate) fn tick_label(v: &f64) -> String {
+    let a = v.abs();
+    if a == 0.0 {
+        return "0".into();
+    }
+    if !(1e-3..1e5).contains(&a) {
+        return format!("{v:.1e}").replace(".0e", "e");
+    }
+    let text = format!("{v:.3}");
+    let text = text.trim_end_matches('0').trim_end_matches('.');
+    if text == "-0" { "0".into() } else { text.into() }
+}
+
+/// Splits a polyline into the pieces inside `lo <= y <= hi`, cutting each
+/// crossing segment where it meets the bound (plotters does not clip).
+pub(crate) fn clip_y(points: &[(f64, f64)], lo: f64, hi: f64) -> Vec<Vec<(f64, f64)>> {
+    let inside = |y: f64| (lo..=hi).contains(&y);
+    let cut = |a: (f64, f64), b: (f64, f64), y: f64| {
+        let s = (y - a.1) / (b.1 - a.1);
+        (a.0 + s * (b.0 - a.0), y)
+    };
+    let mut out: Vec<Vec<(f64, f64)>> = Vec::new();
+    let mut current: Vec<(f64, f64)> = Vec::new();
+    for (k, &p) in points.iter().enumerate() {
+        if k > 0 {
+            let q = points[k - 1];
+            // Where the segment q -> p enters and leaves the band.
+            let mut crossings: Vec<(f64, f64)> = [lo, hi]
+                .into_iter()
+                .filter(|&y| (q.1 - y) * (p.1 - y) < 0.0)
+                .map(|y| cut(q, p, y))
+                .collect();
+            crossings.sort_by(|a, b| a.0.total_cmp(&b.0));
+            for c in crossings {
+                if current.is_empty() {
+                    current.push(c);
+                } else {
+                    current.push(c);
+                    out.push(std::mem::take(&mut current));
+                }
+            }
+        }
+        if inside(p.1) {
+            current.push(p);
+        } else if !current.is_empty() {
+            out.push(std::mem::take(&mut current));
+        }
+    }
+    if !current.is_empty() {
+        out.push(current);
+    }
+    out
 }
 
 /// The smallest and largest finite values, if any.
@@ -275,8 +333,11 @@ where
         .axis_desc_style((FONT, AXIS_DESC_SIZE))
         .light_line_style(GRID)
         .bold_line_style(GRID_BOLD)
+        .max_light_lines(4)
         .x_labels(10)
         .y_labels(8)
+        .x_label_formatter(&tick_label)
+        .y_label_formatter(&tick_label)
         .draw()?;
     Ok(())
 }
@@ -327,7 +388,7 @@ where
 
 /// Draws the legend box in a corner of the plotting area.
 pub(crate) fn legend<'b, CT: CoordTranslate>(
-    chart: &mut ChartContext<'_, BitMapBackend<'b>, CT>,
+    chart: &mut ChartContext<'b, BitMapBackend<'b>, CT>,
     position: SeriesLabelPosition,
 ) -> anyhow::Result<()> {
     chart
@@ -344,6 +405,7 @@ pub(crate) fn legend<'b, CT: CoordTranslate>(
 /// How a side-legend entry is drawn.
 #[derive(Clone, Copy)]
 pub(crate) enum Stroke {
+    Marker,
     Solid,
     Dashed,
 }
@@ -364,6 +426,14 @@ impl Entry {
         }
     }
 
+    pub fn marker(label: impl Into<String>, color: RGBColor) -> Self {
+        Self {
+            label: label.into(),
+            color,
+            stroke: Stroke::Marker,
+        }
+    }
+
     pub fn dashed(label: impl Into<String>, color: RGBColor) -> Self {
         Self {
             label: label.into(),
@@ -374,7 +444,7 @@ impl Entry {
 }
 
 /// Width (px) of the strip [`split_legend`] reserves on the right.
-const LEGEND_STRIP: u32 = 250;
+const LEGEND_STRIP: u32 = 330;
 
 /// Splits `area` into the panels' part and a legend strip on the right.
 pub(crate) fn split_legend<'b>(area: &Area<'b>) -> (Area<'b>, Area<'b>) {
@@ -400,6 +470,7 @@ pub(crate) fn side_legend(area: &Area<'_>, entries: &[Entry]) -> anyhow::Result<
     for entry in entries {
         let segment = vec![(8, y), (52, y)];
         match entry.stroke {
+            Stroke::Marker => area.draw(&Circle::new((30, y), 7, entry.color.filled()))?,
             Stroke::Solid => area.draw(&PathElement::new(segment, entry.color.stroke_width(3)))?,
             Stroke::Dashed => area.draw(&DashedPathElement::new(
                 segment,
@@ -412,4 +483,29 @@ pub(crate) fn side_legend(area: &Area<'_>, entries: &[Entry]) -> anyhow::Result<
         y += 32;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tick_labels_are_short() {
+        assert_eq!(tick_label(&40.0), "40");
+        assert_eq!(tick_label(&-20.000000001), "-20");
+        assert_eq!(tick_label(&0.35), "0.35");
+        assert_eq!(tick_label(&9.999999999e-5), "1e-4");
+        assert_eq!(tick_label(&0.0), "0");
+    }
+
+    #[test]
+    fn clipping_cuts_at_the_bounds() {
+        let pts = [(0.0, 0.0), (1.0, 2.0), (2.0, 0.0), (3.0, -2.0), (4.0, 0.5)];
+        let pieces = clip_y(&pts, -1.0, 1.0);
+        assert_eq!(pieces.len(), 3);
+        assert_eq!(pieces[0], vec![(0.0, 0.0), (0.5, 1.0)]);
+        assert_eq!(pieces[1], vec![(1.5, 1.0), (2.0, 0.0), (2.5, -1.0)]);
+        assert!((pieces[2][0].0 - 3.4).abs() < 1e-12 && pieces[2][0].1 == -1.0);
+        assert!(clip_y(&[(0.0, 5.0), (1.0, 6.0)], 0.0, 1.0).is_empty());
+    }
 }

@@ -11,7 +11,7 @@ use plotters::prelude::*;
 
 use super::{
     agent_color, agent_entries, chart, dashed, extent, line, mesh, padded, render, side_legend,
-    split_legend, time_range, titled, Entry, AXES, CONTACT_RED, LINK_GREY, NAVIGATOR,
+    split_legend, time_range, titled, clip_y, Entry, AXES, CONTACT_RED, LINK_GREY, NAVIGATOR,
 };
 use crate::decimate::{minmax_indices, series, MAX_POINTS};
 use crate::run::RunData;
@@ -143,10 +143,28 @@ pub(super) fn distances(run: &RunData, path: &Path) -> anyhow::Result<()> {
     };
     let top = d_max.max(sc.sensing_radius).max(contact) * 1.06;
 
+    // Per-tick minimum over pairs, for the close-up panel.
+    let nearest: Vec<f64> = if n <= MAX_PAIR_AGENTS {
+        (0..len)
+            .map(|k| per_pair.iter().map(|d| d[k]).fold(f64::INFINITY, f64::min))
+            .collect()
+    } else {
+        band.iter().map(|b| b[0]).collect()
+    };
+    let contact_times: Vec<(f64, f64)> = run
+        .events
+        .iter()
+        .filter(|e| e.kind == "contact")
+        .take(MAX_EVENT_MARKERS)
+        .map(|e| (e.t, e.distance.unwrap_or(contact)))
+        .collect();
+
     render(path, |root| {
         let body = titled(root, &title)?;
         let (main, strip) = split_legend(&body);
-        let mut chart = chart(&main, "", tr.clone(), 0.0..top, TIME, "distance d_ij (m)")?;
+        let (_, h) = main.dim_in_pixel();
+        let (upper, lower) = main.split_vertically(h * 63 / 100);
+        let mut chart = chart(&upper, "(a) every pair", tr.clone(), 0.0..top, TIME, "distance d_ij (m)")?;
         let mut entries = Vec::new();
         if n <= MAX_PAIR_AGENTS {
             for (p, d) in per_pair.iter().enumerate() {
@@ -174,16 +192,53 @@ pub(super) fn distances(run: &RunData, path: &Path) -> anyhow::Result<()> {
             entries.push(Entry::solid("median NN distance", RGBColor(90, 150, 200)));
             entries.push(Entry::solid("NN band (min..max)", RGBColor(190, 210, 235)));
         }
-        if let Some(a) = sc.spacing() {
-            dashed(&mut chart, hline(&tr, a), RGBColor(90, 90, 90), 2, None)?;
-            entries.push(Entry::dashed(format!("a = r_in + r_out = {a} m"), RGBColor(90, 90, 90)));
+        let dark = RGBColor(90, 90, 90);
+        let references = |chart: &mut super::Chart<'_, '_>| -> anyhow::Result<()> {
+            if let Some(a) = sc.spacing() {
+                dashed(chart, hline(&tr, a), dark, 2, None)?;
+            }
+            dashed(chart, hline(&tr, sc.sensing_radius), LINK_GREY, 2, None)?;
+            dashed(chart, hline(&tr, contact), CONTACT_RED, 3, None)
+        };
+        references(&mut chart)?;
+
+        // (b) the closest pair at each tick, zoomed onto the contact margin.
+        let d_lo = d_min.map_or(contact, |m| m.0.min(contact));
+        let ceiling = sc.spacing().unwrap_or(sc.sensing_radius).max(contact * 1.2);
+        let (lo, hi) = (d_lo - 0.15 * (ceiling - d_lo), ceiling + 0.35 * (ceiling - d_lo));
+        let mut close = chart_with(&lower, "(b) closest pair min_ij d_ij, near the contact line", tr.clone(), lo.max(0.0)..hi)?;
+        references(&mut close)?;
+        for piece in clip_y(&series(t, &nearest), lo.max(0.0), hi) {
+            line(&mut close, piece, RGBColor(31, 119, 180), 3, None)?;
         }
-        dashed(&mut chart, hline(&tr, sc.sensing_radius), LINK_GREY, 2, None)?;
+        close.draw_series(
+            contact_times
+                .iter()
+                .filter(|(_, d)| (lo..=hi).contains(d))
+                .map(|&(te, d)| Circle::new((te, d), 7, CONTACT_RED.filled())),
+        )?;
+
+        entries.push(Entry::solid("closest pair (b)", RGBColor(31, 119, 180)));
+        if let Some(a) = sc.spacing() {
+            entries.push(Entry::dashed(format!("a = r_in + r_out = {a} m"), dark));
+        }
         entries.push(Entry::dashed(format!("R = {} m", sc.sensing_radius), LINK_GREY));
-        dashed(&mut chart, hline(&tr, contact), CONTACT_RED, 3, None)?;
         entries.push(Entry::dashed(format!("contact 2 r_in = {contact} m"), CONTACT_RED));
+        if !contact_times.is_empty() {
+            entries.push(Entry::marker("contact event", CONTACT_RED));
+        }
         side_legend(&strip, &entries)
     })
+}
+
+/// A time-series panel with the distance axis.
+fn chart_with<'a, 'b>(
+    area: &'a super::Area<'b>,
+    caption: &str,
+    t: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+) -> anyhow::Result<super::Chart<'a, 'b>> {
+    chart(area, caption, t, y, TIME, "distance (m)")
 }
 
 // --------------------------------------------------------------- velocities
@@ -337,13 +392,13 @@ pub(super) fn connectivity(run: &RunData, path: &Path) -> anyhow::Result<()> {
         let panels = main.split_evenly((2, 1));
         let top = rank.iter().copied().fold(n as f64, f64::max) + 0.6;
         let mut c = chart(&panels[0], "(a) Laplacian rank", tr.clone(), -0.3..top, TIME, "rank L")?;
-        dashed(&mut c, hline(&tr, n.saturating_sub(1) as f64), green, 2, None)?;
         for (times, color) in [(&lost, RGBColor(235, 150, 150)), (&regained, RGBColor(150, 210, 150))] {
             for &te in times.iter() {
                 line(&mut c, vec![(te, -0.3), (te, top)], color, 2, None)?;
             }
         }
         line(&mut c, steps(&m.t, &rank), RGBColor(31, 119, 180), 3, None)?;
+        dashed(&mut c, hline(&tr, n.saturating_sub(1) as f64), green, 2, None)?;
 
         let ext = extent(m.lambda2.iter().copied().chain([0.0]));
         let mut c = chart(&panels[1], "(b) algebraic connectivity λ₂", tr.clone(), padded(ext, 0.06), TIME, "λ₂")?;

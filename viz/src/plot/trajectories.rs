@@ -11,6 +11,7 @@ use std::ops::Range;
 use std::path::Path;
 
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::{
     agent_color, builder, dashed, extent, legend, line, mesh, padded, render, titled, Area, AXES,
@@ -92,15 +93,14 @@ fn projection(run: &RunData, area: &Area<'_>, (a, b): (usize, usize), with_legen
     let snapshots = snapshot_indices(len);
 
     // Links of each snapshot under everything else.
-    let mut first_link = true;
+    let mut any_link = false;
     for &k in &snapshots {
         for i in 0..n {
             for j in (i + 1)..n {
                 let (p, q) = (traj.pos(k, i), traj.pos(k, j));
                 if distance(p, q) < sc.sensing_radius {
-                    let label = (with_legend && first_link).then_some("link d < R");
-                    first_link = false;
-                    line(&mut chart, vec![(p[a], p[b]), (q[a], q[b])], LINK_GREY, 2, label)?;
+                    any_link = true;
+                    line(&mut chart, vec![(p[a], p[b]), (q[a], q[b])], LINK_GREY, 2, None)?;
                 }
             }
         }
@@ -122,6 +122,10 @@ fn projection(run: &RunData, area: &Area<'_>, (a, b): (usize, usize), with_legen
             .map(|k| (reference.x[k][a], reference.x[k][b]))
             .collect();
         dashed(&mut chart, points, NAVIGATOR, 2, with_legend.then_some("navigator x_r"))?;
+    }
+    if with_legend && any_link {
+        // An empty series only for the legend, after the paths in its order.
+        line(&mut chart, Vec::new(), LINK_GREY, 2, Some("link d < R"))?;
     }
 
     // Bodies at the snapshots, with ids and the time above each formation.

@@ -1,0 +1,62 @@
+//! Command-line options every process of a run takes, and their start-up
+//! (signals, logging, CPU placement, the scenario).
+
+use anyhow::{anyhow, Context, Result};
+use clap::Args;
+use shared::scenario::Scenario;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use crate::wait::Wait;
+
+#[derive(Args, Debug, Clone)]
+pub struct CommonArgs {
+    /// The scenario file (a resolved one, as `swarm check --resolved` prints, repeats exactly).
+    #[arg(long)]
+    pub scenario: PathBuf,
+    /// The run id shared by every process of this run ([a-z0-9-]).
+    #[arg(long)]
+    pub run_id: String,
+    /// How to wait for samples: block, spin, hybrid or hybrid:<us>. Use the same in every process.
+    #[arg(long, default_value = "block")]
+    pub wait: String,
+    /// Pin this process to these CPUs (e.g. 0, 1 or 0-1).
+    #[arg(long)]
+    pub cpus: Option<String>,
+    /// Seconds to wait for the other processes of the run to appear.
+    #[arg(long, default_value_t = 60.0)]
+    pub start_timeout: f64,
+    /// Log level (overrides RUST_LOG), e.g. info, debug.
+    #[arg(long)]
+    pub log_level: Option<String>,
+    /// Log file (default: stderr).
+    #[arg(long)]
+    pub log_file: Option<PathBuf>,
+}
+
+/// What a process needs from its common options.
+pub struct Common {
+    pub scenario: Scenario,
+    pub run_id: String,
+    pub wait: Wait,
+    pub start_timeout: Duration,
+}
+
+impl CommonArgs {
+    /// Install signal handlers, logging and placement; load the scenario.
+    pub fn start(&self, default_log: Option<PathBuf>) -> Result<Common> {
+        crate::signals::install();
+        crate::node::quiet_iceoryx();
+        crate::node::check_run_id(&self.run_id)?;
+        let text = std::fs::read_to_string(&self.scenario).with_context(|| format!("reading scenario {}", self.scenario.display()))?;
+        let scenario = Scenario::parse(&text, &[]).map_err(|e| anyhow!("scenario {}: {e}", self.scenario.display()))?;
+        let wait: Wait = self.wait.parse()?;
+        anyhow::ensure!(self.start_timeout.is_finite() && self.start_timeout > 0.0, "--start-timeout must be > 0");
+        let log = self.log_file.clone().or(default_log);
+        crate::logging::init(log.as_deref(), self.log_level.as_deref())?;
+        if let Some(c) = &self.cpus {
+            crate::time::pin(&crate::time::parse_cpus(c)?)?;
+        }
+        Ok(Common { scenario, run_id: self.run_id.clone(), wait, start_timeout: Duration::from_secs_f64(self.start_timeout) })
+    }
+}

@@ -1,0 +1,54 @@
+//! The per-run iceoryx2 config: every file of run `<id>` starts with
+//! `iox2_swarm_<id>_`, so runs never meet and a crashed run's files are known by name.
+
+use anyhow::{anyhow, bail, Context, Result};
+use iceoryx2::prelude::*;
+
+/// The file-name prefix of every iceoryx2 file of the swarm's runs.
+pub const SWARM_PREFIX: &str = "iox2_swarm_";
+
+/// A run id: 1-40 characters of `[a-z0-9-]` (no `_`, which ends it in file names).
+pub fn check_run_id(id: &str) -> Result<()> {
+    if id.is_empty() || id.len() > 40 || !id.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-') {
+        bail!("run id `{id}` must be 1-40 characters of a-z, 0-9 and -");
+    }
+    Ok(())
+}
+
+/// A fresh run id from the pid and the clock.
+pub fn new_run_id() -> String {
+    let ns = crate::time::mono_ns();
+    format!("r{}-{:x}", std::process::id(), ns & 0xffff_ffff)
+}
+
+/// The file prefix of run `id`.
+pub fn run_prefix(id: &str) -> String {
+    format!("{SWARM_PREFIX}{id}_")
+}
+
+/// The iceoryx2 config of run `id` (defaults otherwise; no config file is read).
+pub fn run_config(id: &str) -> Result<Config> {
+    check_run_id(id)?;
+    let mut c = Config::default();
+    let prefix = run_prefix(id);
+    c.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| anyhow!("run prefix {prefix}: {e:?}"))?;
+    Ok(c)
+}
+
+/// Quiet iceoryx2's own logger: its warnings on expected retries are noise.
+pub fn quiet_iceoryx() {
+    set_log_level(LogLevel::Error);
+}
+
+/// A node of run `id`. Signals are ours to handle (see [`crate::signals`]).
+pub fn create_node(id: &str, name: &str) -> Result<Node<crate::Ipc>> {
+    let cfg = run_config(id)?;
+    let node_name = NodeName::new(name).map_err(|e| anyhow!("node name {name}: {e:?}"))?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .config(&cfg)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<crate::Ipc>()
+        .map_err(|e| anyhow!("{e:?}"))
+        .with_context(|| format!("creating iceoryx2 node `{name}` of run {id}"))
+}

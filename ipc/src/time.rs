@@ -1,0 +1,45 @@
+//! Clocks, absolute sleeps and CPU placement.
+
+use anyhow::{Context, Result};
+use nix::sys::time::TimeSpec;
+use nix::time::{clock_gettime, clock_nanosleep, ClockId, ClockNanosleepFlags};
+
+/// CLOCK_MONOTONIC in nanoseconds: comparable across the processes of a machine.
+pub fn mono_ns() -> u64 {
+    let t = clock_gettime(ClockId::CLOCK_MONOTONIC).unwrap_or(TimeSpec::new(0, 0));
+    t.tv_sec() as u64 * 1_000_000_000 + t.tv_nsec() as u64
+}
+
+/// Sleep until the monotonic time `ns` (absolute: no drift).
+pub fn sleep_until_ns(ns: u64) {
+    let ts = TimeSpec::new((ns / 1_000_000_000) as i64, (ns % 1_000_000_000) as i64);
+    while let Err(nix::errno::Errno::EINTR) = clock_nanosleep(ClockId::CLOCK_MONOTONIC, ClockNanosleepFlags::TIMER_ABSTIME, &ts) {
+        if crate::signals::stop_requested() {
+            return;
+        }
+    }
+}
+
+/// Parse a CPU list such as `0`, `1`, `0,1` or `0-1`.
+pub fn parse_cpus(s: &str) -> Result<Vec<usize>> {
+    let mut out = Vec::new();
+    for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        if let Some((a, b)) = part.split_once('-') {
+            let (a, b): (usize, usize) = (a.parse().context("cpu list")?, b.parse().context("cpu list")?);
+            out.extend(a..=b);
+        } else {
+            out.push(part.parse().with_context(|| format!("cpu list `{s}`"))?);
+        }
+    }
+    anyhow::ensure!(!out.is_empty(), "empty cpu list `{s}`");
+    Ok(out)
+}
+
+/// Pin the calling process to `cpus`.
+pub fn pin(cpus: &[usize]) -> Result<()> {
+    let mut set = nix::sched::CpuSet::new();
+    for &c in cpus {
+        set.set(c).with_context(|| format!("cpu {c}"))?;
+    }
+    nix::sched::sched_setaffinity(nix::unistd::Pid::from_raw(0), &set).with_context(|| format!("pinning to cpus {cpus:?}"))
+}
