@@ -29,6 +29,56 @@ pub enum Command {
     Sim(SimArgs),
     /// Run many independent velocity draws in parallel: the contact rate and the d_min distribution.
     Sweep(SweepArgs),
+    /// Run the multi-process swarm: world, navigator and one process per agent over iceoryx2.
+    Run(RunArgs),
+    /// Remove shared-memory resources left by runs that crashed or were killed.
+    Clean(CleanArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// lockstep: the world waits for every command (deterministic, equals `swarm sim`);
+    /// realtime: the world ticks on the wall clock at 1/dt and holds missed commands.
+    #[arg(long, default_value = "lockstep")]
+    pub mode: String,
+    /// Output folder (default: a new folder under runs/).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// How processes wait for samples: block (sleep on an event), spin (poll and yield),
+    /// hybrid (spin 50 us, then block) or hybrid:<us>.
+    #[arg(long, default_value = "block")]
+    pub wait: String,
+    /// CPU placement: default (the kernel decides), split (world and navigator on CPU 0,
+    /// agents on the others), one-core (everything on CPU 0).
+    #[arg(long, default_value = "default")]
+    pub placement: String,
+    /// When an agent process dies during the run: stop (the run ends, exit 1) or restart it.
+    #[arg(long, default_value = "stop")]
+    pub on_agent_exit: String,
+    /// Realtime: seconds without a valid command before an agent gets the braking failsafe (0: off).
+    #[arg(long, default_value_t = 1.0)]
+    pub watchdog: f64,
+    /// Seconds the processes wait for each other at start.
+    #[arg(long, default_value_t = 60.0)]
+    pub start_timeout: f64,
+    /// Log level of every process (else RUST_LOG, else info); logs go to <out>/logs/.
+    #[arg(long)]
+    pub log_level: Option<String>,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Test only: make agent ID sleep US microseconds before each command (ID:US, repeatable).
+    #[arg(long, value_name = "ID:US", hide = true)]
+    pub agent_delay: Vec<String>,
+}
+
+#[derive(Args, Debug)]
+pub struct CleanArgs {
+    /// Also remove resources of runs with no live process that are younger than 30 s.
+    #[arg(long)]
+    pub now: bool,
 }
 
 /// Which scenario, and changes to it.

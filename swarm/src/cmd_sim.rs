@@ -2,7 +2,8 @@
 
 use crate::cli::{CheckArgs, SimArgs};
 use crate::progress::Progress;
-use crate::{exit, load, signals, CmdResult, Failure};
+use crate::{exit, load, CmdResult, Failure};
+use transport::signals;
 use anyhow::anyhow;
 use shared::events::Event;
 use shared::record::{RunSink, TickRecord};

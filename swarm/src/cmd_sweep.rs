@@ -3,7 +3,8 @@
 
 use crate::cli::SweepArgs;
 use crate::progress::Progress;
-use crate::{exit, load, signals, CmdResult, Failure};
+use crate::{exit, load, CmdResult, Failure};
+use transport::signals;
 use anyhow::{anyhow, Context};
 use serde::Serialize;
 use shared::record::NullSink;

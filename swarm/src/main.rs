@@ -1,11 +1,13 @@
 //! `swarm`: the launcher and the user's front door (sim, sweep, run, bench, soak, ...).
 
 mod cli;
+mod cmd_clean;
+mod cmd_run;
+mod launch;
 mod cmd_sim;
 mod cmd_sweep;
 mod load;
 mod progress;
-mod signals;
 
 use clap::Parser;
 use std::process::ExitCode;
@@ -50,6 +52,8 @@ fn main() -> ExitCode {
         cli::Command::Check(a) => cmd_sim::check(&a),
         cli::Command::Sim(a) => cmd_sim::sim(&a),
         cli::Command::Sweep(a) => cmd_sweep::sweep(&a),
+        cli::Command::Run(a) => cmd_run::run(&a),
+        cli::Command::Clean(a) => cmd_clean::clean(a.now),
     };
     match result {
         Ok(code) => ExitCode::from(code),

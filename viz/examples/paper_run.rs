@@ -9,6 +9,9 @@
 //!
 //! `cargo run --release --example paper_run -- OUT_DIR [SECONDS] [hexagon]`
 
+// Index loops mirror the paper's sums over i and j.
+#![allow(clippy::needless_range_loop)]
+
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -43,7 +46,9 @@ fn phi(s: f64) -> f64 {
 
 fn psi(s: f64) -> f64 {
     let s = s.clamp(C + MARGIN, R);
-    -K * ((s * s - A * A) / 2.0 + (C - A - R) * (s - A) + (C - A) * (C - R) * ((s - C) / (A - C)).ln())
+    -K * ((s * s - A * A) / 2.0
+        + (C - A - R) * (s - A)
+        + (C - A) * (C - R) * ((s - C) / (A - C)).ln())
 }
 
 type V = [f64; 3];
@@ -66,7 +71,10 @@ fn reference(t: f64) -> (V, V, V) {
 fn eigenvalues(mut m: Vec<Vec<f64>>) -> Vec<f64> {
     let n = m.len();
     for _ in 0..100 {
-        let off: f64 = (0..n).flat_map(|i| (0..n).filter(move |&j| j != i).map(move |j| (i, j))).map(|(i, j)| m[i][j] * m[i][j]).sum();
+        let off: f64 = (0..n)
+            .flat_map(|i| (0..n).filter(move |&j| j != i).map(move |j| (i, j)))
+            .map(|(i, j)| m[i][j] * m[i][j])
+            .sum();
         if off < 1e-22 {
             break;
         }
@@ -109,23 +117,44 @@ fn main() -> anyhow::Result<()> {
 
     let s3 = 3f64.sqrt();
     let offsets: Vec<V> = if hexagon {
-        (0..6).map(|i| {
-            let a = std::f64::consts::PI * i as f64 / 3.0;
-            [A * a.cos(), A * a.sin(), 0.0]
-        }).collect()
+        (0..6)
+            .map(|i| {
+                let a = std::f64::consts::PI * i as f64 / 3.0;
+                [A * a.cos(), A * a.sin(), 0.0]
+            })
+            .collect()
     } else {
-        vec![[0.0, 0.0, 0.0], [A, 0.0, 0.0], [2.0 * A, 0.0, 0.0], [A / 2.0, A * s3 / 2.0, 0.0], [1.5 * A, A * s3 / 2.0, 0.0], [A, A * s3, 0.0]]
+        vec![
+            [0.0, 0.0, 0.0],
+            [A, 0.0, 0.0],
+            [2.0 * A, 0.0, 0.0],
+            [A / 2.0, A * s3 / 2.0, 0.0],
+            [1.5 * A, A * s3 / 2.0, 0.0],
+            [A, A * s3, 0.0],
+        ]
     };
-    let mut x: Vec<V> = vec![[5.0, -15.0, 0.0], [8.0, -8.0, 0.0], [13.0, 10.0, 0.0], [3.0, 8.0, 0.0], [10.0, 20.0, 0.0], [7.0, 26.0, 0.0]];
+    let mut x: Vec<V> = vec![
+        [5.0, -15.0, 0.0],
+        [8.0, -8.0, 0.0],
+        [13.0, 10.0, 0.0],
+        [3.0, 8.0, 0.0],
+        [10.0, 20.0, 0.0],
+        [7.0, 26.0, 0.0],
+    ];
     let mut seed: u64 = 0x5eed;
     let mut rand = || {
-        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (seed >> 11) as f64 / (1u64 << 53) as f64 * 4.0 - 2.0
     };
     let mut v: Vec<V> = (0..6).map(|_| [rand(), rand(), 0.0]).collect();
     let n = x.len();
 
-    let offsets_toml: Vec<String> = offsets.iter().map(|o| format!("[{:?}, {:?}]", o[0], o[1])).collect();
+    let offsets_toml: Vec<String> = offsets
+        .iter()
+        .map(|o| format!("[{:?}, {:?}]", o[0], o[1]))
+        .collect();
     std::fs::write(
         dir.join("scenario.toml"),
         format!(
@@ -174,9 +203,12 @@ fn main() -> anyhow::Result<()> {
                 let d = norm(rel);
                 for a in 0..3 {
                     u[i][a] += -adj[i][j] * phi(d) * rel[a] / d; // eq. (14)
-                    u[i][a] += -adj[i][j] * (e[i][a] - e[j][a]) - adj[i][j] * (v[i][a] - v[j][a]); // eq. (17)
+                    u[i][a] += -adj[i][j] * (e[i][a] - e[j][a]) - adj[i][j] * (v[i][a] - v[j][a]);
+                    // eq. (17)
                 }
-                energy += 0.5 * (adj[i][j] * psi(norm(rel)) + 0.5 * adj[i][j] * norm(sub(e[i], e[j])).powi(2));
+                energy += 0.5
+                    * (adj[i][j] * psi(norm(rel))
+                        + 0.5 * adj[i][j] * norm(sub(e[i], e[j])).powi(2));
             }
             for a in 0..3 {
                 u[i][a] += -(e[i][a] - xr[a]) - (v[i][a] - vr[a]) + fr[a]; // eq. (18)
@@ -184,21 +216,43 @@ fn main() -> anyhow::Result<()> {
             energy += 0.5 * (norm(sub(v[i], vr)).powi(2) + norm(sub(e[i], xr)).powi(2));
         }
         let lap: Vec<Vec<f64>> = (0..n)
-            .map(|i| (0..n).map(|j| if i == j { adj[i].iter().sum() } else { -adj[i][j] }).collect())
+            .map(|i| {
+                (0..n)
+                    .map(|j| {
+                        if i == j {
+                            adj[i].iter().sum()
+                        } else {
+                            -adj[i][j]
+                        }
+                    })
+                    .collect()
+            })
             .collect();
         let ev = eigenvalues(lap);
         let rank = ev.iter().filter(|&&l| l > 1e-9).count();
         if (rank == n - 1) != connected {
             connected = rank == n - 1;
-            let kind = if connected { "connectivity_regained" } else { "connectivity_lost" };
+            let kind = if connected {
+                "connectivity_regained"
+            } else {
+                "connectivity_lost"
+            };
             writeln!(events, "{{\"kind\":\"{kind}\",\"tick\":{k},\"t\":{t}}}")?;
         }
         let ve = (0..n).map(|i| norm(sub(v[i], vr))).fold(0.0, f64::max);
         let fe = (0..n).map(|i| norm(sub(e[i], xr))).fold(0.0, f64::max);
         for i in 0..n {
-            writeln!(traj, "{k},{t},{i},{},{},{},{},{},{},{},{},{}", x[i][0], x[i][1], x[i][2], v[i][0], v[i][1], v[i][2], u[i][0], u[i][1], u[i][2])?;
+            writeln!(
+                traj,
+                "{k},{t},{i},{},{},{},{},{},{},{},{},{}",
+                x[i][0], x[i][1], x[i][2], v[i][0], v[i][1], v[i][2], u[i][0], u[i][1], u[i][2]
+            )?;
         }
-        writeln!(refs, "{k},{t},{},{},{},{},{},{},{},{},{}", xr[0], xr[1], xr[2], vr[0], vr[1], vr[2], fr[0], fr[1], fr[2])?;
+        writeln!(
+            refs,
+            "{k},{t},{},{},{},{},{},{},{},{},{}",
+            xr[0], xr[1], xr[2], vr[0], vr[1], vr[2], fr[0], fr[1], fr[2]
+        )?;
         writeln!(mets, "{k},{t},{d_min},{rank},{},{ve},{fe},{energy}", ev[1])?;
         for i in 0..n {
             for a in 0..3 {

@@ -157,7 +157,14 @@ fn scene_entity() -> Value {
             "head_diameter": number("Diameter of the arrow head"),
             "color": color("Color of the arrow"),
         }),
-        &["pose", "shaft_length", "shaft_diameter", "head_length", "head_diameter", "color"],
+        &[
+            "pose",
+            "shaft_length",
+            "shaft_diameter",
+            "head_length",
+            "head_diameter",
+            "color",
+        ],
     );
     let cube = object(
         "foxglove.CubePrimitive",
@@ -213,7 +220,16 @@ fn scene_entity() -> Value {
             "colors": array(color("A color in RGBA format"), "Per-point colors (if non-empty, must have the same length as `points`)."),
             "indices": indices(),
         }),
-        &["type", "pose", "thickness", "scale_invariant", "points", "color", "colors", "indices"],
+        &[
+            "type",
+            "pose",
+            "thickness",
+            "scale_invariant",
+            "points",
+            "color",
+            "colors",
+            "indices",
+        ],
     );
     let triangles = object(
         "foxglove.TriangleListPrimitive",
@@ -238,7 +254,14 @@ fn scene_entity() -> Value {
             "color": color("Color of the text"),
             "text": string("Text"),
         }),
-        &["pose", "billboard", "font_size", "scale_invariant", "color", "text"],
+        &[
+            "pose",
+            "billboard",
+            "font_size",
+            "scale_invariant",
+            "color",
+            "text",
+        ],
     );
     let model = object(
         "foxglove.ModelPrimitive",
@@ -252,7 +275,15 @@ fn scene_entity() -> Value {
             "media_type": string("Media type of embedded model (e.g. `model/gltf-binary`). Required if `data` is provided instead of `url`. Overrides the inferred media type if `url` is provided."),
             "data": { "type": "string", "contentEncoding": "base64", "description": "Embedded model. One of `url` or `data` should be non-empty. If `data` is non-empty, `media_type` must be set to indicate the type of the data." },
         }),
-        &["pose", "scale", "color", "override_color", "url", "media_type", "data"],
+        &[
+            "pose",
+            "scale",
+            "color",
+            "override_color",
+            "url",
+            "media_type",
+            "data",
+        ],
     );
     let key_value = object(
         "foxglove.KeyValuePair",
@@ -315,7 +346,8 @@ pub fn scene_update_schema() -> Value {
         }),
         &["deletions", "entities"],
     );
-    schema["$comment"] = json!("Same structure as Foxglove's published foxglove.SceneUpdate JSON schema");
+    schema["$comment"] =
+        json!("Same structure as Foxglove's published foxglove.SceneUpdate JSON schema");
     schema
 }
 
@@ -378,8 +410,14 @@ pub fn metrics_schema() -> Value {
             "energy": nullable("Energy E of eq. (19)"),
         }),
         &[
-            "tick", "t", "min_distance", "laplacian_rank", "lambda2", "max_velocity_error",
-            "max_formation_error", "energy",
+            "tick",
+            "t",
+            "min_distance",
+            "laplacian_rank",
+            "lambda2",
+            "max_velocity_error",
+            "max_formation_error",
+            "energy",
         ],
     )
 }

@@ -7,14 +7,17 @@
 //! | topic | schema | rate |
 //! | --- | --- | --- |
 //! | `/swarm/scene` | `foxglove.SceneUpdate` | every recorded tick, thinned to at most [`SCENE_MAX_HZ`] |
-//! | `/agents/<id>/pose` | `foxglove.PoseInFrame` | every recorded tick |
-//! | `/agents/<id>/command` | `swarm.AgentCommand` | every recorded tick |
+//! | `/agents/<id>/pose` | `foxglove.PoseInFrame` | the scene's ticks |
+//! | `/agents/<id>/command` | `swarm.AgentCommand` | the scene's ticks |
 //! | `/navigator/pose` | `foxglove.PoseInFrame` | every reference row |
 //! | `/metrics` | `swarm.Metrics` | every metrics row |
 //! | `/events` | `swarm.Event` | every event |
 //!
-//! Chunks are zstd-compressed, so the full-rate pose and command topics stay
-//! small. The scenario text is stored as the metadata record `scenario`.
+//! The per-agent topics share the scene's ticks, so a log of many agents
+//! stays small and every scene frame has matching poses; navigator and
+//! metrics keep every recorded row. Agent and navigator poses point +x along
+//! the velocity. Chunks are zstd-compressed. The scenario text is stored as
+//! the metadata record `scenario`.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -24,7 +27,8 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions, Writer};
-use serde_json::{json, Value};
+use serde::Serialize;
+use serde_json::Value;
 
 use crate::foxglove;
 use crate::run::{read_run, RunData};
@@ -66,6 +70,7 @@ pub fn write_mcap(dir: &Path) -> anyhow::Result<PathBuf> {
 /// Writes the log of an already parsed run to `path` (via a temporary file
 /// next to it, renamed at the end, so a reader never sees half a log).
 pub fn write_mcap_data(run: &RunData, path: &Path) -> anyhow::Result<()> {
+    run.check()?;
     let tmp = path.with_extension("mcap.partial");
     let context = || format!("writing {}", path.display());
     let file = File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
@@ -78,12 +83,13 @@ pub fn write_mcap_data(run: &RunData, path: &Path) -> anyhow::Result<()> {
     log.write_all(run).with_context(context)?;
     log.writer.finish().with_context(context)?;
     drop(log);
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
+    std::fs::rename(&tmp, path)
+        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
     Ok(())
 }
 
-/// Recorded tick indices that get a scene update: at most [`SCENE_MAX_HZ`],
-/// first and last included.
+/// Recorded tick indices that get a scene update and agent poses and
+/// commands: at most [`SCENE_MAX_HZ`], first and last included.
 pub fn scene_indices(t: &[f64]) -> Vec<usize> {
     let len = t.len();
     if len == 0 {
@@ -113,6 +119,7 @@ struct Channel {
 
 struct Log {
     writer: Writer<BufWriter<File>>,
+    buf: Vec<u8>,
     scene: Channel,
     navigator: Channel,
     metrics: Channel,
@@ -165,6 +172,7 @@ impl Log {
         })?;
         Ok(Self {
             writer,
+            buf: Vec::with_capacity(4096),
             scene,
             navigator,
             metrics,
@@ -198,8 +206,8 @@ impl Log {
             if next_scene.peek() == Some(&&k) {
                 next_scene.next();
                 self.scene(run, k)?;
+                self.agents(run, k)?;
             }
-            self.agents(run, k)?;
         }
         for r in r..reference.ticks.len() {
             self.navigator_pose(run, r)?;
@@ -213,17 +221,27 @@ impl Log {
         Ok(())
     }
 
-    fn write(writer: &mut Writer<BufWriter<File>>, channel: &mut Channel, t: f64, message: &Value) -> anyhow::Result<()> {
-        let data = serde_json::to_vec(message)?;
+    /// Serialises `message` into the reused buffer and writes it at time `t`.
+    fn write<M: Serialize>(&mut self, which: Which, t: f64, message: &M) -> anyhow::Result<()> {
+        self.buf.clear();
+        serde_json::to_writer(&mut self.buf, message)?;
+        let channel = match which {
+            Which::Scene => &mut self.scene,
+            Which::Navigator => &mut self.navigator,
+            Which::Metrics => &mut self.metrics,
+            Which::Events => &mut self.events,
+            Which::Pose(i) => &mut self.poses[i],
+            Which::Command(i) => &mut self.commands[i],
+        };
         let time = nanos(t);
-        writer.write_to_known_channel(
+        self.writer.write_to_known_channel(
             &MessageHeader {
                 channel_id: channel.id,
                 sequence: channel.sequence,
                 log_time: time,
                 publish_time: time,
             },
-            &data,
+            &self.buf,
         )?;
         channel.sequence = channel.sequence.wrapping_add(1);
         Ok(())
@@ -232,48 +250,46 @@ impl Log {
     fn navigator_pose(&mut self, run: &RunData, r: usize) -> anyhow::Result<()> {
         let reference = &run.reference;
         let t = reference.t[r];
-        let message = pose_in_frame(t, reference.x[r], reference.v[r]);
-        Self::write(&mut self.writer, &mut self.navigator, t, &message)
+        let message = PoseInFrame::new(t, reference.x[r], heading(reference.v[r]));
+        self.write(Which::Navigator, t, &message)
     }
 
     fn metrics_row(&mut self, run: &RunData, m: usize) -> anyhow::Result<()> {
         let metrics = &run.metrics;
-        let t = metrics.t[m];
         // serde_json writes non-finite floats as null, as the schema says.
-        let message = json!({
-            "tick": metrics.ticks[m],
-            "t": t,
-            "min_distance": metrics.min_distance[m],
-            "laplacian_rank": metrics.laplacian_rank[m],
-            "lambda2": metrics.lambda2[m],
-            "max_velocity_error": metrics.max_velocity_error[m],
-            "max_formation_error": metrics.max_formation_error[m],
-            "energy": metrics.energy[m],
-        });
-        Self::write(&mut self.writer, &mut self.metrics, t, &message)
+        let message = MetricsMessage {
+            tick: metrics.ticks[m],
+            t: metrics.t[m],
+            min_distance: metrics.min_distance[m],
+            laplacian_rank: metrics.laplacian_rank[m],
+            lambda2: metrics.lambda2[m],
+            max_velocity_error: metrics.max_velocity_error[m],
+            max_formation_error: metrics.max_formation_error[m],
+            energy: metrics.energy[m],
+        };
+        self.write(Which::Metrics, metrics.t[m], &message)
     }
 
     fn event(&mut self, run: &RunData, e: usize) -> anyhow::Result<()> {
         let event = &run.events[e];
-        let message = Value::Object(event.json.clone());
-        Self::write(&mut self.writer, &mut self.events, event.t, &message)
+        self.write(Which::Events, event.t, &event.json)
     }
 
     fn agents(&mut self, run: &RunData, k: usize) -> anyhow::Result<()> {
         let traj = &run.trajectory;
         let t = traj.t[k];
         for i in 0..traj.agents {
-            let message = pose_in_frame(t, traj.pos(k, i), traj.vel(k, i));
-            Self::write(&mut self.writer, &mut self.poses[i], t, &message)?;
+            let message = PoseInFrame::new(t, traj.pos(k, i), heading(traj.vel(k, i)));
+            self.write(Which::Pose(i), t, &message)?;
             let u = traj.control(k, i);
-            let message = json!({
-                "tick": traj.ticks[k],
-                "t": t,
-                "agent": i,
-                "u": vec3(u),
-                "norm": (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt(),
-            });
-            Self::write(&mut self.writer, &mut self.commands[i], t, &message)?;
+            let message = Command {
+                tick: traj.ticks[k],
+                t,
+                agent: i,
+                u: u.into(),
+                norm: (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt(),
+            };
+            self.write(Which::Command(i), t, &message)?;
         }
         Ok(())
     }
@@ -281,130 +297,332 @@ impl Log {
     fn scene(&mut self, run: &RunData, k: usize) -> anyhow::Result<()> {
         let traj = &run.trajectory;
         let sc = &run.scenario;
-        let (n, t) = (traj.agents, traj.t[k]);
+        let (n, t, tick) = (traj.agents, traj.t[k], traj.ticks[k]);
         let diameter = 2.0 * sc.body_radius;
-        let positions: Vec<[f64; 3]> = (0..n).map(|i| traj.pos(k, i)).collect();
         // The scene is for the eye: millimetres keep it small; the pose topics stay exact.
         let mm = |p: [f64; 3]| p.map(|c| (c * 1000.0).round() / 1000.0);
+        let positions: Vec<[f64; 3]> = (0..n).map(|i| mm(traj.pos(k, i))).collect();
 
         let mut in_contact = vec![false; n];
         let mut links = Vec::new();
         for i in 0..n {
             for j in (i + 1)..n {
-                let d = dist(positions[i], positions[j]);
+                let d = dist(traj.pos(k, i), traj.pos(k, j));
                 if d <= sc.contact_distance() {
                     in_contact[i] = true;
                     in_contact[j] = true;
                 }
                 if d < sc.sensing_radius {
-                    links.push(point(mm(positions[i])));
-                    links.push(point(mm(positions[j])));
+                    links.push(positions[i].into());
+                    links.push(positions[j].into());
                 }
             }
         }
-        let spheres: Vec<Value> = positions
+        let spheres = positions
             .iter()
             .enumerate()
-            .map(|(i, &p)| {
-                let c = if in_contact[i] { [0.84, 0.15, 0.16, 1.0] } else { agent_rgba(i) };
-                json!({ "pose": pose(mm(p), IDENTITY), "size": vec3([diameter; 3]), "color": rgba(c) })
+            .map(|(i, &p)| Sphere {
+                pose: Pose::at(p),
+                size: [diameter; 3].into(),
+                color: if in_contact[i] {
+                    CONTACT
+                } else {
+                    agent_rgba(i)
+                },
             })
             .collect();
-        let texts: Vec<Value> = positions
+        let texts = positions
             .iter()
             .enumerate()
-            .map(|(i, &p)| {
-                let above = mm([p[0], p[1], p[2] + sc.body_radius + 1.0]);
-                json!({
-                    "pose": pose(above, IDENTITY),
-                    "billboard": true,
-                    "font_size": 14.0,
-                    "scale_invariant": true,
-                    "color": rgba([0.1, 0.1, 0.1, 1.0]),
-                    "text": i.to_string(),
-                })
+            .map(|(i, &p)| Text {
+                pose: Pose::at(mm([p[0], p[1], p[2] + sc.body_radius + 1.0])),
+                billboard: true,
+                font_size: 14.0,
+                scale_invariant: true,
+                color: Color::rgba(0.1, 0.1, 0.1, 1.0),
+                text: i.to_string(),
             })
             .collect();
         let lines = if links.is_empty() {
             Vec::new()
         } else {
-            vec![json!({
-                "type": 2,
-                "pose": pose([0.0; 3], IDENTITY),
-                "thickness": 2.0,
-                "scale_invariant": true,
-                "points": links,
-                "color": rgba([0.55, 0.55, 0.55, 0.9]),
-                "colors": [],
-                "indices": [],
-            })]
+            vec![Line {
+                kind: LINE_LIST,
+                pose: Pose::at([0.0; 3]),
+                thickness: 2.0,
+                scale_invariant: true,
+                points: links,
+                color: Color::rgba(0.55, 0.55, 0.55, 0.9),
+                colors: [],
+                indices: [],
+            }]
         };
-        let mut entities = vec![entity(t, "agents", traj.ticks[k], spheres, lines, texts)];
-        if let Ok(r) = run.reference.ticks.binary_search(&traj.ticks[k]) {
-            let navigator = json!({
-                "pose": pose(mm(run.reference.x[r]), IDENTITY),
-                "size": vec3([sc.body_radius; 3]),
-                "color": rgba([0.0, 0.0, 0.0, 0.85]),
-            });
-            entities.push(entity(t, "navigator", traj.ticks[k], vec![navigator], Vec::new(), Vec::new()));
+        let mut entities = vec![Entity::new(t, "agents", tick, spheres, lines, texts)];
+        if let Ok(r) = run.reference.ticks.binary_search(&tick) {
+            let navigator = Sphere {
+                pose: Pose::at(mm(run.reference.x[r])),
+                size: [sc.body_radius; 3].into(),
+                color: Color::rgba(0.0, 0.0, 0.0, 0.85),
+            };
+            entities.push(Entity::new(
+                t,
+                "navigator",
+                tick,
+                vec![navigator],
+                Vec::new(),
+                Vec::new(),
+            ));
         }
-        let message = json!({ "deletions": [], "entities": entities });
-        Self::write(&mut self.writer, &mut self.scene, t, &message)
+        self.write(
+            Which::Scene,
+            t,
+            &SceneUpdate {
+                deletions: [],
+                entities,
+            },
+        )
     }
 }
 
+/// Which channel a message goes to.
+#[derive(Clone, Copy)]
+enum Which {
+    Scene,
+    Navigator,
+    Metrics,
+    Events,
+    Pose(usize),
+    Command(usize),
+}
+
+// ------------------------------------------------------------ message types
+// Field names and nesting follow the schemas in `crate::foxglove`.
+
 const IDENTITY: [f64; 4] = [0.0, 0.0, 0.0, 1.0];
+const LINE_LIST: u8 = 2;
+const CONTACT: Color = Color::rgba(0.84, 0.15, 0.16, 1.0);
 
 /// `t` (s) in nanoseconds; negative times clamp to 0.
 fn nanos(t: f64) -> u64 {
     (t * 1e9).round().max(0.0) as u64
 }
 
-fn timestamp(t: f64) -> Value {
-    let ns = nanos(t);
-    json!({ "sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000 })
+#[derive(Serialize)]
+struct Time {
+    sec: u64,
+    nsec: u64,
 }
 
-fn vec3(v: [f64; 3]) -> Value {
-    json!({ "x": v[0], "y": v[1], "z": v[2] })
+impl Time {
+    fn at(t: f64) -> Self {
+        let ns = nanos(t);
+        Self {
+            sec: ns / 1_000_000_000,
+            nsec: ns % 1_000_000_000,
+        }
+    }
 }
 
-fn point(v: [f64; 3]) -> Value {
-    vec3(v)
+#[derive(Serialize)]
+struct Vector3 {
+    x: f64,
+    y: f64,
+    z: f64,
 }
 
-fn rgba(c: [f64; 4]) -> Value {
-    json!({ "r": c[0], "g": c[1], "b": c[2], "a": c[3] })
+impl From<[f64; 3]> for Vector3 {
+    fn from(v: [f64; 3]) -> Self {
+        Self {
+            x: v[0],
+            y: v[1],
+            z: v[2],
+        }
+    }
 }
 
-fn pose(p: [f64; 3], q: [f64; 4]) -> Value {
-    json!({
-        "position": vec3(p),
-        "orientation": { "x": q[0], "y": q[1], "z": q[2], "w": q[3] },
-    })
+#[derive(Serialize)]
+struct Quaternion {
+    x: f64,
+    y: f64,
+    z: f64,
+    w: f64,
 }
 
-fn pose_in_frame(t: f64, p: [f64; 3], v: [f64; 3]) -> Value {
-    json!({ "timestamp": timestamp(t), "frame_id": FRAME, "pose": pose(p, heading(v)) })
+#[derive(Serialize)]
+struct Pose {
+    position: Vector3,
+    orientation: Quaternion,
 }
 
-fn entity(t: f64, id: &str, tick: u64, spheres: Vec<Value>, lines: Vec<Value>, texts: Vec<Value>) -> Value {
-    json!({
-        "timestamp": timestamp(t),
-        "frame_id": FRAME,
-        "id": id,
-        "lifetime": { "sec": 0, "nsec": 0 },
-        "frame_locked": false,
-        "metadata": [{ "key": "tick", "value": tick.to_string() }],
-        "arrows": [],
-        "cubes": [],
-        "spheres": spheres,
-        "cylinders": [],
-        "lines": lines,
-        "triangles": [],
-        "texts": texts,
-        "models": [],
-    })
+impl Pose {
+    fn new(p: [f64; 3], q: [f64; 4]) -> Self {
+        Self {
+            position: p.into(),
+            orientation: Quaternion {
+                x: q[0],
+                y: q[1],
+                z: q[2],
+                w: q[3],
+            },
+        }
+    }
+
+    fn at(p: [f64; 3]) -> Self {
+        Self::new(p, IDENTITY)
+    }
+}
+
+#[derive(Serialize)]
+struct PoseInFrame {
+    timestamp: Time,
+    frame_id: &'static str,
+    pose: Pose,
+}
+
+impl PoseInFrame {
+    fn new(t: f64, p: [f64; 3], q: [f64; 4]) -> Self {
+        Self {
+            timestamp: Time::at(t),
+            frame_id: FRAME,
+            pose: Pose::new(p, q),
+        }
+    }
+}
+
+#[derive(Serialize, Clone, Copy)]
+struct Color {
+    r: f64,
+    g: f64,
+    b: f64,
+    a: f64,
+}
+
+impl Color {
+    const fn rgba(r: f64, g: f64, b: f64, a: f64) -> Self {
+        Self { r, g, b, a }
+    }
+}
+
+#[derive(Serialize)]
+struct Sphere {
+    pose: Pose,
+    size: Vector3,
+    color: Color,
+}
+
+#[derive(Serialize)]
+struct Line {
+    #[serde(rename = "type")]
+    kind: u8,
+    pose: Pose,
+    thickness: f64,
+    scale_invariant: bool,
+    points: Vec<Vector3>,
+    color: Color,
+    colors: [Color; 0],
+    indices: [u32; 0],
+}
+
+#[derive(Serialize)]
+struct Text {
+    pose: Pose,
+    billboard: bool,
+    font_size: f64,
+    scale_invariant: bool,
+    color: Color,
+    text: String,
+}
+
+#[derive(Serialize)]
+struct KeyValue {
+    key: &'static str,
+    value: String,
+}
+
+#[derive(Serialize)]
+struct Duration {
+    sec: i64,
+    nsec: u32,
+}
+
+/// Serialises as `[]`: a primitive list the scene never uses.
+type Unused = [(); 0];
+
+#[derive(Serialize)]
+struct Entity {
+    timestamp: Time,
+    frame_id: &'static str,
+    id: &'static str,
+    lifetime: Duration,
+    frame_locked: bool,
+    metadata: Vec<KeyValue>,
+    arrows: Unused,
+    cubes: Unused,
+    spheres: Vec<Sphere>,
+    cylinders: Unused,
+    lines: Vec<Line>,
+    triangles: Unused,
+    texts: Vec<Text>,
+    models: Unused,
+}
+
+impl Entity {
+    fn new(
+        t: f64,
+        id: &'static str,
+        tick: u64,
+        spheres: Vec<Sphere>,
+        lines: Vec<Line>,
+        texts: Vec<Text>,
+    ) -> Self {
+        Self {
+            timestamp: Time::at(t),
+            frame_id: FRAME,
+            id,
+            // Zero: the entity stays until the next update replaces it.
+            lifetime: Duration { sec: 0, nsec: 0 },
+            frame_locked: false,
+            metadata: vec![KeyValue {
+                key: "tick",
+                value: tick.to_string(),
+            }],
+            arrows: [],
+            cubes: [],
+            spheres,
+            cylinders: [],
+            lines,
+            triangles: [],
+            texts,
+            models: [],
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct SceneUpdate {
+    deletions: Unused,
+    entities: Vec<Entity>,
+}
+
+#[derive(Serialize)]
+struct Command {
+    tick: u64,
+    t: f64,
+    agent: usize,
+    u: Vector3,
+    norm: f64,
+}
+
+#[derive(Serialize)]
+struct MetricsMessage {
+    tick: u64,
+    t: f64,
+    min_distance: f64,
+    laplacian_rank: u32,
+    lambda2: f64,
+    max_velocity_error: f64,
+    max_formation_error: f64,
+    energy: f64,
 }
 
 fn dist(p: [f64; 3], q: [f64; 3]) -> f64 {
@@ -427,10 +645,10 @@ pub(crate) fn heading(v: [f64; 3]) -> [f64; 4] {
 }
 
 /// The figure palette as 0..1 RGBA, so the log and the figures agree.
-fn agent_rgba(i: usize) -> [f64; 4] {
+fn agent_rgba(i: usize) -> Color {
     let c = crate::plot::agent_color(i);
     let unit = |v: u8| (f64::from(v) / 255.0 * 1000.0).round() / 1000.0;
-    [unit(c.0), unit(c.1), unit(c.2), 1.0]
+    Color::rgba(unit(c.0), unit(c.1), unit(c.2), 1.0)
 }
 
 #[cfg(test)]
@@ -440,7 +658,11 @@ mod tests {
     fn rotate(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
         // v' = q v q*, via t = 2 q_vec x v; v' = v + w t + q_vec x t
         let (x, y, z, w) = (q[0], q[1], q[2], q[3]);
-        let t = [2.0 * (y * v[2] - z * v[1]), 2.0 * (z * v[0] - x * v[2]), 2.0 * (x * v[1] - y * v[0])];
+        let t = [
+            2.0 * (y * v[2] - z * v[1]),
+            2.0 * (z * v[0] - x * v[2]),
+            2.0 * (x * v[1] - y * v[0]),
+        ];
         [
             v[0] + w * t[0] + (y * t[2] - z * t[1]),
             v[1] + w * t[1] + (z * t[0] - x * t[2]),
@@ -450,7 +672,12 @@ mod tests {
 
     #[test]
     fn heading_turns_x_onto_the_velocity() {
-        for v in [[1.0_f64, 0.0, 0.0], [0.0, 2.0, 0.0], [-1.0, -1.0, 0.5], [0.3, -0.2, -2.0]] {
+        for v in [
+            [1.0_f64, 0.0, 0.0],
+            [0.0, 2.0, 0.0],
+            [-1.0, -1.0, 0.5],
+            [0.3, -0.2, -2.0],
+        ] {
             let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
             let r = rotate(heading(v), [1.0, 0.0, 0.0]);
             for a in 0..3 {

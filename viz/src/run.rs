@@ -179,6 +179,46 @@ impl RunData {
     pub fn contacts(&self) -> usize {
         self.events.iter().filter(|e| e.kind == "contact").count()
     }
+
+    /// Checks that the tables' columns have matching lengths, so code indexing
+    /// them cannot go out of bounds. [`read_run`] always returns consistent
+    /// data; this guards hand-built values passed to the `*_data` functions.
+    pub fn check(&self) -> anyhow::Result<()> {
+        let tr = &self.trajectory;
+        let rows = tr.len() * tr.agents;
+        anyhow::ensure!(
+            !tr.is_empty() && tr.agents > 0,
+            "{}: the run has no recorded tick",
+            self.dir.display()
+        );
+        anyhow::ensure!(
+            tr.t.len() == tr.len() && [tr.x.len(), tr.v.len(), tr.u.len()] == [rows; 3],
+            "{}: trajectory columns have inconsistent lengths",
+            self.dir.display()
+        );
+        let r = &self.reference;
+        anyhow::ensure!(
+            [r.t.len(), r.x.len(), r.v.len(), r.f.len()] == [r.ticks.len(); 4],
+            "{}: reference columns have inconsistent lengths",
+            self.dir.display()
+        );
+        let m = &self.metrics;
+        let lens = [
+            m.t.len(),
+            m.min_distance.len(),
+            m.laplacian_rank.len(),
+            m.lambda2.len(),
+            m.max_velocity_error.len(),
+            m.max_formation_error.len(),
+            m.energy.len(),
+        ];
+        anyhow::ensure!(
+            lens == [m.ticks.len(); 7],
+            "{}: metrics columns have inconsistent lengths",
+            self.dir.display()
+        );
+        Ok(())
+    }
 }
 
 /// Reads and checks a finished run folder.
@@ -221,7 +261,10 @@ pub fn read_run(dir: &Path) -> anyhow::Result<RunData> {
     })
 }
 
-fn optional(path: &Path, warnings: &mut Vec<String>) -> Result<Option<(PathBuf, Vec<u8>)>, ReadError> {
+fn optional(
+    path: &Path,
+    warnings: &mut Vec<String>,
+) -> Result<Option<(PathBuf, Vec<u8>)>, ReadError> {
     match std::fs::read(path) {
         Ok(bytes) => Ok(Some((path.to_path_buf(), bytes))),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
@@ -262,10 +305,20 @@ fn read_scenario(path: &Path) -> Result<Scenario, ReadError> {
         message,
     };
 
-    let body_radius = positive(path, &root, &["agent.body_radius", "body_radius"])?
-        .ok_or_else(|| key_error("agent.body_radius", "missing (expected a positive number, r_in in m)".into()))?;
+    let body_radius =
+        positive(path, &root, &["agent.body_radius", "body_radius"])?.ok_or_else(|| {
+            key_error(
+                "agent.body_radius",
+                "missing (expected a positive number, r_in in m)".into(),
+            )
+        })?;
     let sensing_radius = positive(path, &root, &["agent.sensing_radius", "sensing_radius"])?
-        .ok_or_else(|| key_error("agent.sensing_radius", "missing (expected a positive number, R in m)".into()))?;
+        .ok_or_else(|| {
+            key_error(
+                "agent.sensing_radius",
+                "missing (expected a positive number, R in m)".into(),
+            )
+        })?;
     let avoidance_radius = positive(path, &root, &["agent.avoidance_radius", "avoidance_radius"])?;
     let dt = positive(path, &root, &["run.dt", "dt"])?;
 
@@ -367,45 +420,57 @@ fn read_trajectory(path: &Path, warnings: &mut Vec<String>) -> Result<Trajectory
         message,
     };
 
+    /// One parsed line of the tick being collected.
+    struct Row {
+        agent: usize,
+        line: usize,
+        t: f64,
+        x: [f64; 3],
+        v: [f64; 3],
+        u: [f64; 3],
+    }
+
     let mut out = Trajectory::default();
-    // Rows of the tick being collected: (agent, line, t, x, v, u).
-    let mut group: Vec<(usize, usize, f64, [f64; 3], [f64; 3], [f64; 3])> = Vec::new();
+    let mut group: Vec<Row> = Vec::new();
     let mut group_tick: Option<(u64, usize)> = None;
     let mut agents: Option<usize> = None;
 
     // Moves a finished tick into `out`, checking it has every agent once.
-    let flush = |group: &mut Vec<(usize, usize, f64, [f64; 3], [f64; 3], [f64; 3])>,
+    let flush = |group: &mut Vec<Row>,
                  tick: u64,
                  agents: &mut Option<usize>,
                  out: &mut Trajectory|
      -> Result<(), ReadError> {
         let n = *agents.get_or_insert(group.len());
         if group.len() != n {
-            let line = group.last().map_or(0, |g| g.1);
+            let line = group.last().map_or(0, |g| g.line);
             return Err(inconsistent(
                 line,
-                format!("tick {tick} has {} rows, expected one per agent ({n})", group.len()),
+                format!(
+                    "tick {tick} has {} rows, expected one per agent ({n})",
+                    group.len()
+                ),
             ));
         }
-        group.sort_by_key(|g| g.0);
+        group.sort_by_key(|g| g.agent);
         for (expected, row) in group.iter().enumerate() {
-            if row.0 != expected {
+            if row.agent != expected {
                 return Err(inconsistent(
-                    row.1,
+                    row.line,
                     format!(
                         "tick {tick}: agent ids must be 0..{} once each, found {} (duplicate or out of range)",
                         n - 1,
-                        row.0
+                        row.agent
                     ),
                 ));
             }
         }
         out.ticks.push(tick);
-        out.t.push(group[0].2);
+        out.t.push(group[0].t);
         for row in group.drain(..) {
-            out.x.push(row.3);
-            out.v.push(row.4);
-            out.u.push(row.5);
+            out.x.push(row.x);
+            out.v.push(row.v);
+            out.u.push(row.u);
         }
         Ok(())
     };
@@ -415,7 +480,14 @@ fn read_trajectory(path: &Path, warnings: &mut Vec<String>) -> Result<Trajectory
         let tick = f.u64(c_tick)?;
         let t = f.finite(c_t)?;
         let agent = f.u64(c_agent)? as usize;
-        let row = (agent, line.number, t, f.vec3(cx)?, f.vec3(cv)?, f.vec3(cu)?);
+        let row = Row {
+            agent,
+            line: line.number,
+            t,
+            x: f.vec3(cx)?,
+            v: f.vec3(cv)?,
+            u: f.vec3(cu)?,
+        };
         match group_tick {
             Some((current, _)) if current == tick => {}
             Some((current, _)) if tick < current => {
@@ -434,7 +506,10 @@ fn read_trajectory(path: &Path, warnings: &mut Vec<String>) -> Result<Trajectory
             if agent >= n {
                 return Err(inconsistent(
                     line.number,
-                    format!("agent {agent} out of range (the first tick has agents 0..{})", n - 1),
+                    format!(
+                        "agent {agent} out of range (the first tick has agents 0..{})",
+                        n - 1
+                    ),
                 ));
             }
         }
@@ -475,7 +550,11 @@ fn ascending(path: &Path, line: usize, previous: Option<&u64>, tick: u64) -> Res
     }
 }
 
-fn read_reference(path: &Path, bytes: &[u8], warnings: &mut Vec<String>) -> Result<Reference, ReadError> {
+fn read_reference(
+    path: &Path,
+    bytes: &[u8],
+    warnings: &mut Vec<String>,
+) -> Result<Reference, ReadError> {
     let table = Table::parse(path, bytes)?;
     note_torn(path, table.torn, warnings);
     let [c_tick, c_t] = table.columns(["tick", "t"])?;
@@ -498,7 +577,11 @@ fn read_reference(path: &Path, bytes: &[u8], warnings: &mut Vec<String>) -> Resu
     Ok(out)
 }
 
-fn read_metrics(path: &Path, bytes: &[u8], warnings: &mut Vec<String>) -> Result<Metrics, ReadError> {
+fn read_metrics(
+    path: &Path,
+    bytes: &[u8],
+    warnings: &mut Vec<String>,
+) -> Result<Metrics, ReadError> {
     let table = Table::parse(path, bytes)?;
     note_torn(path, table.torn, warnings);
     let [c_tick, c_t, c_min, c_rank, c_l2, c_ve, c_fe, c_e] = table.columns([
@@ -537,7 +620,11 @@ fn read_metrics(path: &Path, bytes: &[u8], warnings: &mut Vec<String>) -> Result
     Ok(out)
 }
 
-fn read_events(path: &Path, bytes: &[u8], warnings: &mut Vec<String>) -> Result<Vec<Event>, ReadError> {
+fn read_events(
+    path: &Path,
+    bytes: &[u8],
+    warnings: &mut Vec<String>,
+) -> Result<Vec<Event>, ReadError> {
     let lines = split_lines(path, bytes)?;
     note_torn(path, lines.torn, warnings);
     let mut events = Vec::with_capacity(lines.lines.len());

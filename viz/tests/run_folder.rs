@@ -47,7 +47,11 @@ fn check_figures(dir: &Path) {
         assert!(path.starts_with(dir));
         let (w, h, colours) = decode(path);
         assert_eq!((w, h), FIGURE_SIZE, "{}", path.display());
-        assert!(colours > 10, "{} looks blank ({colours} colours)", path.display());
+        assert!(
+            colours > 10,
+            "{} looks blank ({colours} colours)",
+            path.display()
+        );
     }
 }
 
@@ -56,7 +60,11 @@ fn topic_counts(path: &Path) -> BTreeMap<String, usize> {
     let mut counts = BTreeMap::new();
     for message in mcap::MessageStream::new(&bytes).expect("mcap header") {
         let message = message.expect("mcap message");
-        let schema = message.channel.schema.as_ref().expect("every channel has a schema");
+        let schema = message
+            .channel
+            .schema
+            .as_ref()
+            .expect("every channel has a schema");
         assert_eq!(message.channel.message_encoding, "json");
         assert_eq!(schema.encoding, "jsonschema");
         serde_json::from_slice::<serde_json::Value>(&message.data).expect("message is JSON");
@@ -73,9 +81,18 @@ fn check_mcap(dir: &Path, ticks: usize, scene_messages: usize, agents: usize) {
     assert_eq!(counts.get("/navigator/pose"), Some(&ticks));
     assert_eq!(counts.get("/metrics"), Some(&ticks));
     assert_eq!(counts.get("/events"), Some(&3));
+    // Per-agent topics share the scene's (thinned) ticks.
     for i in 0..agents {
-        assert_eq!(counts.get(&format!("/agents/{i}/pose")), Some(&ticks), "agent {i}");
-        assert_eq!(counts.get(&format!("/agents/{i}/command")), Some(&ticks), "agent {i}");
+        assert_eq!(
+            counts.get(&format!("/agents/{i}/pose")),
+            Some(&scene_messages),
+            "agent {i}"
+        );
+        assert_eq!(
+            counts.get(&format!("/agents/{i}/command")),
+            Some(&scene_messages),
+            "agent {i}"
+        );
     }
     assert_eq!(counts.len(), 4 + 2 * agents, "{counts:?}");
 }
@@ -86,7 +103,10 @@ fn planar_run_gives_six_figures_and_a_log() {
     let s = synth(2, 0.05, 400);
     write_run(tmp.path(), &s);
     let run = viz::read_run(tmp.path()).unwrap();
-    assert_eq!((run.agents(), run.trajectory.len(), run.scenario.dimensions), (5, 400, 2));
+    assert_eq!(
+        (run.agents(), run.trajectory.len(), run.scenario.dimensions),
+        (5, 400, 2)
+    );
     assert_eq!(run.contacts(), 1);
     assert!(run.warnings.is_empty(), "{:?}", run.warnings);
     check_figures(tmp.path());
@@ -118,7 +138,13 @@ fn torn_last_line_is_dropped() {
     std::fs::write(&path, &text).unwrap();
     let run = viz::read_run(tmp.path()).unwrap();
     assert_eq!(run.trajectory.len(), 50);
-    assert!(run.warnings.iter().any(|w| w.contains("trajectory.csv:252") && w.contains("torn")), "{:?}", run.warnings);
+    assert!(
+        run.warnings
+            .iter()
+            .any(|w| w.contains("trajectory.csv:252") && w.contains("torn")),
+        "{:?}",
+        run.warnings
+    );
 
     // Killed mid-tick with the line itself complete: the short tick is dropped.
     text.truncate(text.rfind('\n').unwrap() + 1);
@@ -126,7 +152,11 @@ fn torn_last_line_is_dropped() {
     std::fs::write(&path, &text).unwrap();
     let run = viz::read_run(tmp.path()).unwrap();
     assert_eq!(run.trajectory.len(), 50);
-    assert!(run.warnings.iter().any(|w| w.contains("incomplete")), "{:?}", run.warnings);
+    assert!(
+        run.warnings.iter().any(|w| w.contains("incomplete")),
+        "{:?}",
+        run.warnings
+    );
 
     // Torn metrics and events are tolerated too, and the figures still draw.
     for name in ["metrics.csv", "events.jsonl"] {
@@ -156,7 +186,10 @@ fn malformed_middle_line_names_file_and_line() {
     lines[30] = "3,0.15,2,1,2".into(); // too few fields, line 31
     std::fs::write(&path, lines.join("\n") + "\n").unwrap();
     let err = viz::read_run(tmp.path()).unwrap_err().to_string();
-    assert!(err.contains("trajectory.csv:31") && err.contains("fields"), "{err}");
+    assert!(
+        err.contains("trajectory.csv:31") && err.contains("fields"),
+        "{err}"
+    );
 
     let events = tmp.path().join("events.jsonl");
     std::fs::write(&path, &text).unwrap();
@@ -171,12 +204,22 @@ fn bad_scenario_names_the_key() {
     write_run(tmp.path(), &synth(2, 0.05, 20));
     let path = tmp.path().join("scenario.toml");
     let text = std::fs::read_to_string(&path).unwrap();
-    std::fs::write(&path, text.replace("body_radius = 3.0", "body_radius = -3.0")).unwrap();
+    std::fs::write(
+        &path,
+        text.replace("body_radius = 3.0", "body_radius = -3.0"),
+    )
+    .unwrap();
     let err = viz::read_run(tmp.path()).unwrap_err().to_string();
-    assert!(err.contains("scenario.toml") && err.contains("agent.body_radius"), "{err}");
+    assert!(
+        err.contains("scenario.toml") && err.contains("agent.body_radius"),
+        "{err}"
+    );
     std::fs::write(&path, "dimensions = [\n").unwrap();
     let err = viz::read_run(tmp.path()).unwrap_err().to_string();
-    assert!(err.contains("scenario.toml") && err.contains("line 1"), "{err}");
+    assert!(
+        err.contains("scenario.toml") && err.contains("line 1"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -197,7 +240,9 @@ fn missing_optional_files_skip_their_figures() {
 fn sweep_figure_is_written() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("sweep.png");
-    let d_min: Vec<f64> = (0..40).map(|s| 5.0 + (s as f64 * 0.37).sin().abs() * 3.0).collect();
+    let d_min: Vec<f64> = (0..40)
+        .map(|s| 5.0 + (s as f64 * 0.37).sin().abs() * 3.0)
+        .collect();
     let contacts: Vec<bool> = d_min.iter().map(|&d| d <= 6.0).collect();
     assert_eq!(viz::plot_sweep(&out, &d_min, &contacts, 6.0).unwrap(), out);
     let (w, h, colours) = decode(&out);

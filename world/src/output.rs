@@ -41,8 +41,11 @@ impl RunWriter {
     /// Create `dir` (and parents) and the files, with the resolved scenario.
     pub fn create(dir: &Path, scenario: &Scenario) -> Result<Self> {
         std::fs::create_dir_all(dir).with_context(|| format!("creating run folder {}", dir.display()))?;
+        // Via a rename: other processes may be reading the same file right now.
         let st = dir.join("scenario.toml");
-        std::fs::write(&st, scenario.resolved_toml()).with_context(|| format!("writing {}", st.display()))?;
+        let tmp = dir.join(format!(".scenario.toml.{}", std::process::id()));
+        std::fs::write(&tmp, scenario.resolved_toml()).with_context(|| format!("writing {}", tmp.display()))?;
+        std::fs::rename(&tmp, &st).with_context(|| format!("writing {}", st.display()))?;
         let mut w = Self {
             dir: dir.to_path_buf(),
             trajectory: create(dir, "trajectory.csv", Some(record::TRAJECTORY_HEADER))?,

@@ -4,7 +4,7 @@
 //! embedded font, the palette, canvas size, rendering into an RGB buffer and
 //! encoding it with the `png` crate (no system libraries, no `image` crate).
 //! Each figure lives in its own submodule; all of them draw decimated series
-//! (see [`crate::decimate`]).
+//! (min-max decimation, see the `decimate` module).
 
 mod series;
 mod sweep;
@@ -54,6 +54,7 @@ pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
 
 /// Writes the figures of an already parsed run into `out_dir`.
 pub fn plot_run_data(run: &RunData, out_dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    run.check()?;
     type Figure = fn(&RunData, &Path) -> anyhow::Result<()>;
     let mut jobs: Vec<(&str, Figure)> = vec![
         (FIGURE_FILES[0], trajectories::trajectories),
@@ -79,7 +80,10 @@ pub fn plot_run_data(run: &RunData, out_dir: &Path) -> anyhow::Result<Vec<PathBu
             .collect();
         handles
             .into_iter()
-            .map(|h| h.join().unwrap_or_else(|_| Err(anyhow!("a figure thread panicked"))))
+            .map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| Err(anyhow!("a figure thread panicked")))
+            })
             .collect()
     });
     results.into_iter().collect()
@@ -212,7 +216,11 @@ pub(crate) fn tick_label(v: &f64) -> String {
     }
     let text = format!("{v:.3}");
     let text = text.trim_end_matches('0').trim_end_matches('.');
-    if text == "-0" { "0".into() } else { text.into() }
+    if text == "-0" {
+        "0".into()
+    } else {
+        text.into()
+    }
 }
 
 /// Splits a polyline into the pieces inside `lo <= y <= hi`, cutting each
@@ -297,13 +305,21 @@ pub(crate) fn chart<'a, 'b>(
     x_desc: &str,
     y_desc: &str,
 ) -> anyhow::Result<Chart<'a, 'b>> {
-    let mut chart = builder(area, caption).build_cartesian_2d(x, y)?;
+    let mut b = builder(area, caption);
+    if x_desc.is_empty() {
+        // Tick labels only: a stacked panel whose time axis the bottom panel names.
+        b.x_label_area_size(38);
+    }
+    let mut chart = b.build_cartesian_2d(x, y)?;
     mesh(&mut chart, x_desc, y_desc)?;
     Ok(chart)
 }
 
 /// The chart builder every panel uses (same margins everywhere).
-pub(crate) fn builder<'a, 'b>(area: &'a Area<'b>, caption: &str) -> ChartBuilder<'a, 'b, BitMapBackend<'b>> {
+pub(crate) fn builder<'a, 'b>(
+    area: &'a Area<'b>,
+    caption: &str,
+) -> ChartBuilder<'a, 'b, BitMapBackend<'b>> {
     let mut b = ChartBuilder::on(area);
     b.margin(14)
         .margin_right(30)
@@ -325,6 +341,8 @@ where
     X: Ranged<ValueType = f64> + ValueFormatter<f64>,
     Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
 {
+    // About one label per 45 px of height, so short stacked panels stay legible.
+    let y_labels = (chart.plotting_area().dim_in_pixel().1 / 45).clamp(5, 10) as usize;
     chart
         .configure_mesh()
         .x_desc(x_desc)
@@ -335,7 +353,7 @@ where
         .bold_line_style(GRID_BOLD)
         .max_light_lines(4)
         .x_labels(10)
-        .y_labels(8)
+        .y_labels(y_labels)
         .x_label_formatter(&tick_label)
         .y_label_formatter(&tick_label)
         .draw()?;
@@ -380,7 +398,12 @@ where
     let anno = chart.draw_series(DashedLineSeries::new(points, 14, 8, style))?;
     if let Some(label) = label {
         anno.label(label).legend(move |(x, y)| {
-            DashedPathElement::new(vec![(x, y), (x + 28, y)], 8, 4, color.stroke_width(width.max(2)))
+            DashedPathElement::new(
+                vec![(x, y), (x + 28, y)],
+                8,
+                4,
+                color.stroke_width(width.max(2)),
+            )
         });
     }
     Ok(())
@@ -406,6 +429,7 @@ pub(crate) fn legend<'b, CT: CoordTranslate>(
 #[derive(Clone, Copy)]
 pub(crate) enum Stroke {
     Marker,
+    Block,
     Solid,
     Dashed,
 }
@@ -431,6 +455,14 @@ impl Entry {
             label: label.into(),
             color,
             stroke: Stroke::Marker,
+        }
+    }
+
+    pub fn block(label: impl Into<String>, color: RGBColor) -> Self {
+        Self {
+            label: label.into(),
+            color,
+            stroke: Stroke::Block,
         }
     }
 
@@ -465,12 +497,17 @@ pub(crate) fn agent_entries(n: usize) -> Vec<Entry> {
 
 /// A legend drawn outside the panels, shared by all of them.
 pub(crate) fn side_legend(area: &Area<'_>, entries: &[Entry]) -> anyhow::Result<()> {
-    let text = TextStyle::from((FONT, LEGEND_SIZE).into_font()).pos(Pos::new(HPos::Left, VPos::Center));
+    let text =
+        TextStyle::from((FONT, LEGEND_SIZE).into_font()).pos(Pos::new(HPos::Left, VPos::Center));
     let mut y = 60;
     for entry in entries {
         let segment = vec![(8, y), (52, y)];
         match entry.stroke {
             Stroke::Marker => area.draw(&Circle::new((30, y), 7, entry.color.filled()))?,
+            Stroke::Block => area.draw(&Rectangle::new(
+                [(14, y - 9), (46, y + 9)],
+                entry.color.mix(0.7).filled(),
+            ))?,
             Stroke::Solid => area.draw(&PathElement::new(segment, entry.color.stroke_width(3)))?,
             Stroke::Dashed => area.draw(&DashedPathElement::new(
                 segment,

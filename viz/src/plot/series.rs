@@ -10,8 +10,8 @@ use std::path::Path;
 use plotters::prelude::*;
 
 use super::{
-    agent_color, agent_entries, chart, dashed, extent, line, mesh, padded, render, side_legend,
-    split_legend, time_range, titled, clip_y, Entry, AXES, CONTACT_RED, LINK_GREY, NAVIGATOR,
+    agent_color, agent_entries, chart, clip_y, dashed, extent, line, mesh, padded, render,
+    side_legend, split_legend, time_range, titled, Entry, AXES, CONTACT_RED, LINK_GREY, NAVIGATOR,
 };
 use crate::decimate::{minmax_indices, series, MAX_POINTS};
 use crate::run::RunData;
@@ -19,6 +19,8 @@ use crate::run::RunData;
 const TIME: &str = "time t (s)";
 /// Above this many agents the distance figure shows a band, not every pair.
 const MAX_PAIR_AGENTS: usize = 12;
+/// Pair distances the band of a large swarm may evaluate (ticks are sampled beyond).
+const MAX_PAIR_EVALUATIONS: f64 = 1e8;
 /// Upper bound on vertical event markers per kind.
 const MAX_EVENT_MARKERS: usize = 60;
 
@@ -86,7 +88,9 @@ pub(super) fn distances(run: &RunData, path: &Path) -> anyhow::Result<()> {
     let t = &traj.t;
     let tr = time_range(t);
 
-    let pairs: Vec<(usize, usize)> = (0..n).flat_map(|i| ((i + 1)..n).map(move |j| (i, j))).collect();
+    let pairs: Vec<(usize, usize)> = (0..n)
+        .flat_map(|i| ((i + 1)..n).map(move |j| (i, j)))
+        .collect();
     // Minimum over all ticks and pairs, at full resolution.
     let mut d_min: Option<(f64, usize, (usize, usize))> = None;
     let mut d_max = 0.0_f64;
@@ -104,11 +108,17 @@ pub(super) fn distances(run: &RunData, path: &Path) -> anyhow::Result<()> {
     };
     // Nearest-neighbour band for large swarms: min, median and max over agents
     // of each agent's nearest-neighbour distance.
+    // Huge swarms are sampled every `stride` ticks to bound the work.
     let mut band: Vec<[f64; 3]> = Vec::new();
+    let mut band_t: Vec<f64> = Vec::new();
+    let stride = (pairs.len() as f64 * len as f64 / MAX_PAIR_EVALUATIONS)
+        .ceil()
+        .max(1.0) as usize;
     if n > MAX_PAIR_AGENTS {
-        band.reserve(len);
+        band.reserve(len / stride + 1);
         let mut nn = vec![f64::INFINITY; n];
-        for k in 0..len {
+        for k in (0..len).step_by(stride) {
+            band_t.push(t[k]);
             nn.iter_mut().for_each(|d| *d = f64::INFINITY);
             for &(i, j) in &pairs {
                 let d = norm(sub(traj.pos(k, i), traj.pos(k, j)));
@@ -144,12 +154,13 @@ pub(super) fn distances(run: &RunData, path: &Path) -> anyhow::Result<()> {
     let top = d_max.max(sc.sensing_radius).max(contact) * 1.06;
 
     // Per-tick minimum over pairs, for the close-up panel.
-    let nearest: Vec<f64> = if n <= MAX_PAIR_AGENTS {
-        (0..len)
+    let (nearest_t, nearest): (&[f64], Vec<f64>) = if n <= MAX_PAIR_AGENTS {
+        let d = (0..len)
             .map(|k| per_pair.iter().map(|d| d[k]).fold(f64::INFINITY, f64::min))
-            .collect()
+            .collect();
+        (t, d)
     } else {
-        band.iter().map(|b| b[0]).collect()
+        (&band_t, band.iter().map(|b| b[0]).collect())
     };
     let contact_times: Vec<(f64, f64)> = run
         .events
@@ -164,18 +175,41 @@ pub(super) fn distances(run: &RunData, path: &Path) -> anyhow::Result<()> {
         let (main, strip) = split_legend(&body);
         let (_, h) = main.dim_in_pixel();
         let (upper, lower) = main.split_vertically(h * 63 / 100);
-        let mut chart = chart(&upper, "(a) every pair", tr.clone(), 0.0..top, TIME, "distance d_ij (m)")?;
+        let caption = if n <= MAX_PAIR_AGENTS {
+            "(a) every pair"
+        } else {
+            "(a) nearest-neighbour distance of each agent: min, median, band to max"
+        };
+        let caption = if stride > 1 {
+            format!("{caption} (every {stride}th tick)")
+        } else {
+            caption.to_string()
+        };
+        let mut chart = chart(
+            &upper,
+            &caption,
+            tr.clone(),
+            0.0..top,
+            TIME,
+            "distance d_ij (m)",
+        )?;
         let mut entries = Vec::new();
         if n <= MAX_PAIR_AGENTS {
             for (p, d) in per_pair.iter().enumerate() {
                 let color = PAIR_COLORS[p % PAIR_COLORS.len()];
                 line(&mut chart, series(t, d), color, 2, None)?;
                 if pairs.len() <= 21 {
-                    entries.push(Entry::solid(format!("d {}-{}", pairs[p].0, pairs[p].1), color));
+                    entries.push(Entry::solid(
+                        format!("d {}-{}", pairs[p].0, pairs[p].1),
+                        color,
+                    ));
                 }
             }
             if pairs.len() > 21 {
-                entries.push(Entry::solid(format!("{} pairs", pairs.len()), PAIR_COLORS[0]));
+                entries.push(Entry::solid(
+                    format!("{} pairs", pairs.len()),
+                    PAIR_COLORS[0],
+                ));
             }
         } else {
             let lo: Vec<f64> = band.iter().map(|b| b[0]).collect();
@@ -183,32 +217,57 @@ pub(super) fn distances(run: &RunData, path: &Path) -> anyhow::Result<()> {
             let hi: Vec<f64> = band.iter().map(|b| b[2]).collect();
             let blue = RGBColor(31, 119, 180);
             // Band polygon: upper edge forward, lower edge back.
-            let mut polygon = series(t, &hi);
-            polygon.extend(series(t, &lo).into_iter().rev());
-            chart.draw_series(std::iter::once(Polygon::new(polygon, blue.mix(0.18).filled())))?;
-            line(&mut chart, series(t, &mid), RGBColor(90, 150, 200), 2, None)?;
-            line(&mut chart, series(t, &lo), blue, 3, None)?;
+            let mut polygon = series(&band_t, &hi);
+            polygon.extend(series(&band_t, &lo).into_iter().rev());
+            chart.draw_series(std::iter::once(Polygon::new(
+                polygon,
+                blue.mix(0.18).filled(),
+            )))?;
+            line(
+                &mut chart,
+                series(&band_t, &mid),
+                RGBColor(90, 150, 200),
+                2,
+                None,
+            )?;
+            line(&mut chart, series(&band_t, &lo), blue, 3, None)?;
             entries.push(Entry::solid("min distance", blue));
             entries.push(Entry::solid("median NN distance", RGBColor(90, 150, 200)));
             entries.push(Entry::solid("NN band (min..max)", RGBColor(190, 210, 235)));
         }
         let dark = RGBColor(90, 90, 90);
-        let references = |chart: &mut super::Chart<'_, '_>| -> anyhow::Result<()> {
-            if let Some(a) = sc.spacing() {
-                dashed(chart, hline(&tr, a), dark, 2, None)?;
-            }
-            dashed(chart, hline(&tr, sc.sensing_radius), LINK_GREY, 2, None)?;
-            dashed(chart, hline(&tr, contact), CONTACT_RED, 3, None)
-        };
-        references(&mut chart)?;
+        // Reference levels, each only where the panel's y range shows it.
+        let references =
+            |chart: &mut super::Chart<'_, '_>, y: std::ops::Range<f64>| -> anyhow::Result<()> {
+                let levels = [
+                    (sc.spacing(), dark, 2),
+                    (Some(sc.sensing_radius), LINK_GREY, 2),
+                    (Some(contact), CONTACT_RED, 3),
+                ];
+                for (level, color, width) in levels {
+                    if let Some(level) = level.filter(|l| y.contains(l)) {
+                        dashed(chart, hline(&tr, level), color, width, None)?;
+                    }
+                }
+                Ok(())
+            };
+        references(&mut chart, 0.0..top)?;
 
         // (b) the closest pair at each tick, zoomed onto the contact margin.
         let d_lo = d_min.map_or(contact, |m| m.0.min(contact));
         let ceiling = sc.spacing().unwrap_or(sc.sensing_radius).max(contact * 1.2);
-        let (lo, hi) = (d_lo - 0.15 * (ceiling - d_lo), ceiling + 0.35 * (ceiling - d_lo));
-        let mut close = chart_with(&lower, "(b) closest pair min_ij d_ij, near the contact line", tr.clone(), lo.max(0.0)..hi)?;
-        references(&mut close)?;
-        for piece in clip_y(&series(t, &nearest), lo.max(0.0), hi) {
+        let (lo, hi) = (
+            d_lo - 0.15 * (ceiling - d_lo),
+            ceiling + 0.35 * (ceiling - d_lo),
+        );
+        let mut close = chart_with(
+            &lower,
+            "(b) closest pair min_ij d_ij, near the contact line",
+            tr.clone(),
+            lo.max(0.0)..hi,
+        )?;
+        references(&mut close, lo.max(0.0)..hi)?;
+        for piece in clip_y(&series(nearest_t, &nearest), lo.max(0.0), hi) {
             line(&mut close, piece, RGBColor(31, 119, 180), 3, None)?;
         }
         close.draw_series(
@@ -222,8 +281,14 @@ pub(super) fn distances(run: &RunData, path: &Path) -> anyhow::Result<()> {
         if let Some(a) = sc.spacing() {
             entries.push(Entry::dashed(format!("a = r_in + r_out = {a} m"), dark));
         }
-        entries.push(Entry::dashed(format!("R = {} m", sc.sensing_radius), LINK_GREY));
-        entries.push(Entry::dashed(format!("contact 2 r_in = {contact} m"), CONTACT_RED));
+        entries.push(Entry::dashed(
+            format!("R = {} m", sc.sensing_radius),
+            LINK_GREY,
+        ));
+        entries.push(Entry::dashed(
+            format!("contact 2 r_in = {contact} m"),
+            CONTACT_RED,
+        ));
         if !contact_times.is_empty() {
             entries.push(Entry::marker("contact event", CONTACT_RED));
         }
@@ -252,7 +317,10 @@ pub(super) fn velocities(run: &RunData, path: &Path) -> anyhow::Result<()> {
     let reference = &run.reference;
 
     render(path, |root| {
-        let body = titled(root, "Velocities of the agents and the navigator, and velocity errors")?;
+        let body = titled(
+            root,
+            "Velocities of the agents and the navigator, and velocity errors",
+        )?;
         let (main, strip) = split_legend(&body);
         let panels = main.split_evenly((dims + 1, 1));
         for axis in 0..dims {
@@ -272,7 +340,7 @@ pub(super) fn velocities(run: &RunData, path: &Path) -> anyhow::Result<()> {
                 &format!("({}) velocity v_{name}", (b'a' + axis as u8) as char),
                 tr.clone(),
                 padded(ext, 0.05),
-                TIME,
+                "",
                 &format!("v_{name} (m/s)"),
             )?;
             for (i, v) in values.iter().enumerate() {
@@ -297,7 +365,10 @@ pub(super) fn velocities(run: &RunData, path: &Path) -> anyhow::Result<()> {
         let ext = extent(errors.iter().flatten().copied()).map(|(_, hi)| (0.0, hi));
         let mut chart = chart(
             &panels[dims],
-            &format!("({}) velocity error |v_i − v_r|", (b'a' + dims as u8) as char),
+            &format!(
+                "({}) velocity error |v_i − v_r|",
+                (b'a' + dims as u8) as char
+            ),
             tr.clone(),
             padded(ext, 0.05),
             TIME,
@@ -336,7 +407,7 @@ pub(super) fn controls(run: &RunData, path: &Path) -> anyhow::Result<()> {
                 &format!("({}) u_{name}", (b'a' + axis as u8) as char),
                 tr.clone(),
                 padded(ext, 0.05),
-                TIME,
+                if axis + 1 == dims { TIME } else { "" },
                 &format!("u_{name} (m/s²)"),
             )?;
             for (i, v) in values.iter().enumerate() {
@@ -383,27 +454,62 @@ pub(super) fn connectivity(run: &RunData, path: &Path) -> anyhow::Result<()> {
             .map(|e| e.t)
             .collect()
     };
-    let (lost, regained) = (markers("connectivity_lost"), markers("connectivity_regained"));
+    let (lost, regained) = (
+        markers("connectivity_lost"),
+        markers("connectivity_regained"),
+    );
     let green = RGBColor(44, 160, 44);
 
     render(path, |root| {
-        let body = titled(root, "Connectivity — rank of the Laplacian and λ₂ (connected iff rank = n − 1)")?;
+        let body = titled(
+            root,
+            "Connectivity — rank of the Laplacian and λ₂ (connected iff rank = n − 1)",
+        )?;
         let (main, strip) = split_legend(&body);
         let panels = main.split_evenly((2, 1));
         let top = rank.iter().copied().fold(n as f64, f64::max) + 0.6;
-        let mut c = chart(&panels[0], "(a) Laplacian rank", tr.clone(), -0.3..top, TIME, "rank L")?;
-        for (times, color) in [(&lost, RGBColor(235, 150, 150)), (&regained, RGBColor(150, 210, 150))] {
+        let mut c = chart(
+            &panels[0],
+            "(a) Laplacian rank",
+            tr.clone(),
+            -0.3..top,
+            TIME,
+            "rank L",
+        )?;
+        for (times, color) in [
+            (&lost, RGBColor(235, 150, 150)),
+            (&regained, RGBColor(150, 210, 150)),
+        ] {
             for &te in times.iter() {
                 line(&mut c, vec![(te, -0.3), (te, top)], color, 2, None)?;
             }
         }
         line(&mut c, steps(&m.t, &rank), RGBColor(31, 119, 180), 3, None)?;
-        dashed(&mut c, hline(&tr, n.saturating_sub(1) as f64), green, 2, None)?;
+        dashed(
+            &mut c,
+            hline(&tr, n.saturating_sub(1) as f64),
+            green,
+            2,
+            None,
+        )?;
 
         let ext = extent(m.lambda2.iter().copied().chain([0.0]));
-        let mut c = chart(&panels[1], "(b) algebraic connectivity λ₂", tr.clone(), padded(ext, 0.06), TIME, "λ₂")?;
+        let mut c = chart(
+            &panels[1],
+            "(b) algebraic connectivity λ₂",
+            tr.clone(),
+            padded(ext, 0.06),
+            TIME,
+            "λ₂",
+        )?;
         dashed(&mut c, hline(&tr, 0.0), LINK_GREY, 2, None)?;
-        line(&mut c, series(&m.t, &m.lambda2), RGBColor(148, 103, 189), 3, None)?;
+        line(
+            &mut c,
+            series(&m.t, &m.lambda2),
+            RGBColor(148, 103, 189),
+            3,
+            None,
+        )?;
 
         let mut entries = vec![
             Entry::solid("rank L", RGBColor(31, 119, 180)),
@@ -414,7 +520,10 @@ pub(super) fn connectivity(run: &RunData, path: &Path) -> anyhow::Result<()> {
             entries.push(Entry::solid("connectivity lost", RGBColor(235, 150, 150)));
         }
         if !regained.is_empty() {
-            entries.push(Entry::solid("connectivity regained", RGBColor(150, 210, 150)));
+            entries.push(Entry::solid(
+                "connectivity regained",
+                RGBColor(150, 210, 150),
+            ));
         }
         side_legend(&strip, &entries)
     })
@@ -444,7 +553,14 @@ pub(super) fn energy(run: &RunData, path: &Path) -> anyhow::Result<()> {
             mesh(&mut c, TIME, "E")?;
             line(&mut c, series(&m.t, &m.energy), blue, 3, None)?;
         } else {
-            let mut c = chart(&panels[0], "(a) energy E", tr.clone(), padded(ext, 0.05), TIME, "E")?;
+            let mut c = chart(
+                &panels[0],
+                "(a) energy E",
+                tr.clone(),
+                padded(ext, 0.05),
+                TIME,
+                "E",
+            )?;
             line(&mut c, series(&m.t, &m.energy), blue, 3, None)?;
         }
         let ext = extent(m.max_formation_error.iter().copied().chain([0.0]));
@@ -456,7 +572,13 @@ pub(super) fn energy(run: &RunData, path: &Path) -> anyhow::Result<()> {
             TIME,
             "error (m)",
         )?;
-        line(&mut c, series(&m.t, &m.max_formation_error), orange, 3, None)?;
+        line(
+            &mut c,
+            series(&m.t, &m.max_formation_error),
+            orange,
+            3,
+            None,
+        )?;
         side_legend(
             &strip,
             &[
@@ -475,6 +597,9 @@ mod tests {
     fn steps_hold_the_value_until_it_changes() {
         let t = [0.0, 1.0, 2.0, 3.0];
         let y = [1.0, 1.0, 2.0, 2.0];
-        assert_eq!(steps(&t, &y), vec![(0.0, 1.0), (2.0, 1.0), (2.0, 2.0), (3.0, 2.0)]);
+        assert_eq!(
+            steps(&t, &y),
+            vec![(0.0, 1.0), (2.0, 1.0), (2.0, 2.0), (3.0, 2.0)]
+        );
     }
 }

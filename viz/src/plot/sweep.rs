@@ -8,7 +8,9 @@ use anyhow::{bail, Context};
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::{builder, chart, dashed, render, side_legend, split_legend, titled, Entry, CONTACT_RED};
+use super::{
+    builder, chart, dashed, render, side_legend, split_legend, titled, Entry, CONTACT_RED,
+};
 
 /// Writes the sweep figure to `out` (a PNG path) and returns it.
 ///
@@ -42,8 +44,27 @@ pub fn plot_sweep(
     let rate = hits as f64 / runs as f64;
     let (ci_lo, ci_hi) = wilson(hits, runs);
     let bins = Bins::new(d_min, contact_distance);
-    let counts = bins.counts(d_min);
-    let max_count = counts.iter().copied().max().unwrap_or(1).max(1);
+    // Per bin: runs with a contact (drawn at the bottom) and without.
+    let with: Vec<f64> = d_min
+        .iter()
+        .zip(contacts)
+        .filter(|(_, &c)| c)
+        .map(|(&d, _)| d)
+        .collect();
+    let without: Vec<f64> = d_min
+        .iter()
+        .zip(contacts)
+        .filter(|(_, &c)| !c)
+        .map(|(&d, _)| d)
+        .collect();
+    let (counts_with, counts_without) = (bins.counts(&with), bins.counts(&without));
+    let max_count = counts_with
+        .iter()
+        .zip(&counts_without)
+        .map(|(a, b)| a + b)
+        .max()
+        .unwrap_or(1)
+        .max(1);
 
     let title = format!(
         "Seed sweep — {runs} runs, contact in {hits} ({:.1} %, 95 % CI {:.1}–{:.1} %)",
@@ -57,7 +78,8 @@ pub fn plot_sweep(
         let (w, _) = main.dim_in_pixel();
         let (left, right) = main.split_horizontally(w * 3 / 10);
 
-        let mut c = builder(&left, "(a) contact rate").build_cartesian_2d(0.0..1.0, 0.0..100.0)?;
+        let y_top = (100.0 * ci_hi * 1.3).clamp(10.0, 100.0);
+        let mut c = builder(&left, "(a) contact rate").build_cartesian_2d(0.0..1.0, 0.0..y_top)?;
         c.configure_mesh()
             .disable_x_mesh()
             .x_labels(0)
@@ -65,6 +87,8 @@ pub fn plot_sweep(
             .label_style((super::FONT, super::TICK_SIZE))
             .axis_desc_style((super::FONT, super::AXIS_DESC_SIZE))
             .light_line_style(RGBColor(232, 232, 232))
+            .max_light_lines(4)
+            .y_label_formatter(&super::tick_label)
             .draw()?;
         c.draw_series(std::iter::once(Rectangle::new(
             [(0.3, 0.0), (0.7, 100.0 * rate)],
@@ -80,7 +104,7 @@ pub fn plot_sweep(
         )))?;
         c.draw_series(std::iter::once(Text::new(
             format!("{hits} / {runs}"),
-            (0.5, (100.0 * ci_hi + 4.0).min(96.0)),
+            (0.5, 100.0 * ci_hi + 0.03 * y_top),
             TextStyle::from((super::FONT, super::LEGEND_SIZE).into_font())
                 .pos(Pos::new(HPos::Center, VPos::Bottom)),
         )))?;
@@ -95,25 +119,34 @@ pub fn plot_sweep(
             "runs",
         )?;
         let blue = RGBColor(31, 119, 180);
-        for (b, &count) in counts.iter().enumerate() {
+        for b in 0..bins.count {
             let (lo, hi) = (bins.edge(b), bins.edge(b + 1));
-            let color = if hi <= contact_distance + 1e-12 { CONTACT_RED } else { blue };
-            h.draw_series(std::iter::once(Rectangle::new(
-                [(lo, 0.0), (hi, count as f64)],
-                color.mix(0.7).filled(),
-            )))?;
-            h.draw_series(std::iter::once(Rectangle::new(
-                [(lo, 0.0), (hi, count as f64)],
-                color.stroke_width(1),
-            )))?;
+            let (red, total) = (
+                counts_with[b] as f64,
+                (counts_with[b] + counts_without[b]) as f64,
+            );
+            for (y0, y1, color) in [(0.0, red, CONTACT_RED), (red, total, blue)] {
+                if y1 > y0 {
+                    h.draw_series([
+                        Rectangle::new([(lo, y0), (hi, y1)], color.mix(0.7).filled()),
+                        Rectangle::new([(lo, y0), (hi, y1)], WHITE.stroke_width(1)),
+                    ])?;
+                }
+            }
         }
         let top = max_count as f64 * 1.1;
-        dashed(&mut h, vec![(contact_distance, 0.0), (contact_distance, top)], CONTACT_RED, 3, None)?;
+        dashed(
+            &mut h,
+            vec![(contact_distance, 0.0), (contact_distance, top)],
+            CONTACT_RED,
+            3,
+            None,
+        )?;
         side_legend(
             &strip,
             &[
-                Entry::solid("runs with contact", CONTACT_RED),
-                Entry::solid("runs without", blue),
+                Entry::block("runs with a contact", CONTACT_RED),
+                Entry::block("runs without", blue),
                 Entry::dashed(format!("2 r_in = {contact_distance} m"), CONTACT_RED),
             ],
         )
@@ -152,7 +185,11 @@ impl Bins {
         let below = ((contact - lo) / width).ceil().max(1.0);
         let start = contact - below * width;
         let count = (((hi - start) / width).floor() as usize + 1).max(below as usize + 1);
-        Self { start, width, count }
+        Self {
+            start,
+            width,
+            count,
+        }
     }
 
     fn edge(&self, b: usize) -> f64 {
@@ -163,6 +200,7 @@ impl Bins {
         self.edge(self.count)
     }
 
+    /// Runs per bin.
     fn counts(&self, values: &[f64]) -> Vec<usize> {
         let mut counts = vec![0; self.count];
         for &v in values {

@@ -3,8 +3,9 @@
 //!
 //! Agents are drawn as discs of radius `r_in` in data units on equal-aspect
 //! axes, links join agents closer than the sensing radius `R`. A 3-D run gets
-//! two panels, the x-y and the x-z projection (a sphere projects to a disc of
-//! the same radius).
+//! two panels on one scale, the x-y and the x-z projection (a sphere projects
+//! to a disc of the same radius), stacked or side by side, whichever draws
+//! the swarm larger.
 
 use std::f64::consts::TAU;
 use std::ops::Range;
@@ -38,16 +39,71 @@ pub(super) fn trajectories(run: &RunData, path: &Path) -> anyhow::Result<()> {
     );
     render(path, |root| {
         let body = titled(root, &title)?;
-        let panels = body.split_evenly((projections.len(), 1));
+        let ranges: Vec<_> = projections
+            .iter()
+            .map(|&(a, b)| (data_range(run, a), data_range(run, b)))
+            .collect();
+        // Two projections go one above the other or side by side, whichever
+        // draws the swarm larger; all panels share one scale (m per pixel).
+        let layouts: &[(usize, usize)] = if projections.len() == 2 {
+            &[(2, 1), (1, 2)]
+        } else {
+            &[(1, 1)]
+        };
+        let mut best: Option<(f64, (f64, f64), Vec<Area<'_>>)> = None;
+        for &layout in layouts {
+            let panels = body.split_evenly(layout);
+            // Building draws nothing without a caption: this only measures.
+            let pixels = builder(&panels[0], "")
+                .build_cartesian_2d(0.0..1.0, 0.0..1.0)?
+                .plotting_area()
+                .dim_in_pixel();
+            let (pw, ph) = (f64::from(pixels.0.max(1)), f64::from(pixels.1.max(1)));
+            let per_pixel = ranges
+                .iter()
+                .map(|(x, y)| ((x.end - x.start) / pw).max((y.end - y.start) / ph))
+                .fold(0.0, f64::max);
+            if best.as_ref().is_none_or(|b| per_pixel < b.0) {
+                best = Some((per_pixel, (pw, ph), panels));
+            }
+        }
+        let Some((per_pixel, (pw, ph), panels)) = best else {
+            return Ok(());
+        };
         for (index, (panel, &axes)) in panels.iter().zip(projections).enumerate() {
-            projection(run, panel, axes, index == 0)?;
+            let (x, y) = &ranges[index];
+            let (x, y) = (scaled(x, per_pixel * pw), scaled(y, per_pixel * ph));
+            projection(run, panel, axes, (x, y), index == 0)?;
         }
         Ok(())
     })
 }
 
+/// The extent of agents and navigator along `axis`, with room for the bodies
+/// and the snapshot labels.
+fn data_range(run: &RunData, axis: usize) -> Range<f64> {
+    let r_in = run.scenario.body_radius;
+    let e = extent(
+        run.trajectory
+            .x
+            .iter()
+            .map(|p| p[axis])
+            .chain(run.reference.x.iter().map(|p| p[axis])),
+    );
+    padded(e.map(|(lo, hi)| (lo - 1.5 * r_in, hi + 2.5 * r_in)), 0.03)
+}
+
+/// `range` re-centred with the given span.
+fn scaled(range: &Range<f64>, span: f64) -> Range<f64> {
+    let c = (range.start + range.end) / 2.0;
+    (c - span / 2.0)..(c + span / 2.0)
+}
+
 /// Recorded tick indices of the snapshots: evenly spaced, first and last included.
 fn snapshot_indices(len: usize) -> Vec<usize> {
+    if len == 0 {
+        return Vec::new();
+    }
     let mut out: Vec<usize> = (0..SNAPSHOTS)
         .map(|s| ((s as f64 / (SNAPSHOTS - 1) as f64) * (len - 1) as f64).round() as usize)
         .collect();
@@ -55,32 +111,18 @@ fn snapshot_indices(len: usize) -> Vec<usize> {
     out
 }
 
-/// Widens `x` or `y` so one data unit spans the same pixels on both axes.
-fn equal_aspect(x: Range<f64>, y: Range<f64>, pixels: (u32, u32)) -> (Range<f64>, Range<f64>) {
-    let (pw, ph) = (f64::from(pixels.0.max(1)), f64::from(pixels.1.max(1)));
-    let per_pixel = ((x.end - x.start) / pw).max((y.end - y.start) / ph);
-    let (cx, cy) = ((x.start + x.end) / 2.0, (y.start + y.end) / 2.0);
-    let (hw, hh) = (per_pixel * pw / 2.0, per_pixel * ph / 2.0);
-    ((cx - hw)..(cx + hw), (cy - hh)..(cy + hh))
-}
-
-fn projection(run: &RunData, area: &Area<'_>, (a, b): (usize, usize), with_legend: bool) -> anyhow::Result<()> {
+fn projection(
+    run: &RunData,
+    area: &Area<'_>,
+    (a, b): (usize, usize),
+    (xr, yr): (Range<f64>, Range<f64>),
+    with_legend: bool,
+) -> anyhow::Result<()> {
     let traj = &run.trajectory;
     let sc = &run.scenario;
     let (n, len) = (traj.agents, traj.len());
     let r_in = sc.body_radius;
     let reference = &run.reference;
-
-    let xs = extent(traj.x.iter().map(|p| p[a]).chain(reference.x.iter().map(|p| p[a])));
-    let ys = extent(traj.x.iter().map(|p| p[b]).chain(reference.x.iter().map(|p| p[b])));
-    let grow = |e: Option<(f64, f64)>| e.map(|(lo, hi)| (lo - 1.5 * r_in, hi + 2.5 * r_in));
-    let (x0, y0) = (padded(grow(xs), 0.03), padded(grow(ys), 0.03));
-    // Measure the plotting area first (building draws nothing without a caption).
-    let pixels = builder(area, "")
-        .build_cartesian_2d(x0.clone(), y0.clone())?
-        .plotting_area()
-        .dim_in_pixel();
-    let (xr, yr) = equal_aspect(x0, y0, pixels);
 
     let mut chart = builder(area, "").build_cartesian_2d(xr, yr)?;
     mesh(
@@ -100,7 +142,13 @@ fn projection(run: &RunData, area: &Area<'_>, (a, b): (usize, usize), with_legen
                 let (p, q) = (traj.pos(k, i), traj.pos(k, j));
                 if distance(p, q) < sc.sensing_radius {
                     any_link = true;
-                    line(&mut chart, vec![(p[a], p[b]), (q[a], q[b])], LINK_GREY, 2, None)?;
+                    line(
+                        &mut chart,
+                        vec![(p[a], p[b]), (q[a], q[b])],
+                        LINK_GREY,
+                        2,
+                        None,
+                    )?;
                 }
             }
         }
@@ -116,12 +164,22 @@ fn projection(run: &RunData, area: &Area<'_>, (a, b): (usize, usize), with_legen
         let label = (with_legend && n <= 12).then_some(label.as_str());
         line(&mut chart, points.collect(), agent_color(i), 2, label)?;
     }
+    if with_legend && n > 12 {
+        let label = format!("agents 0..{} (one colour each)", n - 1);
+        line(&mut chart, Vec::new(), agent_color(0), 2, Some(&label))?;
+    }
     if !reference.ticks.is_empty() {
         let points = stride_indices(reference.ticks.len(), MAX_POINTS)
             .into_iter()
             .map(|k| (reference.x[k][a], reference.x[k][b]))
             .collect();
-        dashed(&mut chart, points, NAVIGATOR, 2, with_legend.then_some("navigator x_r"))?;
+        dashed(
+            &mut chart,
+            points,
+            NAVIGATOR,
+            2,
+            with_legend.then_some("navigator x_r"),
+        )?;
     }
     if with_legend && any_link {
         // An empty series only for the legend, after the paths in its order.
@@ -131,22 +189,40 @@ fn projection(run: &RunData, area: &Area<'_>, (a, b): (usize, usize), with_legen
     // Bodies at the snapshots, with ids and the time above each formation.
     let label_style = TextStyle::from((FONT, TICK_SIZE * 0.8).into_font())
         .pos(Pos::new(HPos::Center, VPos::Center));
-    let time_style = TextStyle::from((FONT, TICK_SIZE).into_font())
-        .pos(Pos::new(HPos::Center, VPos::Bottom));
+    let time_style =
+        TextStyle::from((FONT, TICK_SIZE).into_font()).pos(Pos::new(HPos::Center, VPos::Bottom));
     for &k in &snapshots {
         for i in 0..n {
             let p = traj.pos(k, i);
             let color = agent_color(i);
             let disc = circle((p[a], p[b]), r_in);
-            chart.draw_series(std::iter::once(Polygon::new(disc.clone(), color.mix(0.35).filled())))?;
-            chart.draw_series(std::iter::once(PathElement::new(disc, color.stroke_width(2))))?;
+            chart.draw_series(std::iter::once(Polygon::new(
+                disc.clone(),
+                color.mix(0.35).filled(),
+            )))?;
+            chart.draw_series(std::iter::once(PathElement::new(
+                disc,
+                color.stroke_width(2),
+            )))?;
             if n <= 30 {
-                chart.draw_series(std::iter::once(Text::new(i.to_string(), (p[a], p[b]), label_style.clone())))?;
+                chart.draw_series(std::iter::once(Text::new(
+                    i.to_string(),
+                    (p[a], p[b]),
+                    label_style.clone(),
+                )))?;
             }
         }
         if let Some(at) = reference_at(run, traj.ticks[k]) {
             let r = reference.x[at];
-            chart.draw_series(std::iter::once(TriangleMarker::new((r[a], r[b]), 9, NAVIGATOR.filled())))?;
+            chart.draw_series(std::iter::once(TriangleMarker::new(
+                (r[a], r[b]),
+                9,
+                NAVIGATOR.filled(),
+            )))?;
+        }
+        if !with_legend {
+            // The second projection repeats the instants; its labels would only collide.
+            continue;
         }
         let top = (0..n).map(|i| traj.pos(k, i)[b]).fold(f64::MIN, f64::max) + 1.3 * r_in;
         let mid = (0..n).map(|i| traj.pos(k, i)[a]).sum::<f64>() / n as f64;
@@ -168,7 +244,11 @@ fn projection(run: &RunData, area: &Area<'_>, (a, b): (usize, usize), with_legen
         }
         let (p, q) = (traj.pos(k, i), traj.pos(k, j));
         let mid = ((p[a] + q[a]) / 2.0, (p[b] + q[b]) / 2.0);
-        let anno = chart.draw_series(std::iter::once(Cross::new(mid, 10, CONTACT_RED.stroke_width(4))))?;
+        let anno = chart.draw_series(std::iter::once(Cross::new(
+            mid,
+            10,
+            CONTACT_RED.stroke_width(4),
+        )))?;
         if with_legend && first_contact {
             anno.label("contact d ≤ 2 r_in")
                 .legend(|(x, y)| Cross::new((x + 14, y), 8, CONTACT_RED.stroke_width(3)));
@@ -206,12 +286,8 @@ mod tests {
     use super::*;
 
     #[test]
-    fn equal_aspect_gives_same_scale() {
-        let (x, y) = equal_aspect(0.0..100.0, 0.0..10.0, (1000, 500));
-        let sx = (x.end - x.start) / 1000.0;
-        let sy = (y.end - y.start) / 500.0;
-        assert!((sx - sy).abs() < 1e-12);
-        assert!(x.start <= 0.0 && x.end >= 100.0 && y.start <= 0.0 && y.end >= 10.0);
+    fn scaled_keeps_the_centre() {
+        assert_eq!(scaled(&(0.0..10.0), 20.0), -5.0..15.0);
     }
 
     #[test]

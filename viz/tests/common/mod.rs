@@ -20,7 +20,11 @@ fn reference(t: f64, dims: usize) -> ([f64; 3], [f64; 3], [f64; 3]) {
     let z = if dims == 3 { 4.0 } else { 0.0 };
     (
         [t, -64.0 * (t / 8.0).sin() / 3.0, z * (t / 10.0).sin()],
-        [1.0, -(8.0 / 3.0) * (t / 8.0).cos(), z * (t / 10.0).cos() / 10.0],
+        [
+            1.0,
+            -(8.0 / 3.0) * (t / 8.0).cos(),
+            z * (t / 10.0).cos() / 10.0,
+        ],
         [0.0, (t / 8.0).sin() / 3.0, -z * (t / 10.0).sin() / 100.0],
     )
 }
@@ -30,7 +34,11 @@ pub fn offsets(n: usize, dims: usize) -> Vec<[f64; 3]> {
     (0..n)
         .map(|i| {
             let phi = std::f64::consts::TAU * i as f64 / n as f64;
-            let z = if dims == 3 { a * 0.5 * ((i % 2) as f64 - 0.5) } else { 0.0 };
+            let z = if dims == 3 {
+                a * 0.5 * ((i % 2) as f64 - 0.5)
+            } else {
+                0.0
+            };
             [a * phi.cos(), a * phi.sin(), z]
         })
         .collect()
@@ -63,7 +71,11 @@ pub fn write_run(dir: &Path, s: &Synth) {
     let e0: Vec<[f64; 3]> = (0..s.agents)
         .map(|i| {
             let f = i as f64;
-            let z = if s.dimensions == 3 { 3.0 * (f * 0.7).cos() } else { 0.0 };
+            let z = if s.dimensions == 3 {
+                3.0 * (f * 0.7).cos()
+            } else {
+                0.0
+            };
             [6.0 * (f * 1.3).sin(), 14.0 * (f * 0.9).cos() - 4.0, z]
         })
         .collect();
@@ -103,13 +115,23 @@ pub fn write_run(dir: &Path, s: &Synth) {
         let mut d_min = f64::INFINITY;
         for i in 0..s.agents {
             for j in (i + 1)..s.agents {
-                let d = ((xs[i][0] - xs[j][0]).powi(2) + (xs[i][1] - xs[j][1]).powi(2) + (xs[i][2] - xs[j][2]).powi(2))
-                    .sqrt();
+                let d = ((xs[i][0] - xs[j][0]).powi(2)
+                    + (xs[i][1] - xs[j][1]).powi(2)
+                    + (xs[i][2] - xs[j][2]).powi(2))
+                .sqrt();
                 d_min = d_min.min(d);
             }
         }
-        let rank = if (s.ticks / 5..s.ticks / 4).contains(&k) { s.agents - 2 } else { s.agents - 1 };
-        let lambda2 = if rank == s.agents - 1 { 0.5 + 0.3 * (t / 5.0).sin().abs() } else { 0.0 };
+        let rank = if (s.ticks / 5..s.ticks / 4).contains(&k) {
+            s.agents - 2
+        } else {
+            s.agents - 1
+        };
+        let lambda2 = if rank == s.agents - 1 {
+            0.5 + 0.3 * (t / 5.0).sin().abs()
+        } else {
+            0.0
+        };
         writeln!(
             metrics,
             "{k},{t},{d_min},{rank},{lambda2},{},{max_e},{}",
