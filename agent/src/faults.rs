@@ -17,7 +17,10 @@ extern "C" fn on_usr2(_: i32) {
 
 pub fn install() {
     use nix::sys::signal::{sigaction, SaFlags, SigAction, SigHandler, SigSet, Signal};
-    for (s, h) in [(Signal::SIGUSR1, on_usr1 as extern "C" fn(i32)), (Signal::SIGUSR2, on_usr2)] {
+    for (s, h) in [
+        (Signal::SIGUSR1, on_usr1 as extern "C" fn(i32)),
+        (Signal::SIGUSR2, on_usr2),
+    ] {
         let action = SigAction::new(SigHandler::Handler(h), SaFlags::SA_RESTART, SigSet::empty());
         // SAFETY: the handlers only touch atomics, which is async-signal-safe.
         unsafe {

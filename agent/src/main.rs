@@ -49,30 +49,63 @@ fn run(a: &Args) -> Result<i32> {
     let c = a.common.start(None)?;
     let sc = &c.scenario;
     let n = sc.n();
-    anyhow::ensure!((a.id as usize) < n, "--id {} is out of range: the scenario has {n} agents (0..{})", a.id, n - 1);
+    anyhow::ensure!(
+        (a.id as usize) < n,
+        "--id {} is out of range: the scenario has {n} agents (0..{})",
+        a.id,
+        n - 1
+    );
     faults::install();
     let id = a.id;
     let names = ServiceNames::new(&c.run_id);
     let sz = Sizing { agents: n };
     let node = transport::node::create_node(&c.run_id, &format!("agent-{id}"))?;
     let t = c.start_timeout;
-    let perception = services::retry("opening perception", t, || services::perception(&node, &names, id, Access::Open))?;
-    let wake_service = services::retry("opening wake event", t, || services::event(&node, &names.agent_wake(id), sz, false, Access::Open))?;
-    let commands = services::retry("opening commands", t, || services::commands(&node, &names, sz, Access::Open))?;
-    let world_wake_service = services::retry("opening world wake event", t, || services::event(&node, &names.world_wake(), sz, true, Access::Open))?;
-    let reference = services::retry("opening reference", t, || services::reference(&node, &names, sz, Access::Open))?;
-    let clock_service = services::retry("opening clock", t, || services::clock(&node, &names, sz, Access::Open))?;
-    let e = |what: &'static str| move |x: &dyn std::fmt::Debug| anyhow!("agent {id}: {what}: {x:?}");
-    let perception_sub = perception.subscriber_builder().create().map_err(|x| e("perception subscriber")(&x))?;
-    let listener = wake_service.listener_builder().create().map_err(|x| e("wake listener")(&x))?;
-    let publisher = commands.publisher_builder().create().map_err(|x| e("command publisher")(&x))?;
-    let world_wake = world_wake_service.notifier_builder().create().map_err(|x| e("world wake notifier")(&x))?;
+    let perception = services::retry("opening perception", t, || {
+        services::perception(&node, &names, id, Access::Open)
+    })?;
+    let wake_service = services::retry("opening wake event", t, || {
+        services::event(&node, &names.agent_wake(id), sz, false, Access::Open)
+    })?;
+    let commands = services::retry("opening commands", t, || {
+        services::commands(&node, &names, sz, Access::Open)
+    })?;
+    let world_wake_service = services::retry("opening world wake event", t, || {
+        services::event(&node, &names.world_wake(), sz, true, Access::Open)
+    })?;
+    let reference = services::retry("opening reference", t, || {
+        services::reference(&node, &names, sz, Access::Open)
+    })?;
+    let clock_service = services::retry("opening clock", t, || {
+        services::clock(&node, &names, sz, Access::Open)
+    })?;
+    let e =
+        |what: &'static str| move |x: &dyn std::fmt::Debug| anyhow!("agent {id}: {what}: {x:?}");
+    let perception_sub = perception
+        .subscriber_builder()
+        .create()
+        .map_err(|x| e("perception subscriber")(&x))?;
+    let listener = wake_service
+        .listener_builder()
+        .create()
+        .map_err(|x| e("wake listener")(&x))?;
+    let publisher = commands
+        .publisher_builder()
+        .create()
+        .map_err(|x| e("command publisher")(&x))?;
+    let world_wake = world_wake_service
+        .notifier_builder()
+        .create()
+        .map_err(|x| e("world wake notifier")(&x))?;
     let reference_sub = reference
         .subscriber_builder()
         .history_request(REFERENCE_LEAD as usize + 4)
         .create()
         .map_err(|x| e("reference subscriber")(&x))?;
-    let clock_sub = clock_service.subscriber_builder().create().map_err(|x| e("clock subscriber")(&x))?;
+    let clock_sub = clock_service
+        .subscriber_builder()
+        .create()
+        .map_err(|x| e("clock subscriber")(&x))?;
     let waiter = Waiter::new(c.wait, listener);
     let notify = c.wait.needs_notify();
     tracing::info!(agent = id, wait = %c.wait, "connected");
@@ -80,7 +113,10 @@ fn run(a: &Args) -> Result<i32> {
     let mut nbrs: Vec<Neighbour> = Vec::with_capacity(n);
     let mut refs: BTreeMap<u64, Reference> = BTreeMap::new();
     let mut last_tick: Option<u64> = None;
-    let mut stats = Stats { commands: 0, rejected: 0 };
+    let mut stats = Stats {
+        commands: 0,
+        rejected: 0,
+    };
     let mut stop = false;
     loop {
         // Wait for the newest perception (or the world's stop).
@@ -126,7 +162,10 @@ fn run(a: &Args) -> Result<i32> {
         }
         // The reference of the same tick (the navigator runs ahead; rarely a wait).
         let r = loop {
-            while let Some(s) = reference_sub.receive().map_err(|x| anyhow!("reference: {x:?}"))? {
+            while let Some(s) = reference_sub
+                .receive()
+                .map_err(|x| anyhow!("reference: {x:?}"))?
+            {
                 let r = *s.payload();
                 if r.tick >= h.tick {
                     refs.insert(r.tick, r);
@@ -141,14 +180,31 @@ fn run(a: &Args) -> Result<i32> {
             std::thread::sleep(Duration::from_micros(20));
         };
         refs.retain(|&k, _| k > h.tick);
-        let rs = RefState { x: Vec3::from(r.x), v: Vec3::from(r.v), f: Vec3::from(r.f) };
-        let mut u = control(id as usize, Vec3::from(h.x), Vec3::from(h.v), &nbrs, &sc.offsets, &rs, &sc.params);
+        let rs = RefState {
+            x: Vec3::from(r.x),
+            v: Vec3::from(r.v),
+            f: Vec3::from(r.f),
+        };
+        let mut u = control(
+            id as usize,
+            Vec3::from(h.x),
+            Vec3::from(h.v),
+            &nbrs,
+            &sc.offsets,
+            &rs,
+            &sc.params,
+        );
         let delay = a.delay_us + if faults::slow() { a.slow_us } else { 0 };
         if delay > 0 {
             std::thread::sleep(Duration::from_micros(delay));
         }
         if let Some(bad) = faults::take_corruption() {
-            tracing::warn!(agent = id, tick = h.tick, value = bad, "fault injection: corrupting this command");
+            tracing::warn!(
+                agent = id,
+                tick = h.tick,
+                value = bad,
+                "fault injection: corrupting this command"
+            );
             u = Vec3::new(bad, bad, bad);
         }
         let sent_ns = mono_ns();
@@ -169,7 +225,12 @@ fn run(a: &Args) -> Result<i32> {
         stats.commands += 1;
         last_tick = Some(h.tick);
     }
-    tracing::info!(agent = id, commands = stats.commands, rejected = stats.rejected, "run over");
+    tracing::info!(
+        agent = id,
+        commands = stats.commands,
+        rejected = stats.rejected,
+        "run over"
+    );
     Ok(0)
 }
 

@@ -23,7 +23,9 @@ pub struct CleanReport {
 }
 
 fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
-    let Ok(rd) = std::fs::read_dir(dir) else { return };
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return;
+    };
     for e in rd.flatten() {
         let p = e.path();
         match e.file_type() {
@@ -39,7 +41,11 @@ pub fn files_with_prefix(prefix: &str) -> Vec<PathBuf> {
     let mut all = Vec::new();
     walk(Path::new(SHM), &mut all);
     walk(Path::new(IOX_ROOT), &mut all);
-    all.retain(|p| p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with(prefix)));
+    all.retain(|p| {
+        p.file_name()
+            .and_then(|n| n.to_str())
+            .is_some_and(|n| n.starts_with(prefix))
+    });
     all.sort();
     all
 }
@@ -47,14 +53,24 @@ pub fn files_with_prefix(prefix: &str) -> Vec<PathBuf> {
 /// Files of run `id` in /dev/shm only (what users see).
 pub fn shm_files_of_run(id: &str) -> Vec<PathBuf> {
     let prefix = run_prefix(id);
-    files_with_prefix(&prefix).into_iter().filter(|p| p.starts_with(SHM)).collect()
+    files_with_prefix(&prefix)
+        .into_iter()
+        .filter(|p| p.starts_with(SHM))
+        .collect()
 }
 
 /// The run ids that have files on this machine.
 pub fn runs_on_disk() -> BTreeSet<String> {
     files_with_prefix(SWARM_PREFIX)
         .iter()
-        .filter_map(|p| p.file_name()?.to_str()?.strip_prefix(SWARM_PREFIX)?.split('_').next().map(str::to_string))
+        .filter_map(|p| {
+            p.file_name()?
+                .to_str()?
+                .strip_prefix(SWARM_PREFIX)?
+                .split('_')
+                .next()
+                .map(str::to_string)
+        })
         .filter(|id| crate::node::check_run_id(id).is_ok())
         .collect()
 }
@@ -93,7 +109,11 @@ fn remove_files(id: &str) -> usize {
             n += 1;
             // Node folders under /tmp/iceoryx2/nodes/<node id>/ hold only this run's files.
             if let Some(parent) = f.parent() {
-                if parent.parent().and_then(|g| g.file_name()).is_some_and(|g| g == "nodes") {
+                if parent
+                    .parent()
+                    .and_then(|g| g.file_name())
+                    .is_some_and(|g| g == "nodes")
+                {
                     let _ = std::fs::remove_dir(parent);
                 }
             }
@@ -105,7 +125,12 @@ fn remove_files(id: &str) -> usize {
 /// Clean run `id`: remove dead nodes' resources; if no node is alive, every file of the run.
 pub fn clean_run(id: &str) -> Result<CleanReport> {
     let (alive, dead) = scan_nodes(id, true)?;
-    let mut r = CleanReport { run_id: id.to_string(), alive_nodes: alive, dead_nodes_removed: dead, files_removed: 0 };
+    let mut r = CleanReport {
+        run_id: id.to_string(),
+        alive_nodes: alive,
+        dead_nodes_removed: dead,
+        files_removed: 0,
+    };
     if alive == 0 {
         r.files_removed = remove_files(id);
     }
@@ -130,16 +155,28 @@ pub fn clean_stale(except: Option<&str>, quiet: Duration) -> Vec<CleanReport> {
         if Some(id.as_str()) == except {
             continue;
         }
-        let Ok((alive, dead)) = scan_nodes(&id, true) else { continue };
+        let Ok((alive, dead)) = scan_nodes(&id, true) else {
+            continue;
+        };
         if alive > 0 {
             if dead > 0 {
-                out.push(CleanReport { run_id: id, alive_nodes: alive, dead_nodes_removed: dead, files_removed: 0 });
+                out.push(CleanReport {
+                    run_id: id,
+                    alive_nodes: alive,
+                    dead_nodes_removed: dead,
+                    files_removed: 0,
+                });
             }
             continue;
         }
         if dead > 0 || youngest_file_age(&id) >= quiet {
             let files = remove_files(&id);
-            out.push(CleanReport { run_id: id, alive_nodes: 0, dead_nodes_removed: dead, files_removed: files });
+            out.push(CleanReport {
+                run_id: id,
+                alive_nodes: 0,
+                dead_nodes_removed: dead,
+                files_removed: files,
+            });
         }
     }
     out

@@ -48,15 +48,25 @@ impl CommonArgs {
         crate::signals::install();
         crate::node::quiet_iceoryx();
         crate::node::check_run_id(&self.run_id)?;
-        let text = std::fs::read_to_string(&self.scenario).with_context(|| format!("reading scenario {}", self.scenario.display()))?;
-        let scenario = Scenario::parse(&text, &[]).map_err(|e| anyhow!("scenario {}: {e}", self.scenario.display()))?;
+        let text = std::fs::read_to_string(&self.scenario)
+            .with_context(|| format!("reading scenario {}", self.scenario.display()))?;
+        let scenario = Scenario::parse(&text, &[])
+            .map_err(|e| anyhow!("scenario {}: {e}", self.scenario.display()))?;
         let wait: Wait = self.wait.parse()?;
-        anyhow::ensure!(self.start_timeout.is_finite() && self.start_timeout > 0.0, "--start-timeout must be > 0");
+        anyhow::ensure!(
+            self.start_timeout.is_finite() && self.start_timeout > 0.0,
+            "--start-timeout must be > 0"
+        );
         let log = self.log_file.clone().or(default_log);
         crate::logging::init(log.as_deref(), self.log_level.as_deref())?;
         if let Some(c) = &self.cpus {
             crate::time::pin(&crate::time::parse_cpus(c)?)?;
         }
-        Ok(Common { scenario, run_id: self.run_id.clone(), wait, start_timeout: Duration::from_secs_f64(self.start_timeout) })
+        Ok(Common {
+            scenario,
+            run_id: self.run_id.clone(),
+            wait,
+            start_timeout: Duration::from_secs_f64(self.start_timeout),
+        })
     }
 }

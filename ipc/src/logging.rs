@@ -12,13 +12,20 @@ pub fn init(file: Option<&Path>, level: Option<&str>) -> Result<()> {
         Some(l) => EnvFilter::try_new(l).with_context(|| format!("log level `{l}`"))?,
         None => EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info")),
     };
-    let builder = tracing_subscriber::fmt().with_env_filter(filter).with_ansi(false).with_target(false);
+    let builder = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_ansi(false)
+        .with_target(false);
     match file {
         Some(p) => {
             if let Some(d) = p.parent() {
                 std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
             }
-            let f = std::fs::OpenOptions::new().create(true).append(true).open(p).with_context(|| format!("opening log {}", p.display()))?;
+            let f = std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(p)
+                .with_context(|| format!("opening log {}", p.display()))?;
             let _ = builder.with_writer(Mutex::new(f)).try_init();
         }
         None => {

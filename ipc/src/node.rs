@@ -9,7 +9,12 @@ pub const SWARM_PREFIX: &str = "iox2_swarm_";
 
 /// A run id: 1-40 characters of `[a-z0-9-]` (no `_`, which ends it in file names).
 pub fn check_run_id(id: &str) -> Result<()> {
-    if id.is_empty() || id.len() > 40 || !id.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-') {
+    if id.is_empty()
+        || id.len() > 40
+        || !id
+            .bytes()
+            .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-')
+    {
         bail!("run id `{id}` must be 1-40 characters of a-z, 0-9 and -");
     }
     Ok(())
@@ -31,7 +36,8 @@ pub fn run_config(id: &str) -> Result<Config> {
     check_run_id(id)?;
     let mut c = Config::default();
     let prefix = run_prefix(id);
-    c.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| anyhow!("run prefix {prefix}: {e:?}"))?;
+    c.global.prefix =
+        FileName::new(prefix.as_bytes()).map_err(|e| anyhow!("run prefix {prefix}: {e:?}"))?;
     Ok(c)
 }
 

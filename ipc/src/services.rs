@@ -9,7 +9,8 @@ use shared::names::ServiceNames;
 use shared::wire::{Clock, Command, NeighbourSample, PerceptionHeader, Reference};
 use std::time::{Duration, Instant};
 
-pub type PerceptionService = publish_subscribe::PortFactory<Ipc, [NeighbourSample], PerceptionHeader>;
+pub type PerceptionService =
+    publish_subscribe::PortFactory<Ipc, [NeighbourSample], PerceptionHeader>;
 pub type CommandService = publish_subscribe::PortFactory<Ipc, Command, ()>;
 pub type ReferenceService = publish_subscribe::PortFactory<Ipc, Reference, ()>;
 pub type ClockService = publish_subscribe::PortFactory<Ipc, Clock, ()>;
@@ -46,7 +47,12 @@ pub enum Access {
     Open,
 }
 
-pub fn perception(node: &Node<Ipc>, names: &ServiceNames, id: u32, access: Access) -> Result<PerceptionService> {
+pub fn perception(
+    node: &Node<Ipc>,
+    names: &ServiceNames,
+    id: u32,
+    access: Access,
+) -> Result<PerceptionService> {
     let name = names.perception(id);
     let b = node
         .service_builder(&service_name(&name)?)
@@ -66,9 +72,16 @@ pub fn perception(node: &Node<Ipc>, names: &ServiceNames, id: u32, access: Acces
     }
 }
 
-pub fn commands(node: &Node<Ipc>, names: &ServiceNames, sz: Sizing, access: Access) -> Result<CommandService> {
+pub fn commands(
+    node: &Node<Ipc>,
+    names: &ServiceNames,
+    sz: Sizing,
+    access: Access,
+) -> Result<CommandService> {
     let name = names.commands();
-    let b = node.service_builder(&service_name(&name)?).publish_subscribe::<Command>();
+    let b = node
+        .service_builder(&service_name(&name)?)
+        .publish_subscribe::<Command>();
     match access {
         Access::Create => b
             .max_publishers(sz.many())
@@ -83,9 +96,16 @@ pub fn commands(node: &Node<Ipc>, names: &ServiceNames, sz: Sizing, access: Acce
     }
 }
 
-pub fn reference(node: &Node<Ipc>, names: &ServiceNames, sz: Sizing, access: Access) -> Result<ReferenceService> {
+pub fn reference(
+    node: &Node<Ipc>,
+    names: &ServiceNames,
+    sz: Sizing,
+    access: Access,
+) -> Result<ReferenceService> {
     let name = names.reference();
-    let b = node.service_builder(&service_name(&name)?).publish_subscribe::<Reference>();
+    let b = node
+        .service_builder(&service_name(&name)?)
+        .publish_subscribe::<Reference>();
     match access {
         Access::Create => b
             .max_publishers(4)
@@ -100,9 +120,16 @@ pub fn reference(node: &Node<Ipc>, names: &ServiceNames, sz: Sizing, access: Acc
     }
 }
 
-pub fn clock(node: &Node<Ipc>, names: &ServiceNames, sz: Sizing, access: Access) -> Result<ClockService> {
+pub fn clock(
+    node: &Node<Ipc>,
+    names: &ServiceNames,
+    sz: Sizing,
+    access: Access,
+) -> Result<ClockService> {
     let name = names.clock();
-    let b = node.service_builder(&service_name(&name)?).publish_subscribe::<Clock>();
+    let b = node
+        .service_builder(&service_name(&name)?)
+        .publish_subscribe::<Clock>();
     match access {
         Access::Create => b
             .max_publishers(2)
@@ -118,7 +145,13 @@ pub fn clock(node: &Node<Ipc>, names: &ServiceNames, sz: Sizing, access: Access)
 }
 
 /// An event service; `many` sizes it for every agent as notifier (world wake-up).
-pub fn event(node: &Node<Ipc>, name: &str, sz: Sizing, many: bool, access: Access) -> Result<EventService> {
+pub fn event(
+    node: &Node<Ipc>,
+    name: &str,
+    sz: Sizing,
+    many: bool,
+    access: Access,
+) -> Result<EventService> {
     let b = node.service_builder(&service_name(name)?).event();
     let ports = if many { sz.many() } else { 4 };
     match access {

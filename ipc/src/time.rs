@@ -13,7 +13,11 @@ pub fn mono_ns() -> u64 {
 /// Sleep until the monotonic time `ns` (absolute: no drift).
 pub fn sleep_until_ns(ns: u64) {
     let ts = TimeSpec::new((ns / 1_000_000_000) as i64, (ns % 1_000_000_000) as i64);
-    while let Err(nix::errno::Errno::EINTR) = clock_nanosleep(ClockId::CLOCK_MONOTONIC, ClockNanosleepFlags::TIMER_ABSTIME, &ts) {
+    while let Err(nix::errno::Errno::EINTR) = clock_nanosleep(
+        ClockId::CLOCK_MONOTONIC,
+        ClockNanosleepFlags::TIMER_ABSTIME,
+        &ts,
+    ) {
         if crate::signals::stop_requested() {
             return;
         }
@@ -25,7 +29,10 @@ pub fn parse_cpus(s: &str) -> Result<Vec<usize>> {
     let mut out = Vec::new();
     for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
         if let Some((a, b)) = part.split_once('-') {
-            let (a, b): (usize, usize) = (a.parse().context("cpu list")?, b.parse().context("cpu list")?);
+            let (a, b): (usize, usize) = (
+                a.parse().context("cpu list")?,
+                b.parse().context("cpu list")?,
+            );
             out.extend(a..=b);
         } else {
             out.push(part.parse().with_context(|| format!("cpu list `{s}`"))?);
@@ -41,5 +48,6 @@ pub fn pin(cpus: &[usize]) -> Result<()> {
     for &c in cpus {
         set.set(c).with_context(|| format!("cpu {c}"))?;
     }
-    nix::sched::sched_setaffinity(nix::unistd::Pid::from_raw(0), &set).with_context(|| format!("pinning to cpus {cpus:?}"))
+    nix::sched::sched_setaffinity(nix::unistd::Pid::from_raw(0), &set)
+        .with_context(|| format!("pinning to cpus {cpus:?}"))
 }

@@ -30,10 +30,16 @@ impl FromStr for Wait {
             "hybrid" => Ok(Wait::Hybrid { spin: HYBRID_SPIN }),
             other => {
                 if let Some(us) = other.strip_prefix("hybrid:") {
-                    let us: u64 = us.parse().map_err(|_| anyhow!("wait `{other}`: expected hybrid:<microseconds>"))?;
-                    Ok(Wait::Hybrid { spin: Duration::from_micros(us) })
+                    let us: u64 = us
+                        .parse()
+                        .map_err(|_| anyhow!("wait `{other}`: expected hybrid:<microseconds>"))?;
+                    Ok(Wait::Hybrid {
+                        spin: Duration::from_micros(us),
+                    })
                 } else {
-                    Err(anyhow!("unknown wait strategy `{other}` (block, spin, hybrid or hybrid:<us>)"))
+                    Err(anyhow!(
+                        "unknown wait strategy `{other}` (block, spin, hybrid or hybrid:<us>)"
+                    ))
                 }
             }
         }
@@ -83,7 +89,11 @@ impl Waiter {
     }
 
     /// Wait until `poll` yields a value, `deadline_ns` (monotonic) passes, or a stop.
-    pub fn wait<T>(&self, deadline_ns: Option<u64>, mut poll: impl FnMut() -> Result<Option<T>>) -> Result<Waited<T>> {
+    pub fn wait<T>(
+        &self,
+        deadline_ns: Option<u64>,
+        mut poll: impl FnMut() -> Result<Option<T>>,
+    ) -> Result<Waited<T>> {
         let spin_until = match self.strategy {
             Wait::Block => 0,
             Wait::Spin => u64::MAX,
@@ -109,7 +119,9 @@ impl Waiter {
             if let Some(d) = deadline_ns {
                 slice = slice.min(Duration::from_nanos(d - now));
             }
-            self.listener.timed_wait(|_| {}, slice).map_err(|e| anyhow!("waiting on event: {e:?}"))?;
+            self.listener
+                .timed_wait(|_| {}, slice)
+                .map_err(|e| anyhow!("waiting on event: {e:?}"))?;
         }
     }
 }

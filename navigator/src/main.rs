@@ -30,12 +30,28 @@ fn run(a: &Args) -> Result<i32> {
     let sz = Sizing { agents: sc.n() };
     let node = transport::node::create_node(&c.run_id, "navigator")?;
     let t = c.start_timeout;
-    let reference = services::retry("opening reference", t, || services::reference(&node, &names, sz, Access::Open))?;
-    let clock = services::retry("opening clock", t, || services::clock(&node, &names, sz, Access::Open))?;
-    let wake = services::retry("opening navigator wake", t, || services::event(&node, &names.navigator_wake(), sz, false, Access::Open))?;
-    let publisher = reference.publisher_builder().create().map_err(|e| anyhow!("reference publisher: {e:?}"))?;
-    let clock_sub = clock.subscriber_builder().history_request(1).create().map_err(|e| anyhow!("clock subscriber: {e:?}"))?;
-    let listener = wake.listener_builder().create().map_err(|e| anyhow!("navigator wake listener: {e:?}"))?;
+    let reference = services::retry("opening reference", t, || {
+        services::reference(&node, &names, sz, Access::Open)
+    })?;
+    let clock = services::retry("opening clock", t, || {
+        services::clock(&node, &names, sz, Access::Open)
+    })?;
+    let wake = services::retry("opening navigator wake", t, || {
+        services::event(&node, &names.navigator_wake(), sz, false, Access::Open)
+    })?;
+    let publisher = reference
+        .publisher_builder()
+        .create()
+        .map_err(|e| anyhow!("reference publisher: {e:?}"))?;
+    let clock_sub = clock
+        .subscriber_builder()
+        .history_request(1)
+        .create()
+        .map_err(|e| anyhow!("clock subscriber: {e:?}"))?;
+    let listener = wake
+        .listener_builder()
+        .create()
+        .map_err(|e| anyhow!("navigator wake listener: {e:?}"))?;
     let waiter = Waiter::new(c.wait, listener);
     tracing::info!(trajectory = ?sc.trajectory, "connected");
     let mut next: Option<u64> = None;
@@ -65,7 +81,12 @@ fn run(a: &Args) -> Result<i32> {
         for k in from..=to {
             let r = sc.trajectory.eval(sc.time(k));
             publisher
-                .send_copy(Reference { tick: k, x: r.x.into(), v: r.v.into(), f: r.f.into() })
+                .send_copy(Reference {
+                    tick: k,
+                    x: r.x.into(),
+                    v: r.v.into(),
+                    f: r.f.into(),
+                })
                 .map_err(|e| anyhow!("sending reference: {e:?}"))?;
         }
         next = Some(to + 1);

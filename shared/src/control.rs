@@ -69,7 +69,11 @@ pub fn control_terms(
     }
     // eq. (18)
     let u_tr = -(e_i - r.x) - (v_i - r.v) + r.f;
-    ControlTerms { potential: u_po, formation: u_fo, navigation: u_tr }
+    ControlTerms {
+        potential: u_po,
+        formation: u_fo,
+        navigation: u_tr,
+    }
 }
 
 /// The control `u_i` of eq. 10.
@@ -100,11 +104,23 @@ mod tests {
         let p = ControlParams::paper();
         let a = p.a();
         let offsets = [Vec3::new(0.0, 0.0, 0.0), Vec3::new(a, 0.0, 0.0)];
-        let r = RefState { x: Vec3::new(2.0, 1.0, 0.0), v: Vec3::new(1.0, -0.5, 0.0), f: Vec3::new(0.1, 0.3, 0.0) };
+        let r = RefState {
+            x: Vec3::new(2.0, 1.0, 0.0),
+            v: Vec3::new(1.0, -0.5, 0.0),
+            f: Vec3::new(0.1, 0.3, 0.0),
+        };
         let x0 = r.x + offsets[0];
         let x1 = r.x + offsets[1];
-        let n0 = [Neighbour { id: 1, rel_x: x1 - x0, rel_v: Vec3::zeros() }];
-        let n1 = [Neighbour { id: 0, rel_x: x0 - x1, rel_v: Vec3::zeros() }];
+        let n0 = [Neighbour {
+            id: 1,
+            rel_x: x1 - x0,
+            rel_v: Vec3::zeros(),
+        }];
+        let n1 = [Neighbour {
+            id: 0,
+            rel_x: x0 - x1,
+            rel_v: Vec3::zeros(),
+        }];
         let u0 = control_terms(0, x0, r.v, &n0, &offsets, &r, &p);
         let u1 = control_terms(1, x1, r.v, &n1, &offsets, &r, &p);
         for u in [u0, u1] {
@@ -118,11 +134,39 @@ mod tests {
     fn potential_forces_are_equal_and_opposite() {
         let p = ControlParams::paper();
         let offsets = [Vec3::zeros(), Vec3::zeros()];
-        let r = RefState { x: Vec3::zeros(), v: Vec3::zeros(), f: Vec3::zeros() };
+        let r = RefState {
+            x: Vec3::zeros(),
+            v: Vec3::zeros(),
+            f: Vec3::zeros(),
+        };
         let x0 = Vec3::new(0.0, 0.0, 0.0);
         let x1 = Vec3::new(4.0, 5.0, 0.0);
-        let t0 = control_terms(0, x0, Vec3::zeros(), &[Neighbour { id: 1, rel_x: x1 - x0, rel_v: Vec3::zeros() }], &offsets, &r, &p);
-        let t1 = control_terms(1, x1, Vec3::zeros(), &[Neighbour { id: 0, rel_x: x0 - x1, rel_v: Vec3::zeros() }], &offsets, &r, &p);
+        let t0 = control_terms(
+            0,
+            x0,
+            Vec3::zeros(),
+            &[Neighbour {
+                id: 1,
+                rel_x: x1 - x0,
+                rel_v: Vec3::zeros(),
+            }],
+            &offsets,
+            &r,
+            &p,
+        );
+        let t1 = control_terms(
+            1,
+            x1,
+            Vec3::zeros(),
+            &[Neighbour {
+                id: 0,
+                rel_x: x0 - x1,
+                rel_v: Vec3::zeros(),
+            }],
+            &offsets,
+            &r,
+            &p,
+        );
         assert!((t0.potential + t1.potential).norm() < 1e-15);
         // d = sqrt(41) ~ 6.4 < a: repulsion pushes agent 0 away from agent 1.
         assert!(t0.potential.dot(&(x1 - x0)) < 0.0);

@@ -7,25 +7,78 @@ use serde::{Deserialize, Serialize};
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Event {
     /// A pair entered `d <= 2 r_in`.
-    Contact { tick: u64, t: f64, i: u32, j: u32, distance: f64 },
+    Contact {
+        tick: u64,
+        t: f64,
+        i: u32,
+        j: u32,
+        distance: f64,
+    },
     /// The sensing graph fell apart (`lambda2 = 0`).
-    ConnectivityLost { tick: u64, t: f64 },
-    ConnectivityRegained { tick: u64, t: f64 },
+    ConnectivityLost {
+        tick: u64,
+        t: f64,
+    },
+    ConnectivityRegained {
+        tick: u64,
+        t: f64,
+    },
     /// Realtime: agent's command of `tick` missed its deadline; the last command was held.
-    DeadlineMiss { tick: u64, t: f64, agent: u32 },
+    DeadlineMiss {
+        tick: u64,
+        t: f64,
+        agent: u32,
+    },
     /// A command that was not used: non-finite, absurd, or of the wrong tick.
-    RejectedCommand { tick: u64, t: f64, agent: u32, reason: String },
+    RejectedCommand {
+        tick: u64,
+        t: f64,
+        agent: u32,
+        reason: String,
+    },
     /// The watchdog declared an agent lost and gave it the failsafe (braking) command.
-    AgentLost { tick: u64, t: f64, agent: u32 },
-    AgentRecovered { tick: u64, t: f64, agent: u32, lost_ticks: u64 },
+    AgentLost {
+        tick: u64,
+        t: f64,
+        agent: u32,
+    },
+    AgentRecovered {
+        tick: u64,
+        t: f64,
+        agent: u32,
+        lost_ticks: u64,
+    },
     /// A process of the run ended (launcher's view).
-    ProcessExit { tick: u64, t: f64, role: String, id: Option<u32>, pid: u32, status: String },
+    ProcessExit {
+        tick: u64,
+        t: f64,
+        role: String,
+        id: Option<u32>,
+        pid: u32,
+        status: String,
+    },
     /// A fault was injected (soak).
-    Fault { tick: u64, t: f64, fault: String, target: String, detail: String },
+    Fault {
+        tick: u64,
+        t: f64,
+        fault: String,
+        target: String,
+        detail: String,
+    },
     /// A process was (re)started (soak).
-    ProcessStart { tick: u64, t: f64, role: String, id: Option<u32>, pid: u32 },
+    ProcessStart {
+        tick: u64,
+        t: f64,
+        role: String,
+        id: Option<u32>,
+        pid: u32,
+    },
     /// The run ended early.
-    Interrupted { tick: u64, t: f64, reason: String },
+    Interrupted {
+        tick: u64,
+        t: f64,
+        reason: String,
+    },
 }
 
 impl Event {

@@ -27,7 +27,16 @@ pub enum Shape {
 }
 
 impl Shape {
-    pub const ALL: [&'static str; 8] = ["triangle", "hexagon", "line", "ring", "grid", "lattice", "octahedron", "cube"];
+    pub const ALL: [&'static str; 8] = [
+        "triangle",
+        "hexagon",
+        "line",
+        "ring",
+        "grid",
+        "lattice",
+        "octahedron",
+        "cube",
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -52,18 +61,33 @@ impl Shape {
 pub enum FormationError {
     /// The shape is defined for other agent counts only.
     #[error("shape `{shape}` cannot hold {n} agents ({allowed})")]
-    Count { shape: &'static str, n: usize, allowed: String },
+    Count {
+        shape: &'static str,
+        n: usize,
+        allowed: String,
+    },
     /// A 3-D shape in a 2-D scenario.
     #[error("shape `{shape}` is 3-D; set dimensions = 3")]
     NeedsThreeD { shape: &'static str },
 }
 
 /// The offsets of `n` agents in `shape` with unit distance `s`.
-pub fn offsets(shape: Shape, n: usize, s: f64, dimensions: usize) -> Result<Vec<Vec3>, FormationError> {
+pub fn offsets(
+    shape: Shape,
+    n: usize,
+    s: f64,
+    dimensions: usize,
+) -> Result<Vec<Vec3>, FormationError> {
     if shape.needs_3d() && dimensions != 3 {
-        return Err(FormationError::NeedsThreeD { shape: shape.name() });
+        return Err(FormationError::NeedsThreeD {
+            shape: shape.name(),
+        });
     }
-    let count = |allowed: &str| FormationError::Count { shape: shape.name(), n, allowed: allowed.to_string() };
+    let count = |allowed: &str| FormationError::Count {
+        shape: shape.name(),
+        n,
+        allowed: allowed.to_string(),
+    };
     let h3 = 3f64.sqrt() / 2.0;
     Ok(match shape {
         Shape::Triangle => {
@@ -74,7 +98,11 @@ pub fn offsets(shape: Shape, n: usize, s: f64, dimensions: usize) -> Result<Vec<
             let mut out = Vec::with_capacity(n);
             for row in 0..rows {
                 for col in 0..rows - row {
-                    out.push(Vec3::new((col as f64 + row as f64 / 2.0) * s, row as f64 * h3 * s, 0.0));
+                    out.push(Vec3::new(
+                        (col as f64 + row as f64 / 2.0) * s,
+                        row as f64 * h3 * s,
+                        0.0,
+                    ));
                 }
             }
             out
@@ -83,8 +111,15 @@ pub fn offsets(shape: Shape, n: usize, s: f64, dimensions: usize) -> Result<Vec<
             if n != 6 && n != 7 {
                 return Err(count("6, or 7 with a centre agent"));
             }
-            let mut out: Vec<Vec3> =
-                (0..6).map(|i| Vec3::new(s * (PI * i as f64 / 3.0).cos(), s * (PI * i as f64 / 3.0).sin(), 0.0)).collect();
+            let mut out: Vec<Vec3> = (0..6)
+                .map(|i| {
+                    Vec3::new(
+                        s * (PI * i as f64 / 3.0).cos(),
+                        s * (PI * i as f64 / 3.0).sin(),
+                        0.0,
+                    )
+                })
+                .collect();
             if n == 7 {
                 out.push(Vec3::zeros());
             }
@@ -105,7 +140,9 @@ pub fn offsets(shape: Shape, n: usize, s: f64, dimensions: usize) -> Result<Vec<
         }
         Shape::Grid => {
             let cols = (n as f64).sqrt().ceil().max(1.0) as usize;
-            (0..n).map(|i| Vec3::new((i % cols) as f64 * s, (i / cols) as f64 * s, 0.0)).collect()
+            (0..n)
+                .map(|i| Vec3::new((i % cols) as f64 * s, (i / cols) as f64 * s, 0.0))
+                .collect()
         }
         Shape::Lattice => {
             let cols = (n as f64).sqrt().ceil().max(1.0) as usize;
@@ -136,7 +173,15 @@ pub fn offsets(shape: Shape, n: usize, s: f64, dimensions: usize) -> Result<Vec<
             if m * m * m != n || m < 2 {
                 return Err(count("a cube number: 8, 27, 64, ..."));
             }
-            (0..n).map(|i| Vec3::new((i % m) as f64 * s, ((i / m) % m) as f64 * s, (i / (m * m)) as f64 * s)).collect()
+            (0..n)
+                .map(|i| {
+                    Vec3::new(
+                        (i % m) as f64 * s,
+                        ((i / m) % m) as f64 * s,
+                        (i / (m * m)) as f64 * s,
+                    )
+                })
+                .collect()
         }
     })
 }
@@ -160,9 +205,19 @@ mod tests {
         let a = 8.0;
         let o = offsets(Shape::Triangle, 6, a, 2).unwrap();
         let h = a * 3f64.sqrt() / 2.0;
-        let want = [(0.0, 0.0), (a, 0.0), (2.0 * a, 0.0), (a / 2.0, h), (1.5 * a, h), (a, 2.0 * h)];
+        let want = [
+            (0.0, 0.0),
+            (a, 0.0),
+            (2.0 * a, 0.0),
+            (a / 2.0, h),
+            (1.5 * a, h),
+            (a, 2.0 * h),
+        ];
         for (p, w) in o.iter().zip(want) {
-            assert!((p.x - w.0).abs() < 1e-12 && (p.y - w.1).abs() < 1e-12, "{p:?} vs {w:?}");
+            assert!(
+                (p.x - w.0).abs() < 1e-12 && (p.y - w.1).abs() < 1e-12,
+                "{p:?} vs {w:?}"
+            );
         }
     }
 
@@ -186,8 +241,17 @@ mod tests {
 
     #[test]
     fn wrong_counts_are_refused() {
-        assert!(matches!(offsets(Shape::Triangle, 5, 8.0, 2), Err(FormationError::Count { .. })));
-        assert!(matches!(offsets(Shape::Cube, 9, 8.0, 3), Err(FormationError::Count { .. })));
-        assert!(matches!(offsets(Shape::Octahedron, 6, 8.0, 2), Err(FormationError::NeedsThreeD { .. })));
+        assert!(matches!(
+            offsets(Shape::Triangle, 5, 8.0, 2),
+            Err(FormationError::Count { .. })
+        ));
+        assert!(matches!(
+            offsets(Shape::Cube, 9, 8.0, 3),
+            Err(FormationError::Count { .. })
+        ));
+        assert!(matches!(
+            offsets(Shape::Octahedron, 6, 8.0, 2),
+            Err(FormationError::NeedsThreeD { .. })
+        ));
     }
 }

@@ -23,7 +23,11 @@ pub struct TickMetrics {
 }
 
 /// Rank and `lambda2` of the weighted Laplacian with `a_ij` of eq. 8.
-pub fn laplacian_spectrum(pairs: &[(usize, usize, f64)], n: usize, p: &ControlParams) -> (usize, f64) {
+pub fn laplacian_spectrum(
+    pairs: &[(usize, usize, f64)],
+    n: usize,
+    p: &ControlParams,
+) -> (usize, f64) {
     if n < 2 {
         return (0, 0.0);
     }
@@ -48,11 +52,21 @@ pub fn velocity_error(v: &[Vec3], r: &RefState) -> f64 {
 
 /// `max_i |x_i - p_i* - x_r|`
 pub fn formation_error(x: &[Vec3], offsets: &[Vec3], r: &RefState) -> f64 {
-    x.iter().zip(offsets).map(|(xi, pi)| (xi - pi - r.x).norm()).fold(0.0, f64::max)
+    x.iter()
+        .zip(offsets)
+        .map(|(xi, pi)| (xi - pi - r.x).norm())
+        .fold(0.0, f64::max)
 }
 
 /// The Lyapunov function of eq. 19 (the `psi` terms only when the potential is on).
-pub fn energy(x: &[Vec3], v: &[Vec3], offsets: &[Vec3], r: &RefState, pairs: &[(usize, usize, f64)], p: &ControlParams) -> f64 {
+pub fn energy(
+    x: &[Vec3],
+    v: &[Vec3],
+    offsets: &[Vec3],
+    r: &RefState,
+    pairs: &[(usize, usize, f64)],
+    p: &ControlParams,
+) -> f64 {
     let mut e = 0.0;
     for i in 0..x.len() {
         let ei = x[i] - offsets[i];
@@ -113,7 +127,11 @@ mod tests {
     fn energy_is_zero_in_formation_on_the_navigator() {
         let p = ControlParams::paper();
         let offsets = [Vec3::zeros(), Vec3::new(8.0, 0.0, 0.0)];
-        let r = RefState { x: Vec3::new(1.0, 2.0, 0.0), v: Vec3::new(1.0, 0.0, 0.0), f: Vec3::zeros() };
+        let r = RefState {
+            x: Vec3::new(1.0, 2.0, 0.0),
+            v: Vec3::new(1.0, 0.0, 0.0),
+            f: Vec3::zeros(),
+        };
         let x = [r.x + offsets[0], r.x + offsets[1]];
         let v = [r.v, r.v];
         let e = energy(&x, &v, &offsets, &r, &[(0, 1, 8.0)], &p);

@@ -33,7 +33,12 @@ pub struct Monitor {
 }
 
 impl Monitor {
-    pub fn new(params: ControlParams, offsets: Vec<Vec3>, record_every: u64, last_tick: u64) -> Self {
+    pub fn new(
+        params: ControlParams,
+        offsets: Vec<Vec3>,
+        record_every: u64,
+        last_tick: u64,
+    ) -> Self {
         Self {
             params,
             offsets,
@@ -59,7 +64,15 @@ impl Monitor {
 
     /// Observe the state of `tick`; returns the metrics when the tick is recorded.
     /// `perception` must hold this state's neighbour lists.
-    pub fn observe(&mut self, tick: u64, t: f64, x: &[Vec3], v: &[Vec3], r: &RefState, perception: &Perception) -> Option<TickMetrics> {
+    pub fn observe(
+        &mut self,
+        tick: u64,
+        t: f64,
+        x: &[Vec3],
+        v: &[Vec3],
+        r: &RefState,
+        perception: &Perception,
+    ) -> Option<TickMetrics> {
         let n = x.len();
         self.ticks_observed += 1;
         self.pairs.clear();
@@ -95,11 +108,22 @@ impl Monitor {
         }
         // Contacts: each entry into d <= 2 r_in counts once.
         let c = self.params.c();
-        let now: BTreeSet<(usize, usize)> = self.pairs.iter().filter(|p| p.2 <= c).map(|p| (p.0, p.1)).collect();
+        let now: BTreeSet<(usize, usize)> = self
+            .pairs
+            .iter()
+            .filter(|p| p.2 <= c)
+            .map(|p| (p.0, p.1))
+            .collect();
         for &(i, j, d) in &self.pairs {
             if d <= c && !self.in_contact.contains(&(i, j)) {
                 self.collisions += 1;
-                self.events.push(Event::Contact { tick, t, i: i as u32, j: j as u32, distance: d });
+                self.events.push(Event::Contact {
+                    tick,
+                    t,
+                    i: i as u32,
+                    j: j as u32,
+                    distance: d,
+                });
             }
         }
         self.in_contact = now;
@@ -152,14 +176,17 @@ impl Monitor {
 
     /// The summary of the run so far. The caller fills in what needs a clock or processes.
     pub fn summary(&self, scenario: &crate::scenario::Scenario, mode: &str) -> Summary {
-        let (final_tick, m) = self.last.unwrap_or((0, TickMetrics {
-            min_distance: f64::NAN,
-            laplacian_rank: 0,
-            lambda2: f64::NAN,
-            max_velocity_error: f64::NAN,
-            max_formation_error: f64::NAN,
-            energy: f64::NAN,
-        }));
+        let (final_tick, m) = self.last.unwrap_or((
+            0,
+            TickMetrics {
+                min_distance: f64::NAN,
+                laplacian_rank: 0,
+                lambda2: f64::NAN,
+                max_velocity_error: f64::NAN,
+                max_formation_error: f64::NAN,
+                energy: f64::NAN,
+            },
+        ));
         Summary {
             scenario: scenario.name.clone(),
             mode: mode.to_string(),
@@ -252,7 +279,12 @@ impl Summary {
         let mut s = String::new();
         s += &format!(
             "{} [{}]: {} agents, {}-D, {} ticks of dt = {} s ({} s)\n",
-            self.scenario, self.mode, self.agents, self.dimensions, self.ticks_completed.saturating_sub(1), self.dt,
+            self.scenario,
+            self.mode,
+            self.agents,
+            self.dimensions,
+            self.ticks_completed.saturating_sub(1),
+            self.dt,
             self.final_tick as f64 * self.dt
         );
         s += &format!(
@@ -261,14 +293,28 @@ impl Summary {
             ok(self.min_distance > self.contact_distance)
         );
         s += &format!("  contacts       {}\n", self.collisions);
-        s += &format!("  final rank     {} of {} (lambda2 = {:.4})\n", self.final_laplacian_rank, self.agents.saturating_sub(1), self.final_lambda2);
-        s += &format!("  velocity error {:.3e} m/s   formation error {:.3e} m\n", self.final_velocity_error, self.final_formation_error);
-        s += &format!("  energy         {:.4} -> {:.4e}\n", self.energy_initial, self.energy_final);
+        s += &format!(
+            "  final rank     {} of {} (lambda2 = {:.4})\n",
+            self.final_laplacian_rank,
+            self.agents.saturating_sub(1),
+            self.final_lambda2
+        );
+        s += &format!(
+            "  velocity error {:.3e} m/s   formation error {:.3e} m\n",
+            self.final_velocity_error, self.final_formation_error
+        );
+        s += &format!(
+            "  energy         {:.4} -> {:.4e}\n",
+            self.energy_initial, self.energy_final
+        );
         if let Some(m) = self.deadline_misses {
             s += &format!("  deadline misses {m}\n");
         }
         if self.interrupted == Some(true) {
-            s += &format!("  INTERRUPTED: {}\n", self.interrupt_reason.as_deref().unwrap_or("stopped early"));
+            s += &format!(
+                "  INTERRUPTED: {}\n",
+                self.interrupt_reason.as_deref().unwrap_or("stopped early")
+            );
         }
         s += &format!("  wall time      {:.2} s", self.wall_seconds);
         s

@@ -12,7 +12,9 @@ pub struct ServiceNames {
 impl ServiceNames {
     /// Names under `swarm/<run_id>/`. `run_id` must be non-empty and free of `/`.
     pub fn new(run_id: &str) -> Self {
-        Self { prefix: format!("swarm/{run_id}") }
+        Self {
+            prefix: format!("swarm/{run_id}"),
+        }
     }
 
     pub fn prefix(&self) -> &str {

@@ -18,7 +18,10 @@ pub struct Grid {
 impl Grid {
     /// An empty grid with cells of side `cell` (> 0).
     pub fn new(cell: f64) -> Self {
-        Self { cell, cells: HashMap::new() }
+        Self {
+            cell,
+            cells: HashMap::new(),
+        }
     }
 
     /// A grid holding every position.
@@ -106,7 +109,11 @@ impl Perception {
                 }
                 let rel_x = x[j] - x[i];
                 if rel_x.norm() < r_sense {
-                    list.push(Neighbour { id: j as u32, rel_x, rel_v: v[j] - v[i] });
+                    list.push(Neighbour {
+                        id: j as u32,
+                        rel_x,
+                        rel_v: v[j] - v[i],
+                    });
                 }
             }
         }

@@ -110,7 +110,9 @@ pub fn phi(s: f64, p: &ControlParams) -> f64 {
 pub fn psi(s: f64, p: &ControlParams) -> f64 {
     let (a, c, r) = (p.a(), p.c(), p.r_sense);
     let closed = |s: f64| {
-        -p.k * ((s * s - a * a) / 2.0 + (c - a - r) * (s - a) + (c - a) * (c - r) * ((s - c) / (a - c)).ln())
+        -p.k * ((s * s - a * a) / 2.0
+            + (c - a - r) * (s - a)
+            + (c - a) * (c - r) * ((s - c) / (a - c)).ln())
     };
     if s > r {
         return closed(r);
@@ -135,7 +137,10 @@ mod tests {
     use proptest::prelude::*;
 
     fn paper_exact() -> ControlParams {
-        ControlParams { barrier: Barrier::Paper, ..ControlParams::paper() }
+        ControlParams {
+            barrier: Barrier::Paper,
+            ..ControlParams::paper()
+        }
     }
 
     #[test]

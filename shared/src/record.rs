@@ -8,7 +8,8 @@ use std::fmt::Write;
 
 pub const TRAJECTORY_HEADER: &str = "tick,t,agent,x,y,z,vx,vy,vz,ux,uy,uz";
 pub const REFERENCE_HEADER: &str = "tick,t,x,y,z,vx,vy,vz,fx,fy,fz";
-pub const METRICS_HEADER: &str = "tick,t,min_distance,laplacian_rank,lambda2,max_velocity_error,max_formation_error,energy";
+pub const METRICS_HEADER: &str =
+    "tick,t,min_distance,laplacian_rank,lambda2,max_velocity_error,max_formation_error,energy";
 
 /// One recorded tick: the state at the tick and the commands computed from it.
 #[derive(Debug, Clone, Copy)]
@@ -52,7 +53,14 @@ pub fn metrics_row(buf: &mut String, r: &TickRecord<'_>) {
     let _ = writeln!(
         buf,
         "{},{},{},{},{},{},{},{}",
-        r.tick, r.t, m.min_distance, m.laplacian_rank, m.lambda2, m.max_velocity_error, m.max_formation_error, m.energy
+        r.tick,
+        r.t,
+        m.min_distance,
+        m.laplacian_rank,
+        m.lambda2,
+        m.max_velocity_error,
+        m.max_formation_error,
+        m.energy
     );
 }
 

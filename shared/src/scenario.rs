@@ -176,7 +176,11 @@ fn d_duration() -> f64 {
 
 impl Default for AgentSection {
     fn default() -> Self {
-        Self { body_radius: d_r_in(), avoidance_radius: d_r_out(), sensing_radius: d_r_sense() }
+        Self {
+            body_radius: d_r_in(),
+            avoidance_radius: d_r_out(),
+            sensing_radius: d_r_sense(),
+        }
     }
 }
 impl Default for ControlSection {
@@ -209,7 +213,11 @@ impl Default for NavigatorSection {
 }
 impl Default for RunSection {
     fn default() -> Self {
-        Self { dt: d_dt(), duration: d_duration(), record_every: 1 }
+        Self {
+            dt: d_dt(),
+            duration: d_duration(),
+            record_every: 1,
+        }
     }
 }
 
@@ -244,7 +252,11 @@ pub struct ScenarioError {
 
 impl ScenarioError {
     fn at(key: &str, message: impl Into<String>) -> Self {
-        Self { key: Some(key.to_string()), line: None, message: message.into() }
+        Self {
+            key: Some(key.to_string()),
+            line: None,
+            message: message.into(),
+        }
     }
 }
 
@@ -258,7 +270,11 @@ impl Scenario {
         for o in overrides {
             apply_override(&mut table, o)?;
         }
-        let text = if overrides.is_empty() { src.to_string() } else { table.to_string() };
+        let text = if overrides.is_empty() {
+            src.to_string()
+        } else {
+            table.to_string()
+        };
         let file: ScenarioFile = toml::from_str(&text).map_err(|e| toml_error(&e, &text))?;
         Scenario::from_file(file).map_err(|mut e| {
             if let Some(k) = &e.key {
@@ -273,7 +289,12 @@ impl Scenario {
         let dims = match file.dimensions {
             2 => 2,
             3 => 3,
-            d => return Err(ScenarioError::at("dimensions", format!("must be 2 or 3, not {d}"))),
+            d => {
+                return Err(ScenarioError::at(
+                    "dimensions",
+                    format!("must be 2 or 3, not {d}"),
+                ))
+            }
         };
         if file.name.trim().is_empty() {
             return Err(ScenarioError::at("name", "must not be empty"));
@@ -283,12 +304,18 @@ impl Scenario {
         finite("agent.avoidance_radius", a.avoidance_radius)?;
         finite("agent.sensing_radius", a.sensing_radius)?;
         if a.body_radius <= 0.0 {
-            return Err(ScenarioError::at("agent.body_radius", format!("must be > 0, not {}", a.body_radius)));
+            return Err(ScenarioError::at(
+                "agent.body_radius",
+                format!("must be > 0, not {}", a.body_radius),
+            ));
         }
         if a.body_radius >= a.avoidance_radius {
             return Err(ScenarioError::at(
                 "agent.body_radius",
-                format!("r_in = {} must be smaller than avoidance_radius r_out = {}", a.body_radius, a.avoidance_radius),
+                format!(
+                    "r_in = {} must be smaller than avoidance_radius r_out = {}",
+                    a.body_radius, a.avoidance_radius
+                ),
             ));
         }
         if a.body_radius + a.avoidance_radius >= a.sensing_radius {
@@ -312,18 +339,31 @@ impl Scenario {
             finite(k, v)?;
         }
         if c.k <= 0.0 {
-            return Err(ScenarioError::at("control.k", format!("must be > 0, not {}", c.k)));
+            return Err(ScenarioError::at(
+                "control.k",
+                format!("must be > 0, not {}", c.k),
+            ));
         }
         if !(c.bump_h > 0.0 && c.bump_h < 1.0) {
-            return Err(ScenarioError::at("control.bump_h", format!("must lie in (0, 1), not {}", c.bump_h)));
+            return Err(ScenarioError::at(
+                "control.bump_h",
+                format!("must lie in (0, 1), not {}", c.bump_h),
+            ));
         }
         if c.formation_gain < 0.0 || c.damping_gain < 0.0 {
-            return Err(ScenarioError::at("control.formation_gain", "gains must be >= 0"));
+            return Err(ScenarioError::at(
+                "control.formation_gain",
+                "gains must be >= 0",
+            ));
         }
         if c.contact_margin <= 0.0 || c.contact_margin >= a.avoidance_radius - a.body_radius {
             return Err(ScenarioError::at(
                 "control.contact_margin",
-                format!("must lie in (0, r_out - r_in = {}), not {}", a.avoidance_radius - a.body_radius, c.contact_margin),
+                format!(
+                    "must lie in (0, r_out - r_in = {}), not {}",
+                    a.avoidance_radius - a.body_radius,
+                    c.contact_margin
+                ),
             ));
         }
         let params = ControlParams {
@@ -343,57 +383,89 @@ impl Scenario {
         finite("run.dt", r.dt)?;
         finite("run.duration", r.duration)?;
         if r.dt <= 0.0 {
-            return Err(ScenarioError::at("run.dt", format!("must be > 0, not {}", r.dt)));
+            return Err(ScenarioError::at(
+                "run.dt",
+                format!("must be > 0, not {}", r.dt),
+            ));
         }
         if r.duration < 0.0 {
-            return Err(ScenarioError::at("run.duration", format!("must be >= 0, not {}", r.duration)));
+            return Err(ScenarioError::at(
+                "run.duration",
+                format!("must be >= 0, not {}", r.duration),
+            ));
         }
         let ticks_f = (r.duration / r.dt).round();
         if (ticks_f * r.dt - r.duration).abs() > 1e-9 * r.duration.max(1.0) {
-            return Err(ScenarioError::at("run.duration", format!("must be a whole number of dt = {} steps", r.dt)));
+            return Err(ScenarioError::at(
+                "run.duration",
+                format!("must be a whole number of dt = {} steps", r.dt),
+            ));
         }
         if ticks_f > 1e12 {
             return Err(ScenarioError::at("run.duration", "more than 1e12 ticks"));
         }
         if r.record_every < 1 {
-            return Err(ScenarioError::at("run.record_every", format!("must be >= 1, not {}", r.record_every)));
+            return Err(ScenarioError::at(
+                "run.record_every",
+                format!("must be >= 1, not {}", r.record_every),
+            ));
         }
 
         let trajectory = parse_trajectory(&file.navigator, dims)?;
         if dims == 2 && !trajectory.is_planar() {
-            return Err(ScenarioError::at("navigator", "leaves the x-y plane in a 2-D scenario"));
+            return Err(ScenarioError::at(
+                "navigator",
+                "leaves the x-y plane in a 2-D scenario",
+            ));
         }
 
         // Positions: explicit or placed at random.
         let positions = match (&file.initial.positions, file.initial.count) {
             (Some(_), Some(_)) => {
-                return Err(ScenarioError::at("initial.count", "give either `positions` or `count`, not both"))
+                return Err(ScenarioError::at(
+                    "initial.count",
+                    "give either `positions` or `count`, not both",
+                ))
             }
             (Some(p), None) => vectors("initial.positions", p, dims)?,
             (None, Some(n)) => place_random(&file.initial, n, dims, &params)?,
             (None, None) => {
-                return Err(ScenarioError::at("initial.positions", "missing: give `positions` or `count` with `box_size`"))
+                return Err(ScenarioError::at(
+                    "initial.positions",
+                    "missing: give `positions` or `count` with `box_size`",
+                ))
             }
         };
         let n = positions.len();
         if n == 0 {
-            return Err(ScenarioError::at("initial.positions", "needs at least one agent"));
+            return Err(ScenarioError::at(
+                "initial.positions",
+                "needs at least one agent",
+            ));
         }
         if n > 100_000 {
-            return Err(ScenarioError::at("initial.positions", format!("{n} agents: at most 100000")));
+            return Err(ScenarioError::at(
+                "initial.positions",
+                format!("{n} agents: at most 100000"),
+            ));
         }
         let contact = 2.0 * params.r_in;
         if let Some((i, j, d)) = closest_pair_below(&positions, contact, params.r_sense) {
             return Err(ScenarioError::at(
                 "initial.positions",
-                format!("agents {i} and {j} start {d} apart, within 2 r_in = {contact} of each other"),
+                format!(
+                    "agents {i} and {j} start {d} apart, within 2 r_in = {contact} of each other"
+                ),
             ));
         }
 
         // Velocities: explicit or drawn.
         let velocities = match (&file.initial.velocities, file.initial.velocity_box) {
             (Some(_), Some(_)) => {
-                return Err(ScenarioError::at("initial.velocity_box", "give either `velocities` or `velocity_box`, not both"))
+                return Err(ScenarioError::at(
+                    "initial.velocity_box",
+                    "give either `velocities` or `velocity_box`, not both",
+                ))
             }
             (Some(v), None) => vectors("initial.velocities", v, dims)?,
             (None, Some(b)) => {
@@ -407,7 +479,11 @@ impl Scenario {
                     .map(|_| {
                         let mut v = Vec3::zeros();
                         for c in v.iter_mut().take(dims) {
-                            *c = if b > 0.0 { rng.random_range(-b..=b) } else { 0.0 };
+                            *c = if b > 0.0 {
+                                rng.random_range(-b..=b)
+                            } else {
+                                0.0
+                            };
                         }
                         v
                     })
@@ -418,7 +494,10 @@ impl Scenario {
         if velocities.len() != n {
             return Err(ScenarioError::at(
                 "initial.velocities",
-                format!("{} velocities for {n} agents (from initial.positions)", velocities.len()),
+                format!(
+                    "{} velocities for {n} agents (from initial.positions)",
+                    velocities.len()
+                ),
             ));
         }
 
@@ -429,26 +508,41 @@ impl Scenario {
             return Err(ScenarioError::at("formation.spacing", "must be > 0"));
         }
         let offsets = match (&file.formation.shape, &file.formation.offsets) {
-            (Some(_), Some(_)) => return Err(ScenarioError::at("formation.offsets", "give either `shape` or `offsets`, not both")),
+            (Some(_), Some(_)) => {
+                return Err(ScenarioError::at(
+                    "formation.offsets",
+                    "give either `shape` or `offsets`, not both",
+                ))
+            }
             (Some(shape), None) => formation::offsets(*shape, n, spacing, dims)
                 .map_err(|e| ScenarioError::at("formation.shape", e.to_string()))?,
             (None, Some(o)) => {
                 let o = vectors("formation.offsets", o, dims)?;
                 if o.len() != n {
-                    return Err(ScenarioError::at("formation.offsets", format!("{} offsets for {n} agents", o.len())));
+                    return Err(ScenarioError::at(
+                        "formation.offsets",
+                        format!("{} offsets for {n} agents", o.len()),
+                    ));
                 }
                 o
             }
             (None, None) => {
                 return Err(ScenarioError::at(
                     "formation.shape",
-                    format!("missing: give `shape` (one of {}) or `offsets`", Shape::ALL.join(", ")),
+                    format!(
+                        "missing: give `shape` (one of {}) or `offsets`",
+                        Shape::ALL.join(", ")
+                    ),
                 ))
             }
         };
 
         // Make the file explicit so the run can be repeated exactly.
-        file.formation = FormationSection { shape: None, spacing: None, offsets: Some(to_rows(&offsets, dims)) };
+        file.formation = FormationSection {
+            shape: None,
+            spacing: None,
+            offsets: Some(to_rows(&offsets, dims)),
+        };
         file.initial = InitialSection {
             positions: Some(to_rows(&positions, dims)),
             velocities: Some(to_rows(&velocities, dims)),
@@ -498,13 +592,23 @@ fn finite(key: &str, v: f64) -> R<()> {
     if v.is_finite() {
         Ok(())
     } else {
-        Err(ScenarioError::at(key, format!("must be a finite number, not {v}")))
+        Err(ScenarioError::at(
+            key,
+            format!("must be a finite number, not {v}"),
+        ))
     }
 }
 
 fn vector(key: &str, v: &[f64], dims: usize) -> R<Vec3> {
     if v.len() != dims {
-        return Err(ScenarioError::at(key, format!("{:?} has {} components; this scenario has dimensions = {dims}", v, v.len())));
+        return Err(ScenarioError::at(
+            key,
+            format!(
+                "{:?} has {} components; this scenario has dimensions = {dims}",
+                v,
+                v.len()
+            ),
+        ));
     }
     let mut out = Vec3::zeros();
     for (o, x) in out.iter_mut().zip(v) {
@@ -517,12 +621,19 @@ fn vector(key: &str, v: &[f64], dims: usize) -> R<Vec3> {
 fn vectors(key: &str, rows: &[Vec<f64>], dims: usize) -> R<Vec<Vec3>> {
     rows.iter()
         .enumerate()
-        .map(|(i, r)| vector(key, r, dims).map_err(|e| ScenarioError { message: format!("entry {i}: {}", e.message), ..e }))
+        .map(|(i, r)| {
+            vector(key, r, dims).map_err(|e| ScenarioError {
+                message: format!("entry {i}: {}", e.message),
+                ..e
+            })
+        })
         .collect()
 }
 
 fn to_rows(v: &[Vec3], dims: usize) -> Vec<Vec<f64>> {
-    v.iter().map(|p| p.iter().take(dims).copied().collect()).collect()
+    v.iter()
+        .map(|p| p.iter().take(dims).copied().collect())
+        .collect()
 }
 
 fn parse_trajectory(n: &NavigatorSection, dims: usize) -> R<Trajectory> {
@@ -533,7 +644,12 @@ fn parse_trajectory(n: &NavigatorSection, dims: usize) -> R<Trajectory> {
         }
     };
     let num = |key: &str, v: Option<f64>| -> R<f64> {
-        let v = v.ok_or_else(|| ScenarioError::at(&format!("navigator.{key}"), format!("missing for trajectory `{}`", n.trajectory)))?;
+        let v = v.ok_or_else(|| {
+            ScenarioError::at(
+                &format!("navigator.{key}"),
+                format!("missing for trajectory `{}`", n.trajectory),
+            )
+        })?;
         finite(&format!("navigator.{key}"), v)?;
         Ok(v)
     };
@@ -552,7 +668,15 @@ fn parse_trajectory(n: &NavigatorSection, dims: usize) -> R<Trajectory> {
             if g && !allowed.contains(&k) {
                 return Err(ScenarioError::at(
                     &format!("navigator.{k}"),
-                    format!("not a parameter of trajectory `{}` (it takes: {})", n.trajectory, if allowed.is_empty() { "none".to_string() } else { allowed.join(", ") }),
+                    format!(
+                        "not a parameter of trajectory `{}` (it takes: {})",
+                        n.trajectory,
+                        if allowed.is_empty() {
+                            "none".to_string()
+                        } else {
+                            allowed.join(", ")
+                        }
+                    ),
                 ));
             }
         }
@@ -562,7 +686,10 @@ fn parse_trajectory(n: &NavigatorSection, dims: usize) -> R<Trajectory> {
         if v > 0.0 {
             Ok(v)
         } else {
-            Err(ScenarioError::at(&format!("navigator.{key}"), format!("must be > 0, not {v}")))
+            Err(ScenarioError::at(
+                &format!("navigator.{key}"),
+                format!("must be > 0, not {v}"),
+            ))
         }
     };
     Ok(match n.trajectory.as_str() {
@@ -612,10 +739,15 @@ fn parse_trajectory(n: &NavigatorSection, dims: usize) -> R<Trajectory> {
 
 fn place_random(init: &InitialSection, n: i64, dims: usize, p: &ControlParams) -> R<Vec<Vec3>> {
     if n < 1 {
-        return Err(ScenarioError::at("initial.count", format!("must be >= 1, not {n}")));
+        return Err(ScenarioError::at(
+            "initial.count",
+            format!("must be >= 1, not {n}"),
+        ));
     }
     let n = n as usize;
-    let side = init.box_size.ok_or_else(|| ScenarioError::at("initial.box_size", "missing: needed with `count`"))?;
+    let side = init
+        .box_size
+        .ok_or_else(|| ScenarioError::at("initial.box_size", "missing: needed with `count`"))?;
     finite("initial.box_size", side)?;
     if side <= 0.0 {
         return Err(ScenarioError::at("initial.box_size", "must be > 0"));
@@ -627,7 +759,10 @@ fn place_random(init: &InitialSection, n: i64, dims: usize, p: &ControlParams) -
     let sep = init.min_separation.unwrap_or(p.a());
     finite("initial.min_separation", sep)?;
     if sep <= 2.0 * p.r_in {
-        return Err(ScenarioError::at("initial.min_separation", format!("must exceed 2 r_in = {}", 2.0 * p.r_in)));
+        return Err(ScenarioError::at(
+            "initial.min_separation",
+            format!("must exceed 2 r_in = {}", 2.0 * p.r_in),
+        ));
     }
     let mut rng = ChaCha8Rng::seed_from_u64(init.seed.unwrap_or(1) ^ 0x5eed_0f_b0c5);
     let mut placed: Vec<Vec3> = Vec::with_capacity(n);
@@ -666,15 +801,23 @@ fn closest_pair_below(pos: &[Vec3], limit: f64, cell: f64) -> Option<(usize, usi
 }
 
 fn toml_error(e: &toml::de::Error, src: &str) -> ScenarioError {
-    let line = e.span().map(|s| src[..s.start.min(src.len())].matches('\n').count() + 1);
-    ScenarioError { key: None, line, message: e.message().trim().to_string() }
+    let line = e
+        .span()
+        .map(|s| src[..s.start.min(src.len())].matches('\n').count() + 1);
+    ScenarioError {
+        key: None,
+        line,
+        message: e.message().trim().to_string(),
+    }
 }
 
 /// Apply `a.b=value` to the table; the value is TOML, or a bare string.
 fn apply_override(table: &mut toml::Table, o: &str) -> R<()> {
-    let (key, value) = o
-        .split_once('=')
-        .ok_or_else(|| ScenarioError { key: None, line: None, message: format!("--set `{o}`: expected key=value") })?;
+    let (key, value) = o.split_once('=').ok_or_else(|| ScenarioError {
+        key: None,
+        line: None,
+        message: format!("--set `{o}`: expected key=value"),
+    })?;
     let (key, value) = (key.trim(), value.trim());
     let parsed: toml::Value = toml::from_str::<toml::Table>(&format!("v = {value}"))
         .ok()
@@ -682,18 +825,28 @@ fn apply_override(table: &mut toml::Table, o: &str) -> R<()> {
         .unwrap_or_else(|| toml::Value::String(value.to_string()));
     let parts: Vec<&str> = key.split('.').collect();
     if parts.iter().any(|p| p.is_empty()) {
-        return Err(ScenarioError { key: None, line: None, message: format!("--set `{o}`: bad key `{key}`") });
+        return Err(ScenarioError {
+            key: None,
+            line: None,
+            message: format!("--set `{o}`: bad key `{key}`"),
+        });
     }
     let mut t = table;
     for p in &parts[..parts.len() - 1] {
-        let entry = t.entry(p.to_string()).or_insert_with(|| toml::Value::Table(Default::default()));
+        let entry = t
+            .entry(p.to_string())
+            .or_insert_with(|| toml::Value::Table(Default::default()));
         t = entry
             .as_table_mut()
             .ok_or_else(|| ScenarioError::at(key, format!("--set: `{p}` is not a table")))?;
     }
     let last = parts[parts.len() - 1];
     // Setting one of two mutually exclusive keys replaces the other.
-    for (a, b) in [("positions", "count"), ("velocities", "velocity_box"), ("shape", "offsets")] {
+    for (a, b) in [
+        ("positions", "count"),
+        ("velocities", "velocity_box"),
+        ("shape", "offsets"),
+    ] {
         if last == a {
             t.remove(b);
         } else if last == b {
@@ -734,11 +887,26 @@ fn locate(src: &str, path: &str) -> Option<usize> {
 
 /// Built-in scenarios, embedded in the binary: (name, TOML text).
 pub const BUILTINS: &[(&str, &str)] = &[
-    ("paper-triangle", include_str!("../scenarios/paper-triangle.toml")),
-    ("paper-hexagon", include_str!("../scenarios/paper-hexagon.toml")),
-    ("paper-hexagon-no-potential", include_str!("../scenarios/paper-hexagon-no-potential.toml")),
-    ("octahedron-helix", include_str!("../scenarios/octahedron-helix.toml")),
-    ("cube-figure-eight", include_str!("../scenarios/cube-figure-eight.toml")),
+    (
+        "paper-triangle",
+        include_str!("../scenarios/paper-triangle.toml"),
+    ),
+    (
+        "paper-hexagon",
+        include_str!("../scenarios/paper-hexagon.toml"),
+    ),
+    (
+        "paper-hexagon-no-potential",
+        include_str!("../scenarios/paper-hexagon-no-potential.toml"),
+    ),
+    (
+        "octahedron-helix",
+        include_str!("../scenarios/octahedron-helix.toml"),
+    ),
+    (
+        "cube-figure-eight",
+        include_str!("../scenarios/cube-figure-eight.toml"),
+    ),
     ("lattice-50", include_str!("../scenarios/lattice-50.toml")),
     ("soak-circle", include_str!("../scenarios/soak-circle.toml")),
 ];
@@ -764,7 +932,9 @@ mod tests {
 
     #[test]
     fn errors_name_the_key_and_line() {
-        let src = builtin("paper-triangle").unwrap().replace("body_radius = 3.0", "body_radius = 5.5");
+        let src = builtin("paper-triangle")
+            .unwrap()
+            .replace("body_radius = 3.0", "body_radius = 5.5");
         let e = Scenario::parse(&src, &[]).unwrap_err();
         assert_eq!(e.key.as_deref(), Some("agent.body_radius"));
         let line = src.lines().position(|l| l.contains("body_radius")).unwrap() + 1;
@@ -775,7 +945,11 @@ mod tests {
     #[test]
     fn overrides_apply_and_validate() {
         let src = builtin("paper-triangle").unwrap();
-        let s = Scenario::parse(src, &["run.duration=2".into(), "control.barrier=paper".into()]).unwrap();
+        let s = Scenario::parse(
+            src,
+            &["run.duration=2".into(), "control.barrier=paper".into()],
+        )
+        .unwrap();
         assert_eq!(s.ticks, 200);
         assert_eq!(s.params.barrier, Barrier::Paper);
         let e = Scenario::parse(src, &["run.dt=-1".into()]).unwrap_err();

@@ -21,10 +21,26 @@ pub fn simulate(s: &Scenario, sink: &mut dyn RunSink) -> Monitor {
         let r = s.trajectory.eval(t);
         perception.update(&x, &v, s.params.r_sense);
         for i in 0..n {
-            u[i] = control(i, x[i], v[i], &perception.lists[i], &s.offsets, &r, &s.params);
+            u[i] = control(
+                i,
+                x[i],
+                v[i],
+                &perception.lists[i],
+                &s.offsets,
+                &r,
+                &s.params,
+            );
         }
         if let Some(m) = monitor.observe(tick, t, &x, &v, &r, &perception) {
-            sink.record(&TickRecord { tick, t, x: &x, v: &v, u: &u, reference: &r, metrics: &m });
+            sink.record(&TickRecord {
+                tick,
+                t,
+                x: &x,
+                v: &v,
+                u: &u,
+                reference: &r,
+                metrics: &m,
+            });
         }
         for e in monitor.drain_events() {
             sink.event(&e);
@@ -65,7 +81,11 @@ mod tests {
             assert!((g - w).abs() < 1e-3, "{d:?}");
         }
         assert_eq!(sum.final_laplacian_rank, 5);
-        assert!(sum.final_velocity_error < 1e-3, "{}", sum.final_velocity_error);
+        assert!(
+            sum.final_velocity_error < 1e-3,
+            "{}",
+            sum.final_velocity_error
+        );
         assert!(sum.min_distance > 6.0, "{}", sum.min_distance);
         assert_eq!(sum.collisions, 0);
         assert!(sum.energy_final < sum.energy_initial);
@@ -81,8 +101,16 @@ mod tests {
     #[test]
     fn octahedron_converges_in_3d() {
         let sum = run("octahedron-helix", &[]);
-        assert!(sum.final_formation_error < 1e-2, "{}", sum.final_formation_error);
-        assert!(sum.final_velocity_error < 1e-2, "{}", sum.final_velocity_error);
+        assert!(
+            sum.final_formation_error < 1e-2,
+            "{}",
+            sum.final_formation_error
+        );
+        assert!(
+            sum.final_velocity_error < 1e-2,
+            "{}",
+            sum.final_velocity_error
+        );
         assert_eq!(sum.final_laplacian_rank, 5);
     }
 }

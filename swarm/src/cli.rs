@@ -69,6 +69,10 @@ pub struct RunArgs {
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Run id: every shared-memory file of the run starts with `iox2_swarm_<ID>_`
+    /// (1-40 characters of a-z, 0-9, -; default: fresh from the pid and the clock).
+    #[arg(long, value_name = "ID")]
+    pub run_id: Option<String>,
     /// Test only: make agent ID sleep US microseconds before each command (ID:US, repeatable).
     #[arg(long, value_name = "ID:US", hide = true)]
     pub agent_delay: Vec<String>,

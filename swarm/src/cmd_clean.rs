@@ -9,7 +9,11 @@ pub fn clean(all_quiet: bool) -> CmdResult {
         println!("no swarm resources on this machine");
         return Ok(exit::OK);
     }
-    let quiet = if all_quiet { Duration::ZERO } else { Duration::from_secs(30) };
+    let quiet = if all_quiet {
+        Duration::ZERO
+    } else {
+        Duration::from_secs(30)
+    };
     let reports = transport::clean::clean_stale(None, quiet);
     for r in &reports {
         println!(
@@ -17,7 +21,11 @@ pub fn clean(all_quiet: bool) -> CmdResult {
             r.run_id,
             r.dead_nodes_removed,
             r.files_removed,
-            if r.alive_nodes > 0 { format!("; {} node(s) alive, left running", r.alive_nodes) } else { String::new() }
+            if r.alive_nodes > 0 {
+                format!("; {} node(s) alive, left running", r.alive_nodes)
+            } else {
+                String::new()
+            }
         );
     }
     for id in transport::clean::runs_on_disk() {

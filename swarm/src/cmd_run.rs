@@ -60,7 +60,12 @@ impl Supervisor for Plain {
 }
 
 /// Start the run's processes, supervise them to the end, clean up, patch the summary.
-pub fn execute(cfg: LaunchConfig, scenario: &Scenario, sup: &mut dyn Supervisor, show_progress: bool) -> Result<RunOutcome> {
+pub fn execute(
+    cfg: LaunchConfig,
+    scenario: &Scenario,
+    sup: &mut dyn Supervisor,
+    show_progress: bool,
+) -> Result<RunOutcome> {
     transport::signals::install();
     for r in transport::clean::clean_stale(Some(&cfg.run_id), Duration::from_secs(30)) {
         eprintln!(
@@ -68,7 +73,11 @@ pub fn execute(cfg: LaunchConfig, scenario: &Scenario, sup: &mut dyn Supervisor,
             r.run_id,
             r.dead_nodes_removed,
             r.files_removed,
-            if r.alive_nodes > 0 { format!(" ({} node(s) still alive)", r.alive_nodes) } else { String::new() }
+            if r.alive_nodes > 0 {
+                format!(" ({} node(s) still alive)", r.alive_nodes)
+            } else {
+                String::new()
+            }
         );
     }
     let out = cfg.out.clone();
@@ -107,7 +116,11 @@ pub fn execute(cfg: LaunchConfig, scenario: &Scenario, sup: &mut dyn Supervisor,
                 continue; // ended with the run
             }
             tracing::warn!(role = role.label(), pid, status = %what, "process ended during the run");
-            eprintln!("{}swarm: {} (pid {pid}) {what}", if show_progress { "\n" } else { "" }, role.label());
+            eprintln!(
+                "{}swarm: {} (pid {pid}) {what}",
+                if show_progress { "\n" } else { "" },
+                role.label()
+            );
             if !sup.on_exit(&mut swarm, role, pid, &what) {
                 failure = Some(format!("{} (pid {pid}) {what}", role.label()));
             }
@@ -135,16 +148,24 @@ pub fn execute(cfg: LaunchConfig, scenario: &Scenario, sup: &mut dyn Supervisor,
     }
     progress.finish();
     // Peers see the world's stop and end by themselves; stragglers get SIGTERM, then SIGKILL.
-    let grace = if failure.is_none() && signalled.is_none() { Duration::from_secs(2) } else { Duration::from_millis(300) };
+    let grace = if failure.is_none() && signalled.is_none() {
+        Duration::from_secs(2)
+    } else {
+        Duration::from_millis(300)
+    };
     if !swarm.wait_all(grace) {
         swarm.stop_all(Duration::from_millis(1000));
     }
     let history = swarm.history.clone();
     drop(swarm);
-    let cleaned = transport::clean::clean_run(&run_id).with_context(|| format!("cleaning run {run_id}"))?;
+    let cleaned =
+        transport::clean::clean_run(&run_id).with_context(|| format!("cleaning run {run_id}"))?;
     let left = transport::clean::shm_files_of_run(&run_id);
     if !left.is_empty() {
-        eprintln!("swarm: warning: {} shared-memory file(s) of run {run_id} remain in /dev/shm", left.len());
+        eprintln!(
+            "swarm: warning: {} shared-memory file(s) of run {run_id} remain in /dev/shm",
+            left.len()
+        );
     }
     tracing::info!(files = cleaned.files_removed, "cleaned");
 
@@ -155,7 +176,10 @@ pub fn execute(cfg: LaunchConfig, scenario: &Scenario, sup: &mut dyn Supervisor,
     }
     let code = if let Some(sig) = signalled {
         summary.interrupted = Some(true);
-        summary.interrupt_reason.get_or_insert(format!("launcher received {}", transport::signals::name(sig)));
+        summary.interrupt_reason.get_or_insert(format!(
+            "launcher received {}",
+            transport::signals::name(sig)
+        ));
         exit::INTERRUPTED
     } else if let Some(f) = &failure {
         summary.interrupted = Some(true);
@@ -165,12 +189,19 @@ pub fn execute(cfg: LaunchConfig, scenario: &Scenario, sup: &mut dyn Supervisor,
         exit::OK
     };
     world::output::write_summary(&out, &summary)?;
-    Ok(RunOutcome { summary, code, failure: failure.or(signalled.map(|s| format!("stopped by {}", transport::signals::name(s)))), out })
+    Ok(RunOutcome {
+        summary,
+        code,
+        failure: failure
+            .or(signalled.map(|s| format!("stopped by {}", transport::signals::name(s)))),
+        out,
+    })
 }
 
 /// Write the resolved scenario where every process reads it.
 pub fn prepare_out(out: &Path, s: &Scenario) -> Result<PathBuf> {
-    std::fs::create_dir_all(out).with_context(|| format!("creating run folder {}", out.display()))?;
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("creating run folder {}", out.display()))?;
     let p = out.join("scenario.toml");
     std::fs::write(&p, s.resolved_toml()).with_context(|| format!("writing {}", p.display()))?;
     Ok(p)
@@ -179,11 +210,19 @@ pub fn prepare_out(out: &Path, s: &Scenario) -> Result<PathBuf> {
 pub fn parse_agent_delays(v: &[String], n: usize) -> Result<Vec<(u32, Vec<String>)>, Failure> {
     v.iter()
         .map(|d| {
-            let (id, us) = d.split_once(':').ok_or_else(|| Failure::bad_input(anyhow!("--agent-delay `{d}`: expected ID:MICROSECONDS")))?;
-            let id: u32 = id.parse().map_err(|_| Failure::bad_input(anyhow!("--agent-delay `{d}`: bad agent id")))?;
-            let us: u64 = us.parse().map_err(|_| Failure::bad_input(anyhow!("--agent-delay `{d}`: bad microseconds")))?;
+            let (id, us) = d.split_once(':').ok_or_else(|| {
+                Failure::bad_input(anyhow!("--agent-delay `{d}`: expected ID:MICROSECONDS"))
+            })?;
+            let id: u32 = id
+                .parse()
+                .map_err(|_| Failure::bad_input(anyhow!("--agent-delay `{d}`: bad agent id")))?;
+            let us: u64 = us.parse().map_err(|_| {
+                Failure::bad_input(anyhow!("--agent-delay `{d}`: bad microseconds"))
+            })?;
             if id as usize >= n {
-                return Err(Failure::bad_input(anyhow!("--agent-delay `{d}`: the scenario has {n} agents")));
+                return Err(Failure::bad_input(anyhow!(
+                    "--agent-delay `{d}`: the scenario has {n} agents"
+                )));
             }
             Ok((id, vec!["--delay-us".to_string(), us.to_string()]))
         })
@@ -194,19 +233,39 @@ pub fn run(a: &RunArgs) -> CmdResult {
     let s = load::load(&a.scenario)?;
     let mode = match a.mode.as_str() {
         "lockstep" | "realtime" => a.mode.clone(),
-        o => return Err(Failure::bad_input(anyhow!("--mode `{o}`: lockstep or realtime"))),
+        o => {
+            return Err(Failure::bad_input(anyhow!(
+                "--mode `{o}`: lockstep or realtime"
+            )))
+        }
     };
-    a.wait.parse::<transport::wait::Wait>().map_err(Failure::bad_input)?;
+    a.wait
+        .parse::<transport::wait::Wait>()
+        .map_err(Failure::bad_input)?;
     let placement = Placement::parse(&a.placement).map_err(Failure::bad_input)?;
     let on_agent_exit = match a.on_agent_exit.as_str() {
         "stop" => OnAgentExit::Stop,
         "restart" => OnAgentExit::Restart,
-        o => return Err(Failure::bad_input(anyhow!("--on-agent-exit `{o}`: stop or restart"))),
+        o => {
+            return Err(Failure::bad_input(anyhow!(
+                "--on-agent-exit `{o}`: stop or restart"
+            )))
+        }
     };
-    let out = a.out.clone().unwrap_or_else(|| load::default_out("run", &s.name));
+    let run_id = match &a.run_id {
+        Some(id) => {
+            transport::node::check_run_id(id).map_err(Failure::bad_input)?;
+            id.clone()
+        }
+        None => transport::node::new_run_id(),
+    };
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| load::default_out("run", &s.name));
     let scenario_file = prepare_out(&out, &s)?;
     let cfg = LaunchConfig {
-        run_id: transport::node::new_run_id(),
+        run_id,
         scenario_file,
         out: out.clone(),
         n: s.n(),
@@ -223,7 +282,11 @@ pub fn run(a: &RunArgs) -> CmdResult {
         println!("{}", serde_json::to_string_pretty(&o.summary)?);
     } else {
         println!("{}", o.summary.human());
-        println!("  processes      {} (world, navigator, {} agents)", o.summary.processes.as_ref().map_or(0, Vec::len), s.n());
+        println!(
+            "  processes      {} (world, navigator, {} agents)",
+            o.summary.processes.as_ref().map_or(0, Vec::len),
+            s.n()
+        );
         println!("  run folder     {}", o.out.display());
     }
     if let Some(f) = &o.failure {

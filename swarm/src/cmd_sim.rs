@@ -3,12 +3,12 @@
 use crate::cli::{CheckArgs, SimArgs};
 use crate::progress::Progress;
 use crate::{exit, load, CmdResult, Failure};
-use transport::signals;
 use anyhow::anyhow;
 use shared::events::Event;
 use shared::record::{RunSink, TickRecord};
 use shared::scenario::{Scenario, BUILTINS};
 use std::time::Instant;
+use transport::signals;
 use world::output::RunWriter;
 
 pub fn scenarios() -> CmdResult {
@@ -78,11 +78,19 @@ pub fn sim(a: &SimArgs) -> CmdResult {
         }
         s.record_every = k;
     }
-    let out = a.out.clone().unwrap_or_else(|| load::default_out("sim", &s.name));
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| load::default_out("sim", &s.name));
     signals::install();
     let writer = RunWriter::create(&out, &s)?;
     let start = Instant::now();
-    let mut sink = SimSink { writer, progress: Progress::new("sim"), total: s.ticks, stopped_at: None };
+    let mut sink = SimSink {
+        writer,
+        progress: Progress::new("sim"),
+        total: s.ticks,
+        stopped_at: None,
+    };
     let monitor = shared::sim::simulate(&s, &mut sink);
     sink.progress.finish();
     let mut summary = monitor.summary(&s, "sim");
@@ -91,7 +99,11 @@ pub fn sim(a: &SimArgs) -> CmdResult {
         summary.interrupted = Some(true);
         let sig = signals::name(signals::received().unwrap_or(2));
         summary.interrupt_reason = Some(format!("{sig} at tick {tick}"));
-        sink.writer.event(&Event::Interrupted { tick, t: s.time(tick), reason: sig });
+        sink.writer.event(&Event::Interrupted {
+            tick,
+            t: s.time(tick),
+            reason: sig,
+        });
     }
     sink.writer.finish(&summary)?;
     if a.json {
@@ -100,5 +112,9 @@ pub fn sim(a: &SimArgs) -> CmdResult {
         println!("{}", summary.human());
         println!("  run folder     {}", out.display());
     }
-    Ok(if sink.stopped_at.is_some() { exit::INTERRUPTED } else { exit::OK })
+    Ok(if sink.stopped_at.is_some() {
+        exit::INTERRUPTED
+    } else {
+        exit::OK
+    })
 }

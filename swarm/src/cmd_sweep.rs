@@ -4,7 +4,6 @@
 use crate::cli::SweepArgs;
 use crate::progress::Progress;
 use crate::{exit, load, CmdResult, Failure};
-use transport::signals;
 use anyhow::{anyhow, Context};
 use serde::Serialize;
 use shared::record::NullSink;
@@ -12,6 +11,7 @@ use std::fmt::Write as _;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
+use transport::signals;
 
 /// One draw's outcome.
 #[derive(Debug, Clone, Serialize)]
@@ -80,8 +80,15 @@ pub fn sweep(a: &SweepArgs) -> CmdResult {
     let base = load::load(&a.scenario)?;
     let (text, _) = load::scenario_text(&a.scenario.scenario)?;
     let probe: toml::Table = toml::from_str(&text).unwrap_or_default();
-    let explicit = probe.get("initial").and_then(|i| i.get("velocities")).is_some()
-        && !a.scenario.set.iter().any(|s| s.starts_with("initial.velocity_box"));
+    let explicit = probe
+        .get("initial")
+        .and_then(|i| i.get("velocities"))
+        .is_some()
+        && !a
+            .scenario
+            .set
+            .iter()
+            .any(|s| s.starts_with("initial.velocity_box"));
     if explicit {
         return Err(Failure::bad_input(anyhow!(
             "scenario `{}` gives explicit initial velocities; a sweep draws them: add --set initial.velocity_box=2.0",
@@ -100,8 +107,18 @@ pub fn sweep(a: &SweepArgs) -> CmdResult {
             load::parse(&a.scenario.scenario, &s).map(|sc| (seed, sc))
         })
         .collect::<Result<_, _>>()?;
-    let jobs = a.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)).max(1);
-    let out = a.out.clone().unwrap_or_else(|| load::default_out("sweep", &base.name));
+    let jobs = a
+        .jobs
+        .unwrap_or_else(|| {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        })
+        .max(1);
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| load::default_out("sweep", &base.name));
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     signals::install();
     let start = Instant::now();
@@ -116,7 +133,9 @@ pub fn sweep(a: &SweepArgs) -> CmdResult {
                     break;
                 }
                 let k = next.fetch_add(1, Ordering::SeqCst) as usize;
-                let Some((seed, s)) = scenarios.get(k) else { break };
+                let Some((seed, s)) = scenarios.get(k) else {
+                    break;
+                };
                 let sum = shared::sim::simulate(s, &mut NullSink).summary(s, "sim");
                 let d = Draw {
                     seed: *seed,
@@ -129,7 +148,10 @@ pub fn sweep(a: &SweepArgs) -> CmdResult {
                 };
                 results.lock().unwrap_or_else(|e| e.into_inner()).push(d);
                 let n = done.fetch_add(1, Ordering::SeqCst) + 1;
-                progress.lock().unwrap_or_else(|e| e.into_inner()).update(n, a.seeds, "");
+                progress
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .update(n, a.seeds, "");
             });
         }
     });
@@ -141,14 +163,21 @@ pub fn sweep(a: &SweepArgs) -> CmdResult {
     let with_contact = draws.iter().filter(|d| d.collisions > 0).count() as u64;
     let mut dm: Vec<f64> = draws.iter().map(|d| d.min_distance).collect();
     dm.sort_by(f64::total_cmp);
-    let converged = draws.iter().filter(|d| d.final_formation_error < 1e-2).count() as u64;
+    let converged = draws
+        .iter()
+        .filter(|d| d.final_formation_error < 1e-2)
+        .count() as u64;
     let report = SweepReport {
         scenario: base.name.clone(),
         seeds: n,
         first_seed: a.first_seed,
         contact_distance: c,
         draws_with_contact: with_contact,
-        contact_rate: if n > 0 { with_contact as f64 / n as f64 } else { 0.0 },
+        contact_rate: if n > 0 {
+            with_contact as f64 / n as f64
+        } else {
+            0.0
+        },
         contact_rate_ci95: wilson(with_contact, n),
         d_min: Quantiles {
             min: quantile(&dm, 0.0),
@@ -168,11 +197,21 @@ pub fn sweep(a: &SweepArgs) -> CmdResult {
         let _ = writeln!(
             csv,
             "{},{},{},{},{},{},{}",
-            d.seed, d.min_distance, d.min_distance_time, d.collisions, d.final_formation_error, d.final_velocity_error, d.final_laplacian_rank
+            d.seed,
+            d.min_distance,
+            d.min_distance_time,
+            d.collisions,
+            d.final_formation_error,
+            d.final_velocity_error,
+            d.final_laplacian_rank
         );
     }
     std::fs::write(out.join("sweep.csv"), csv).context("writing sweep.csv")?;
-    std::fs::write(out.join("sweep.json"), serde_json::to_string_pretty(&report)? + "\n").context("writing sweep.json")?;
+    std::fs::write(
+        out.join("sweep.json"),
+        serde_json::to_string_pretty(&report)? + "\n",
+    )
+    .context("writing sweep.json")?;
     let q = &report.d_min;
     println!(
         "{}: {} draws, velocities uniform in the scenario's velocity box, seeds {}..{}",
@@ -187,9 +226,16 @@ pub fn sweep(a: &SweepArgs) -> CmdResult {
         100.0 * report.contact_rate_ci95[0],
         100.0 * report.contact_rate_ci95[1]
     );
-    println!("  d_min: min {:.3}  p5 {:.3}  p25 {:.3}  median {:.3}  p75 {:.3}  p95 {:.3}  max {:.3}", q.min, q.p05, q.p25, q.p50, q.p75, q.p95, q.max);
+    println!(
+        "  d_min: min {:.3}  p5 {:.3}  p25 {:.3}  median {:.3}  p75 {:.3}  p95 {:.3}  max {:.3}",
+        q.min, q.p05, q.p25, q.p50, q.p75, q.p95, q.max
+    );
     println!("  converged (formation error < 1e-2): {converged} of {n}");
-    println!("  {:.1} s on {jobs} threads; results in {}", report.wall_seconds, out.display());
+    println!(
+        "  {:.1} s on {jobs} threads; results in {}",
+        report.wall_seconds,
+        out.display()
+    );
     if n < a.seeds {
         println!("  INTERRUPTED after {n} of {} draws", a.seeds);
         return Ok(exit::INTERRUPTED);

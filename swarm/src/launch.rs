@@ -56,10 +56,16 @@ pub fn describe(status: ExitStatus) -> String {
 /// Where the process binaries are: next to this executable.
 pub fn binary(name: &str) -> Result<PathBuf> {
     let exe = std::env::current_exe().context("locating the swarm executable")?;
-    let dir = exe.parent().ok_or_else(|| anyhow!("swarm executable has no folder"))?;
+    let dir = exe
+        .parent()
+        .ok_or_else(|| anyhow!("swarm executable has no folder"))?;
     let p = dir.join(name);
     if !p.exists() {
-        bail!("{} not found next to {} (build the whole workspace: cargo build --release)", name, exe.display());
+        bail!(
+            "{} not found next to {} (build the whole workspace: cargo build --release)",
+            name,
+            exe.display()
+        );
     }
     Ok(p)
 }
@@ -77,7 +83,9 @@ impl Placement {
     /// `default` (the kernel decides), `split` (world and navigator on CPU 0, agents on
     /// the others), `one-core` (everything on CPU 0).
     pub fn parse(s: &str) -> Result<Self> {
-        let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+        let cores = std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1);
         let p = |w: Option<&str>, n: Option<&str>, a: Option<&str>| Placement {
             name: s.to_string(),
             world: w.map(String::from),
@@ -91,8 +99,17 @@ impl Placement {
                 if cores < 2 {
                     bail!("placement `split` needs 2 or more CPUs; this machine has {cores}");
                 }
-                let rest = if cores == 2 { "1".to_string() } else { format!("1-{}", cores - 1) };
-                Placement { name: s.into(), world: Some("0".into()), navigator: Some("0".into()), agents: Some(rest) }
+                let rest = if cores == 2 {
+                    "1".to_string()
+                } else {
+                    format!("1-{}", cores - 1)
+                };
+                Placement {
+                    name: s.into(),
+                    world: Some("0".into()),
+                    navigator: Some("0".into()),
+                    agents: Some(rest),
+                }
             }
             o => bail!("unknown placement `{o}` (default, split, one-core)"),
         })
@@ -162,11 +179,21 @@ impl Swarm {
         let (bin, mut args, log) = match role {
             Role::World => {
                 let mut a = common_args(cfg, &cfg.placement.world);
-                a.extend(["--out".into(), cfg.out.display().to_string(), "--mode".into(), cfg.mode.clone(), "--progress".into()]);
+                a.extend([
+                    "--out".into(),
+                    cfg.out.display().to_string(),
+                    "--mode".into(),
+                    cfg.mode.clone(),
+                    "--progress".into(),
+                ]);
                 a.extend(cfg.world_args.iter().cloned());
                 (binary("swarm-world")?, a, logs.join("world.log"))
             }
-            Role::Navigator => (binary("swarm-navigator")?, common_args(cfg, &cfg.placement.navigator), logs.join("navigator.log")),
+            Role::Navigator => (
+                binary("swarm-navigator")?,
+                common_args(cfg, &cfg.placement.navigator),
+                logs.join("navigator.log"),
+            ),
             Role::Agent(i) => {
                 let mut a = common_args(cfg, &cfg.placement.agents);
                 a.extend(["--id".into(), i.to_string()]);
@@ -175,16 +202,28 @@ impl Swarm {
                         a.extend(extra.iter().cloned());
                     }
                 }
-                (binary("swarm-agent")?, a, logs.join(format!("agent-{i}.log")))
+                (
+                    binary("swarm-agent")?,
+                    a,
+                    logs.join(format!("agent-{i}.log")),
+                )
             }
         };
         if role != Role::World {
             args.extend(["--log-file".into(), log.display().to_string()]);
         }
-        let errlog = std::fs::OpenOptions::new().create(true).append(true).open(&log).with_context(|| format!("opening {}", log.display()))?;
+        let errlog = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&log)
+            .with_context(|| format!("opening {}", log.display()))?;
         let mut cmd = Command::new(&bin);
         cmd.args(&args).stdin(Stdio::null()).stderr(errlog);
-        cmd.stdout(if role == Role::World { Stdio::piped() } else { Stdio::null() });
+        cmd.stdout(if role == Role::World {
+            Stdio::piped()
+        } else {
+            Stdio::null()
+        });
         // SAFETY: pre_exec runs in the forked child before exec; prctl is async-signal-safe.
         unsafe {
             cmd.pre_exec(|| {
@@ -193,7 +232,9 @@ impl Swarm {
                 Ok(())
             });
         }
-        let mut child = cmd.spawn().with_context(|| format!("starting {} ({})", role.label(), bin.display()))?;
+        let mut child = cmd
+            .spawn()
+            .with_context(|| format!("starting {} ({})", role.label(), bin.display()))?;
         let pid = child.id();
         if role == Role::World {
             if let Some(out) = child.stdout.take() {
@@ -209,14 +250,28 @@ impl Swarm {
             }
         }
         tracing::info!(role = role.label(), pid, "started");
-        self.history.push(ProcessInfo { role: role.name().into(), id: role.id(), pid });
-        self.procs.push(Proc { role, child, pid, status: None });
+        self.history.push(ProcessInfo {
+            role: role.name().into(),
+            id: role.id(),
+            pid,
+        });
+        self.procs.push(Proc {
+            role,
+            child,
+            pid,
+            status: None,
+        });
         Ok(())
     }
 
     /// Start world, navigator and every agent.
     pub fn start(cfg: LaunchConfig) -> Result<Self> {
-        let mut s = Swarm { cfg, procs: Vec::new(), history: Vec::new(), progress: None };
+        let mut s = Swarm {
+            cfg,
+            procs: Vec::new(),
+            history: Vec::new(),
+            progress: None,
+        };
         let n = s.cfg.n;
         let r = (|| {
             s.spawn_one(Role::World)?;
@@ -236,7 +291,8 @@ impl Swarm {
 
     /// Start a new process for a role whose process has ended (soak restarts).
     pub fn restart(&mut self, role: Role) -> Result<u32> {
-        self.procs.retain(|p| !(p.role == role && p.status.is_some()));
+        self.procs
+            .retain(|p| !(p.role == role && p.status.is_some()));
         self.spawn_one(role)?;
         self.write_processes()?;
         Ok(self.procs.last().map(|p| p.pid).unwrap_or(0))
@@ -246,13 +302,17 @@ impl Swarm {
     pub fn write_processes(&self) -> Result<()> {
         let p = self.cfg.out.join("processes.json");
         let tmp = self.cfg.out.join(".processes.json.tmp");
-        std::fs::write(&tmp, serde_json::to_string_pretty(&self.history)?).context("writing processes.json")?;
+        std::fs::write(&tmp, serde_json::to_string_pretty(&self.history)?)
+            .context("writing processes.json")?;
         std::fs::rename(&tmp, &p).context("writing processes.json")?;
         Ok(())
     }
 
     pub fn pid_of(&self, role: Role) -> Option<u32> {
-        self.procs.iter().find(|p| p.role == role && p.status.is_none()).map(|p| p.pid)
+        self.procs
+            .iter()
+            .find(|p| p.role == role && p.status.is_none())
+            .map(|p| p.pid)
     }
 
     /// Reap what has ended; returns the processes that ended since the last call.
@@ -274,8 +334,11 @@ impl Swarm {
     }
 
     pub fn signal(&self, role: Role, sig: Signal) -> Result<()> {
-        let pid = self.pid_of(role).ok_or_else(|| anyhow!("{} is not running", role.label()))?;
-        kill(Pid::from_raw(pid as i32), sig).with_context(|| format!("sending {} to {}", sig.as_str(), role.label()))
+        let pid = self
+            .pid_of(role)
+            .ok_or_else(|| anyhow!("{} is not running", role.label()))?;
+        kill(Pid::from_raw(pid as i32), sig)
+            .with_context(|| format!("sending {} to {}", sig.as_str(), role.label()))
     }
 
     /// SIGTERM everything still running (world first), then SIGKILL what remains after
@@ -286,7 +349,11 @@ impl Swarm {
         }
         self.wait_all(grace);
         for p in self.procs.iter().filter(|p| p.status.is_none()) {
-            tracing::warn!(role = p.role.label(), pid = p.pid, "did not stop on SIGTERM; killing");
+            tracing::warn!(
+                role = p.role.label(),
+                pid = p.pid,
+                "did not stop on SIGTERM; killing"
+            );
             let _ = kill(Pid::from_raw(p.pid as i32), Signal::SIGKILL);
         }
         self.wait_all(Duration::from_secs(5));
@@ -328,19 +395,33 @@ impl Drop for Swarm {
 
 /// Parse `key=value` fields of a world progress line.
 pub fn progress_field<'a>(line: &'a str, key: &str) -> Option<&'a str> {
-    line.split_whitespace().find_map(|f| f.strip_prefix(key)?.strip_prefix('='))
+    line.split_whitespace()
+        .find_map(|f| f.strip_prefix(key)?.strip_prefix('='))
 }
 
 /// Read the world's `summary.json`, or make one for a run whose world wrote none.
 pub fn read_summary(dir: &Path, scenario: &shared::scenario::Scenario, mode: &str) -> Summary {
-    if let Some(s) = std::fs::read_to_string(dir.join("summary.json")).ok().and_then(|t| serde_json::from_str::<Summary>(&t).ok()) {
+    if let Some(s) = std::fs::read_to_string(dir.join("summary.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<Summary>(&t).ok())
+    {
         return s;
     }
     // The world died: say what we know, nothing we don't.
     let ticks = std::fs::read_to_string(dir.join("metrics.csv"))
-        .map(|t| t.lines().skip(1).filter(|l| l.split(',').count() == 8).count() as u64)
+        .map(|t| {
+            t.lines()
+                .skip(1)
+                .filter(|l| l.split(',').count() == 8)
+                .count() as u64
+        })
         .unwrap_or(0);
-    let mon = shared::monitor::Monitor::new(scenario.params, scenario.offsets.clone(), scenario.record_every, scenario.ticks);
+    let mon = shared::monitor::Monitor::new(
+        scenario.params,
+        scenario.offsets.clone(),
+        scenario.record_every,
+        scenario.ticks,
+    );
     let mut s = mon.summary(scenario, mode);
     s.ticks_completed = ticks;
     s.min_distance = f64::NAN;

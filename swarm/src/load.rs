@@ -13,11 +13,15 @@ pub fn scenario_text(arg: &str) -> Result<(String, String), Failure> {
     }
     let p = Path::new(arg);
     if p.exists() {
-        let text = std::fs::read_to_string(p).map_err(|e| Failure::bad_input(anyhow!("reading scenario {}: {e}", p.display())))?;
+        let text = std::fs::read_to_string(p)
+            .map_err(|e| Failure::bad_input(anyhow!("reading scenario {}: {e}", p.display())))?;
         return Ok((text, format!("scenario {}", p.display())));
     }
     let names: Vec<&str> = BUILTINS.iter().map(|b| b.0).collect();
-    Err(Failure::bad_input(anyhow!("no built-in scenario or file named `{arg}` (built-ins: {})", names.join(", "))))
+    Err(Failure::bad_input(anyhow!(
+        "no built-in scenario or file named `{arg}` (built-ins: {})",
+        names.join(", ")
+    )))
 }
 
 /// Parse with overrides; errors name the file, line and key.
@@ -37,7 +41,10 @@ pub fn load(a: &ScenarioArgs) -> Result<Scenario, Failure> {
 
 /// `runs/<name>-<utc time>[-k]`, a folder that does not exist yet.
 pub fn default_out(kind: &str, name: &str) -> PathBuf {
-    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
     let base = format!("runs/{kind}-{name}-{}", utc_stamp(secs));
     let mut p = PathBuf::from(&base);
     let mut k = 1;
@@ -61,7 +68,12 @@ pub fn utc_stamp(secs: u64) -> String {
     let d = doy - (153 * mp + 2) / 5 + 1;
     let m = if mp < 10 { mp + 3 } else { mp - 9 };
     let y = yoe + era * 400 + i64::from(m <= 2);
-    format!("{y:04}{m:02}{d:02}-{:02}{:02}{:02}", rem / 3600, rem % 3600 / 60, rem % 60)
+    format!(
+        "{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
 }
 
 #[cfg(test)]

@@ -3,9 +3,9 @@
 mod cli;
 mod cmd_clean;
 mod cmd_run;
-mod launch;
 mod cmd_sim;
 mod cmd_sweep;
+mod launch;
 mod load;
 mod progress;
 
@@ -33,13 +33,19 @@ pub struct Failure {
 
 impl Failure {
     pub fn bad_input(e: impl Into<anyhow::Error>) -> Self {
-        Self { code: exit::BAD_INPUT, error: e.into() }
+        Self {
+            code: exit::BAD_INPUT,
+            error: e.into(),
+        }
     }
 }
 
 impl<E: Into<anyhow::Error>> From<E> for Failure {
     fn from(e: E) -> Self {
-        Self { code: exit::FAILED, error: e.into() }
+        Self {
+            code: exit::FAILED,
+            error: e.into(),
+        }
     }
 }
 

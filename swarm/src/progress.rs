@@ -17,7 +17,18 @@ impl Progress {
     pub fn new(label: &str) -> Self {
         let tty = std::io::stderr().is_terminal();
         let now = Instant::now();
-        Self { label: label.to_string(), start: now, last: now, tty, every: if tty { Duration::from_millis(200) } else { Duration::from_secs(5) }, shown: false }
+        Self {
+            label: label.to_string(),
+            start: now,
+            last: now,
+            tty,
+            every: if tty {
+                Duration::from_millis(200)
+            } else {
+                Duration::from_secs(5)
+            },
+            shown: false,
+        }
     }
 
     /// Show `done / total` (plus `extra`) if it is time to.
@@ -26,8 +37,16 @@ impl Progress {
             return;
         }
         self.last = Instant::now();
-        let pct = if total > 0 { 100.0 * done as f64 / total as f64 } else { 100.0 };
-        let line = format!("{}: {done}/{total} ({pct:.0}%) {:.1} s {extra}", self.label, self.start.elapsed().as_secs_f64());
+        let pct = if total > 0 {
+            100.0 * done as f64 / total as f64
+        } else {
+            100.0
+        };
+        let line = format!(
+            "{}: {done}/{total} ({pct:.0}%) {:.1} s {extra}",
+            self.label,
+            self.start.elapsed().as_secs_f64()
+        );
         let mut e = std::io::stderr();
         if self.tty {
             let _ = write!(e, "\r\x1b[2K{line}");

@@ -43,8 +43,15 @@ struct Args {
 
 fn settings(a: &Args) -> Result<WorldSettings> {
     let c = a.common.start(Some(a.out.join("logs/world.log")))?;
-    for (name, v) in [("--watchdog", a.watchdog), ("--brake-tau", a.brake_tau), ("--max-command", a.max_command)] {
-        anyhow::ensure!(v.is_finite() && v >= 0.0, "{name} must be a finite number >= 0, not {v}");
+    for (name, v) in [
+        ("--watchdog", a.watchdog),
+        ("--brake-tau", a.brake_tau),
+        ("--max-command", a.max_command),
+    ] {
+        anyhow::ensure!(
+            v.is_finite() && v >= 0.0,
+            "{name} must be a finite number >= 0, not {v}"
+        );
     }
     anyhow::ensure!(a.brake_tau > 0.0, "--brake-tau must be > 0");
     Ok(WorldSettings {
@@ -55,7 +62,11 @@ fn settings(a: &Args) -> Result<WorldSettings> {
         wait: c.wait,
         start_timeout: c.start_timeout,
         progress: a.progress,
-        watchdog: if a.watchdog > 0.0 { Some(Duration::from_secs_f64(a.watchdog)) } else { None },
+        watchdog: if a.watchdog > 0.0 {
+            Some(Duration::from_secs_f64(a.watchdog))
+        } else {
+            None
+        },
         brake_tau: a.brake_tau,
         max_command: a.max_command,
     })

@@ -40,11 +40,13 @@ fn create(dir: &Path, name: &str, header: Option<&str>) -> Result<BufWriter<File
 impl RunWriter {
     /// Create `dir` (and parents) and the files, with the resolved scenario.
     pub fn create(dir: &Path, scenario: &Scenario) -> Result<Self> {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating run folder {}", dir.display()))?;
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("creating run folder {}", dir.display()))?;
         // Via a rename: other processes may be reading the same file right now.
         let st = dir.join("scenario.toml");
         let tmp = dir.join(format!(".scenario.toml.{}", std::process::id()));
-        std::fs::write(&tmp, scenario.resolved_toml()).with_context(|| format!("writing {}", tmp.display()))?;
+        std::fs::write(&tmp, scenario.resolved_toml())
+            .with_context(|| format!("writing {}", tmp.display()))?;
         std::fs::rename(&tmp, &st).with_context(|| format!("writing {}", st.display()))?;
         let mut w = Self {
             dir: dir.to_path_buf(),
@@ -66,8 +68,14 @@ impl RunWriter {
 
     /// Push everything buffered to the files.
     pub fn flush(&mut self) -> Result<()> {
-        for w in [&mut self.trajectory, &mut self.reference, &mut self.metrics, &mut self.events] {
-            w.flush().with_context(|| format!("writing to {}", self.dir.display()))?;
+        for w in [
+            &mut self.trajectory,
+            &mut self.reference,
+            &mut self.metrics,
+            &mut self.events,
+        ] {
+            w.flush()
+                .with_context(|| format!("writing to {}", self.dir.display()))?;
         }
         self.last_flush = Instant::now();
         Ok(())
@@ -95,7 +103,9 @@ impl RunWriter {
             _ => &mut self.events,
         };
         if let Err(e) = w.write_all(self.buf.as_bytes()) {
-            self.error.get_or_insert(anyhow::Error::new(e).context(format!("writing to {}", self.dir.display())));
+            self.error.get_or_insert(
+                anyhow::Error::new(e).context(format!("writing to {}", self.dir.display())),
+            );
         }
         self.buf.clear();
     }
@@ -115,7 +125,8 @@ pub fn write_summary(dir: &Path, summary: &Summary) -> Result<()> {
     let tmp = dir.join("summary.json.tmp");
     let text = serde_json::to_string_pretty(summary)? + "\n";
     std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, dir.join("summary.json")).with_context(|| format!("writing {}/summary.json", dir.display()))?;
+    std::fs::rename(&tmp, dir.join("summary.json"))
+        .with_context(|| format!("writing {}/summary.json", dir.display()))?;
     Ok(())
 }
 

@@ -7,11 +7,14 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::{Node, PortFactory};
-use transport::services::{self, Access, ClockService, CommandService, EventService, PerceptionService, ReferenceService, Sizing};
-use transport::Ipc;
 use shared::names::ServiceNames;
 use shared::wire::{Clock, Command, NeighbourSample, PerceptionHeader, Reference};
 use std::time::{Duration, Instant};
+use transport::services::{
+    self, Access, ClockService, CommandService, EventService, PerceptionService, ReferenceService,
+    Sizing,
+};
+use transport::Ipc;
 
 pub struct AgentPorts {
     pub service: PerceptionService,
@@ -49,20 +52,47 @@ impl WorldPorts {
                 .initial_max_slice_len(sz.max_neighbours())
                 .create()
                 .map_err(|x| anyhow::anyhow!("perception publisher of agent {id}: {x:?}"))?;
-            let wake_service = services::event(&node, &names.agent_wake(id), sz, false, Access::Create)?;
-            let wake = wake_service.notifier_builder().create().map_err(|x| anyhow::anyhow!("agent {id} wake notifier: {x:?}"))?;
-            agents.push(AgentPorts { service, publisher, wake_service, wake });
+            let wake_service =
+                services::event(&node, &names.agent_wake(id), sz, false, Access::Create)?;
+            let wake = wake_service
+                .notifier_builder()
+                .create()
+                .map_err(|x| anyhow::anyhow!("agent {id} wake notifier: {x:?}"))?;
+            agents.push(AgentPorts {
+                service,
+                publisher,
+                wake_service,
+                wake,
+            });
         }
         let commands_service = services::commands(&node, names, sz, Access::Create).map_err(e)?;
-        let commands = commands_service.subscriber_builder().create().map_err(|x| anyhow::anyhow!("commands subscriber: {x:?}"))?;
+        let commands = commands_service
+            .subscriber_builder()
+            .create()
+            .map_err(|x| anyhow::anyhow!("commands subscriber: {x:?}"))?;
         let wake_service = services::event(&node, &names.world_wake(), sz, true, Access::Create)?;
-        let wake = Some(wake_service.listener_builder().create().map_err(|x| anyhow::anyhow!("world wake listener: {x:?}"))?);
+        let wake = Some(
+            wake_service
+                .listener_builder()
+                .create()
+                .map_err(|x| anyhow::anyhow!("world wake listener: {x:?}"))?,
+        );
         let reference_service = services::reference(&node, names, sz, Access::Create)?;
-        let reference = reference_service.subscriber_builder().create().map_err(|x| anyhow::anyhow!("reference subscriber: {x:?}"))?;
+        let reference = reference_service
+            .subscriber_builder()
+            .create()
+            .map_err(|x| anyhow::anyhow!("reference subscriber: {x:?}"))?;
         let clock_service = services::clock(&node, names, sz, Access::Create)?;
-        let clock = clock_service.publisher_builder().create().map_err(|x| anyhow::anyhow!("clock publisher: {x:?}"))?;
-        let navigator_wake_service = services::event(&node, &names.navigator_wake(), sz, false, Access::Create)?;
-        let navigator_wake = navigator_wake_service.notifier_builder().create().map_err(|x| anyhow::anyhow!("navigator wake notifier: {x:?}"))?;
+        let clock = clock_service
+            .publisher_builder()
+            .create()
+            .map_err(|x| anyhow::anyhow!("clock publisher: {x:?}"))?;
+        let navigator_wake_service =
+            services::event(&node, &names.navigator_wake(), sz, false, Access::Create)?;
+        let navigator_wake = navigator_wake_service
+            .notifier_builder()
+            .create()
+            .map_err(|x| anyhow::anyhow!("navigator wake notifier: {x:?}"))?;
         Ok(Self {
             agents,
             commands_service,
@@ -91,18 +121,37 @@ impl WorldPorts {
             .collect();
         if !waiting.is_empty() {
             let shown: Vec<String> = waiting.iter().take(10).cloned().collect();
-            missing.push(format!("{} agent(s) not subscribed to their perception ({}{})", waiting.len(), shown.join(", "), if waiting.len() > 10 { ", ..." } else { "" }));
+            missing.push(format!(
+                "{} agent(s) not subscribed to their perception ({}{})",
+                waiting.len(),
+                shown.join(", "),
+                if waiting.len() > 10 { ", ..." } else { "" }
+            ));
         }
-        let pubs = self.commands_service.dynamic_config().number_of_publishers();
+        let pubs = self
+            .commands_service
+            .dynamic_config()
+            .number_of_publishers();
         if pubs < self.agents.len() {
-            missing.push(format!("{pubs} of {} command publishers", self.agents.len()));
+            missing.push(format!(
+                "{pubs} of {} command publishers",
+                self.agents.len()
+            ));
         }
-        if self.reference_service.dynamic_config().number_of_publishers() < 1 {
+        if self
+            .reference_service
+            .dynamic_config()
+            .number_of_publishers()
+            < 1
+        {
             missing.push("the navigator's reference publisher".into());
         }
         let subs = self.clock_service.dynamic_config().number_of_subscribers();
         if subs < self.agents.len() + 1 {
-            missing.push(format!("{subs} of {} clock subscribers (agents + navigator)", self.agents.len() + 1));
+            missing.push(format!(
+                "{subs} of {} clock subscribers (agents + navigator)",
+                self.agents.len() + 1
+            ));
         }
         missing
     }
@@ -116,10 +165,17 @@ impl WorldPorts {
                 return Ok(());
             }
             if transport::signals::stop_requested() {
-                bail!("stopped by a signal while waiting for peers: {}", missing.join("; "));
+                bail!(
+                    "stopped by a signal while waiting for peers: {}",
+                    missing.join("; ")
+                );
             }
             if start.elapsed() > timeout {
-                bail!("peers did not connect within {:.0} s: missing {}", timeout.as_secs_f64(), missing.join("; "));
+                bail!(
+                    "peers did not connect within {:.0} s: missing {}",
+                    timeout.as_secs_f64(),
+                    missing.join("; ")
+                );
             }
             std::thread::sleep(Duration::from_millis(5));
         }

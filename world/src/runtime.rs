@@ -5,8 +5,6 @@
 
 use crate::ports::WorldPorts;
 use anyhow::{anyhow, Context, Result};
-use transport::time::mono_ns;
-use transport::wait::{Wait, Waited, Waiter};
 use shared::control::{step, RefState};
 use shared::events::Event;
 use shared::monitor::Summary;
@@ -20,6 +18,8 @@ use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
+use transport::time::mono_ns;
+use transport::wait::{Wait, Waited, Waiter};
 
 use crate::output::RunWriter;
 
@@ -71,7 +71,14 @@ pub trait TickObserver {
     /// A command of the current tick arrived at `recv_ns`.
     fn on_command(&mut self, _cmd: &Command, _recv_ns: u64) {}
     /// Tick done: scheduled/actual start, last perception sent, last command in.
-    fn on_tick(&mut self, _tick: u64, _start_ns: u64, _published_ns: u64, _complete_ns: Option<u64>) {}
+    fn on_tick(
+        &mut self,
+        _tick: u64,
+        _start_ns: u64,
+        _published_ns: u64,
+        _complete_ns: Option<u64>,
+    ) {
+    }
 }
 
 pub struct NoObserver;
@@ -124,7 +131,8 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
     let mut refs: BTreeMap<u64, Reference> = BTreeMap::new();
     let mut last_ref: Option<Reference> = None;
     let mut perception = Perception::default();
-    let mut monitor = shared::monitor::Monitor::new(sc.params, sc.offsets.clone(), sc.record_every, sc.ticks);
+    let mut monitor =
+        shared::monitor::Monitor::new(sc.params, sc.offsets.clone(), sc.record_every, sc.ticks);
     let dt_ns = (sc.dt * 1e9).round() as u64;
     let start_wall = Instant::now();
     let start_ns = mono_ns() + 2_000_000;
@@ -143,10 +151,21 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
             Mode::Lockstep => mono_ns(),
         };
         if transport::signals::stop_requested() {
-            interrupted = Some(format!("{} before tick {tick}", transport::signals::name(transport::signals::received().unwrap_or(15))));
+            interrupted = Some(format!(
+                "{} before tick {tick}",
+                transport::signals::name(transport::signals::received().unwrap_or(15))
+            ));
             break 'ticks;
         }
-        ports.clock.send_copy(Clock { tick, last_tick: sc.ticks, stop: 0, _reserved: 0 }).map_err(|e| anyhow!("clock: {e:?}"))?;
+        ports
+            .clock
+            .send_copy(Clock {
+                tick,
+                last_tick: sc.ticks,
+                stop: 0,
+                _reserved: 0,
+            })
+            .map_err(|e| anyhow!("clock: {e:?}"))?;
         if notify {
             let _ = ports.navigator_wake.notify();
         }
@@ -155,7 +174,10 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
         let mut published_ns = 0;
         for (i, a) in ports.agents.iter().enumerate() {
             let list = &perception.lists[i];
-            let mut sample = a.publisher.loan_slice_uninit(list.len()).map_err(|e| anyhow!("loaning perception of agent {i}: {e:?}"))?;
+            let mut sample = a
+                .publisher
+                .loan_slice_uninit(list.len())
+                .map_err(|e| anyhow!("loaning perception of agent {i}: {e:?}"))?;
             published_ns = mono_ns();
             *sample.user_header_mut() = PerceptionHeader {
                 tick,
@@ -168,9 +190,16 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
             };
             let sample = sample.write_from_fn(|k| {
                 let nb = &list[k];
-                NeighbourSample { id: nb.id, _reserved: 0, rel_x: nb.rel_x.into(), rel_v: nb.rel_v.into() }
+                NeighbourSample {
+                    id: nb.id,
+                    _reserved: 0,
+                    rel_x: nb.rel_x.into(),
+                    rel_v: nb.rel_v.into(),
+                }
             });
-            sample.send().map_err(|e| anyhow!("sending perception of agent {i}: {e:?}"))?;
+            sample
+                .send()
+                .map_err(|e| anyhow!("sending perception of agent {i}: {e:?}"))?;
             if notify {
                 let _ = a.wake.notify();
             }
@@ -232,14 +261,21 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
         match outcome {
             Waited::Got(()) => {}
             Waited::Stopped => {
-                interrupted = Some(format!("{} during tick {tick}", transport::signals::name(transport::signals::received().unwrap_or(15))));
+                interrupted = Some(format!(
+                    "{} during tick {tick}",
+                    transport::signals::name(transport::signals::received().unwrap_or(15))
+                ));
                 break 'ticks;
             }
             Waited::Timeout => {
                 for i in (0..n).filter(|&i| !got[i]) {
                     misses[i] += 1;
                     u[i] = held[i];
-                    monitor.push_event(Event::DeadlineMiss { tick, t, agent: i as u32 });
+                    monitor.push_event(Event::DeadlineMiss {
+                        tick,
+                        t,
+                        agent: i as u32,
+                    });
                 }
             }
         }
@@ -253,10 +289,19 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
                     lost[i] = true;
                     lost_since[i] = tick;
                     tracing::warn!(agent = i, tick, "agent lost: failsafe braking");
-                    monitor.push_event(Event::AgentLost { tick, t, agent: i as u32 });
+                    monitor.push_event(Event::AgentLost {
+                        tick,
+                        t,
+                        agent: i as u32,
+                    });
                 } else if lost[i] && valid_now {
                     lost[i] = false;
-                    monitor.push_event(Event::AgentRecovered { tick, t, agent: i as u32, lost_ticks: tick - lost_since[i] });
+                    monitor.push_event(Event::AgentRecovered {
+                        tick,
+                        t,
+                        agent: i as u32,
+                        lost_ticks: tick - lost_since[i],
+                    });
                 }
                 if lost[i] {
                     u[i] = -v[i] / s.brake_tau;
@@ -267,7 +312,11 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
 
         // The reference of this tick (the agents have used it; it is here by now).
         let r = loop {
-            while let Some(sample) = ports.reference.receive().map_err(|e| anyhow!("receiving reference: {e:?}"))? {
+            while let Some(sample) = ports
+                .reference
+                .receive()
+                .map_err(|e| anyhow!("receiving reference: {e:?}"))?
+            {
                 let r = *sample.payload();
                 if r.tick >= tick {
                     refs.insert(r.tick, r);
@@ -280,7 +329,10 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
                 break None;
             }
             if transport::signals::stop_requested() {
-                interrupted = Some(format!("{} during tick {tick}", transport::signals::name(transport::signals::received().unwrap_or(15))));
+                interrupted = Some(format!(
+                    "{} during tick {tick}",
+                    transport::signals::name(transport::signals::received().unwrap_or(15))
+                ));
                 break 'ticks;
             }
             std::thread::sleep(Duration::from_micros(20));
@@ -291,10 +343,22 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
             None => sc.trajectory.eval(t).into_wire(tick),
         };
         last_ref = Some(r);
-        let rs = RefState { x: Vec3::from(r.x), v: Vec3::from(r.v), f: Vec3::from(r.f) };
+        let rs = RefState {
+            x: Vec3::from(r.x),
+            v: Vec3::from(r.v),
+            f: Vec3::from(r.f),
+        };
 
         if let Some(m) = monitor.observe(tick, t, &x, &v, &rs, &perception) {
-            writer.record(&TickRecord { tick, t, x: &x, v: &v, u: &u, reference: &rs, metrics: &m });
+            writer.record(&TickRecord {
+                tick,
+                t,
+                x: &x,
+                v: &v,
+                u: &u,
+                reference: &rs,
+                metrics: &m,
+            });
         }
         for e in monitor.drain_events() {
             writer.event(&e);
@@ -306,7 +370,11 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
             let total: u64 = misses.iter().sum();
             let md = monitor.min.map_or(f64::INFINITY, |m| m.0);
             let mut o = std::io::stdout().lock();
-            let _ = writeln!(o, "progress tick={tick} ticks={} misses={total} min_distance={md:.4} contacts={}", sc.ticks, monitor.collisions);
+            let _ = writeln!(
+                o,
+                "progress tick={tick} ticks={} misses={total} min_distance={md:.4} contacts={}",
+                sc.ticks, monitor.collisions
+            );
             let _ = o.flush();
         }
         if tick < sc.ticks {
@@ -318,14 +386,23 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
 
     // Tell everyone the run is over.
     let last = completed.unwrap_or(0);
-    let _ = ports.clock.send_copy(Clock { tick: last, last_tick: sc.ticks, stop: 1, _reserved: 0 });
+    let _ = ports.clock.send_copy(Clock {
+        tick: last,
+        last_tick: sc.ticks,
+        stop: 1,
+        _reserved: 0,
+    });
     let _ = ports.navigator_wake.notify();
     for a in &ports.agents {
         let _ = a.wake.notify();
     }
     if let Some(reason) = &interrupted {
         tracing::warn!(%reason, "run interrupted");
-        writer.event(&Event::Interrupted { tick: last, t: sc.time(last), reason: reason.clone() });
+        writer.event(&Event::Interrupted {
+            tick: last,
+            t: sc.time(last),
+            reason: reason.clone(),
+        });
     }
     let mut summary = monitor.summary(sc, s.mode.name());
     summary.wall_seconds = start_wall.elapsed().as_secs_f64();
@@ -335,8 +412,13 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
     summary.interrupted = Some(interrupted.is_some());
     summary.interrupt_reason = interrupted.clone();
     tracing::info!(late, "run finished");
-    writer.finish(&summary).context("finishing the run folder")?;
-    Ok(WorldOutcome { summary, interrupted: interrupted.is_some() })
+    writer
+        .finish(&summary)
+        .context("finishing the run folder")?;
+    Ok(WorldOutcome {
+        summary,
+        interrupted: interrupted.is_some(),
+    })
 }
 
 /// Wire form of a reference computed locally (only when the navigator sent none).
@@ -346,6 +428,11 @@ trait IntoWire {
 
 impl IntoWire for RefState {
     fn into_wire(self, tick: u64) -> Reference {
-        Reference { tick, x: self.x.into(), v: self.v.into(), f: self.f.into() }
+        Reference {
+            tick,
+            x: self.x.into(),
+            v: self.v.into(),
+            f: self.f.into(),
+        }
     }
 }
