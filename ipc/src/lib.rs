@@ -3,6 +3,7 @@
 //! placement, signal handling, logging, and the cleanup of crashed runs.
 
 pub mod clean;
+pub mod floor;
 pub mod cli;
 pub mod logging;
 pub mod node;

@@ -55,6 +55,16 @@ impl ServiceNames {
     pub fn navigator_wake(&self) -> String {
         format!("{}/navigator/wake", self.prefix)
     }
+
+    /// Pub-sub and event of the IPC floor benchmark (`swarm bench`): `ping` or `pong`.
+    pub fn floor(&self, leg: &str) -> String {
+        format!("{}/floor/{leg}", self.prefix)
+    }
+
+    /// Event of the IPC floor benchmark: "a `leg` sample arrived".
+    pub fn floor_wake(&self, leg: &str) -> String {
+        format!("{}/floor/{leg}/wake", self.prefix)
+    }
 }
 
 #[cfg(test)]
@@ -73,6 +83,10 @@ mod tests {
             n.reference(),
             n.clock(),
             n.navigator_wake(),
+            n.floor("ping"),
+            n.floor("pong"),
+            n.floor_wake("ping"),
+            n.floor_wake("pong"),
         ];
         for s in &all {
             assert!(s.starts_with("swarm/r1/"), "{s}");

@@ -33,6 +33,61 @@ pub enum Command {
     Run(RunArgs),
     /// Remove shared-memory resources left by runs that crashed or were killed.
     Clean(CleanArgs),
+    /// Latency benchmark of the multi-process swarm, with its compute and IPC floors.
+    Bench(BenchArgs),
+    /// Internal: the peer process of `swarm bench`'s IPC floor.
+    #[command(hide = true)]
+    IpcPong(IpcPongArgs),
+}
+
+#[derive(Args, Debug)]
+#[command(after_help = "Writes bench.json, hlog/*.hlog (HdrHistogram logs), tick_latency_vs_n.png, \
+latency_distribution.png and one run folder per configuration under --out. \
+Targets are printed as met / not met; see docs/performance.md.")]
+pub struct BenchArgs {
+    /// Agent counts, comma-separated (default 6,24,96; --quick 6,24).
+    #[arg(long, value_name = "N,N,..")]
+    pub agents: Option<String>,
+    /// Modes: lockstep, realtime (comma-separated).
+    #[arg(long, default_value = "lockstep,realtime")]
+    pub modes: String,
+    /// Tick rate (Hz): dt = 1/rate for both modes; realtime ticks on the wall clock at it.
+    #[arg(long, default_value_t = 1000.0, value_name = "HZ")]
+    pub rate: f64,
+    /// Wait strategies: block, spin, hybrid, hybrid:<us> (default block,spin,hybrid; --quick block,spin).
+    #[arg(long, value_name = "W,W,..")]
+    pub wait: Option<String>,
+    /// Placements: default, split, one-core (comma-separated).
+    #[arg(long, default_value = "default")]
+    pub placement: String,
+    /// Ticks per configuration (default 3 s worth at --rate; --quick 1000).
+    #[arg(long, conflicts_with = "duration")]
+    pub ticks: Option<u64>,
+    /// Seconds per configuration (ticks = duration x rate).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Output folder (default: a new folder under runs/).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// A short run: fewer agent counts, waits, ticks and round trips (under two minutes).
+    #[arg(long)]
+    pub quick: bool,
+    /// Print the change against an earlier run's bench.json.
+    #[arg(long, value_name = "OLD/bench.json")]
+    pub baseline: Option<PathBuf>,
+    /// Run id prefix (1-34 characters of a-z, 0-9, -); configurations append -cK, floors -fK.
+    #[arg(long, value_name = "ID")]
+    pub run_id: Option<String>,
+}
+
+#[derive(Args, Debug)]
+pub struct IpcPongArgs {
+    #[arg(long)]
+    pub run_id: String,
+    #[arg(long, default_value = "block")]
+    pub wait: String,
+    #[arg(long)]
+    pub cpus: Option<String>,
 }
 
 #[derive(Args, Debug)]

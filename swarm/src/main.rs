@@ -1,6 +1,9 @@
 //! `swarm`: the launcher and the user's front door (sim, sweep, run, bench, soak, ...).
 
+mod bench_floor;
+mod bench_report;
 mod cli;
+mod cmd_bench;
 mod cmd_clean;
 mod cmd_run;
 mod cmd_sim;
@@ -60,6 +63,8 @@ fn main() -> ExitCode {
         cli::Command::Sweep(a) => cmd_sweep::sweep(&a),
         cli::Command::Run(a) => cmd_run::run(&a),
         cli::Command::Clean(a) => cmd_clean::clean(a.now),
+        cli::Command::Bench(a) => cmd_bench::bench(&a),
+        cli::Command::IpcPong(a) => bench_floor::pong(&a),
     };
     match result {
         Ok(code) => ExitCode::from(code),

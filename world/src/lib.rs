@@ -1,6 +1,7 @@
 //! The world process's library: the run folder writer (also used by `swarm sim`),
 //! its iceoryx2 ports, and the world loop that owns the state.
 
+pub mod bench;
 pub mod output;
 pub mod ports;
 pub mod runtime;

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 use transport::cli::CommonArgs;
+use world::bench::BenchObserver;
 use world::runtime::{self, NoObserver, WorldSettings};
 
 /// The world of a swarm run: owns the true state, integrates the dynamics, applies the
@@ -39,6 +40,9 @@ struct Args {
     /// Reject commands with |u| above this.
     #[arg(long, default_value_t = 1e6)]
     max_command: f64,
+    /// Latency benchmark: fill HdrHistograms and write FILE.json and FILE.hlog at the end.
+    #[arg(long, value_name = "FILE")]
+    bench: Option<PathBuf>,
 }
 
 fn settings(a: &Args) -> Result<WorldSettings> {
@@ -81,7 +85,22 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    match runtime::run(&s, &mut NoObserver) {
+    let mut bench = a
+        .bench
+        .as_ref()
+        .map(|_| BenchObserver::new(s.mode, s.scenario.dt, s.scenario.ticks));
+    let observer: &mut dyn runtime::TickObserver = match bench.as_mut() {
+        Some(b) => b,
+        None => &mut NoObserver,
+    };
+    let result = runtime::run(&s, observer);
+    if let (Some(b), Some(path), Ok(_)) = (&bench, &a.bench, &result) {
+        if let Err(e) = b.write(path) {
+            eprintln!("swarm-world: error: {e:#}");
+            return ExitCode::from(1);
+        }
+    }
+    match result {
         Ok(o) if o.interrupted => ExitCode::from(130),
         Ok(_) => ExitCode::SUCCESS,
         Err(e) => {

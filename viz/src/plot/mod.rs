@@ -6,6 +6,7 @@
 //! Each figure lives in its own submodule; all of them draw decimated series
 //! (min-max decimation, see the `decimate` module).
 
+pub mod bench;
 mod series;
 mod sweep;
 mod trajectories;

@@ -1,0 +1,139 @@
+//! The floors `swarm bench` divides by, measured in the same run on the same machine:
+//! the compute floor (the in-process simulator's time per tick for the same n) and the
+//! IPC floor (a raw iceoryx2 round trip between this process and a `swarm ipc-pong`
+//! child, with the same wait strategy and placement as the swarm).
+
+use crate::launch::Placement;
+use anyhow::{anyhow, Context, Result};
+use hdrhistogram::Histogram;
+use serde_json::{json, Value};
+use shared::record::NullSink;
+use shared::scenario::Scenario;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+use transport::wait::Wait;
+
+/// The in-process simulator's mean time per tick (us) for `s` (at most `max_ticks` ticks).
+pub fn compute_floor_us(s: &Scenario, max_ticks: u64) -> f64 {
+    let mut s = s.clone();
+    s.ticks = s.ticks.min(max_ticks).max(1);
+    // One untimed pass warms caches and the allocator.
+    let mut warm = s.clone();
+    warm.ticks = warm.ticks.min(50);
+    let _ = shared::sim::simulate(&warm, &mut NullSink);
+    let t0 = Instant::now();
+    let _ = shared::sim::simulate(&s, &mut NullSink);
+    t0.elapsed().as_secs_f64() * 1e6 / (s.ticks + 1) as f64
+}
+
+/// One measured round-trip distribution.
+pub struct IpcFloor {
+    pub wait: String,
+    pub placement: String,
+    pub rtt: Histogram<u64>,
+}
+
+impl IpcFloor {
+    pub fn p50_us(&self) -> f64 {
+        self.rtt.value_at_quantile(0.5) as f64 / 1e3
+    }
+    /// Half the median round trip: the one-way floor.
+    pub fn one_way_us(&self) -> f64 {
+        self.p50_us() / 2.0
+    }
+    pub fn to_json(&self) -> Value {
+        let us = |q: f64| self.rtt.value_at_quantile(q) as f64 / 1e3;
+        json!({
+            "wait": self.wait,
+            "placement": self.placement,
+            "round_trips": self.rtt.len(),
+            "rtt_p50_us": us(0.5),
+            "rtt_p90_us": us(0.9),
+            "rtt_p99_us": us(0.99),
+            "rtt_p999_us": us(0.999),
+            "rtt_max_us": self.rtt.max() as f64 / 1e3,
+            "one_way_p50_us": self.one_way_us(),
+        })
+    }
+}
+
+/// Pin the calling thread (this is the ping side) to `cpus`, or to all CPUs.
+fn pin_self(cpus: Option<&str>) -> Result<()> {
+    let list = match cpus {
+        Some(c) => transport::time::parse_cpus(c)?,
+        None => {
+            let n = std::thread::available_parallelism().map_or(1, |n| n.get());
+            (0..n).collect()
+        }
+    };
+    transport::time::pin(&list)
+}
+
+/// Measure the round trip with `wait` under `placement` (ping where the world goes,
+/// pong where the agents go). `run_id` must be unused; its files are removed after.
+pub fn ipc_floor(
+    run_id: &str,
+    wait: &str,
+    placement: &Placement,
+    round_trips: u64,
+) -> Result<IpcFloor> {
+    let strategy: Wait = wait.parse()?;
+    let exe = std::env::current_exe().context("locating the swarm executable")?;
+    let mut cmd = Command::new(exe);
+    cmd.args(["ipc-pong", "--run-id", run_id, "--wait", wait])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::inherit());
+    if let Some(c) = &placement.agents {
+        cmd.args(["--cpus", c]);
+    }
+    let mut child = cmd.spawn().context("starting the IPC floor's pong process")?;
+    pin_self(placement.world.as_deref())?;
+    let result = transport::floor::ping(
+        run_id,
+        strategy,
+        round_trips / 10 + 10,
+        round_trips,
+        Duration::from_secs(20),
+    );
+    pin_self(None)?;
+    // The pong ends on the stop sample; make sure of it.
+    let deadline = Instant::now() + Duration::from_secs(3);
+    let mut ended = false;
+    while Instant::now() < deadline {
+        if child.try_wait()?.is_some() {
+            ended = true;
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    if !ended {
+        let _ = child.kill();
+        let _ = child.wait();
+    }
+    let _ = transport::clean::clean_run(run_id);
+    let rtt_ns = result?;
+    let mut rtt = Histogram::<u64>::new_with_bounds(1, 60_000_000_000, 3)
+        .map_err(|e| anyhow!("histogram: {e}"))?;
+    for v in rtt_ns {
+        rtt.saturating_record(v);
+    }
+    Ok(IpcFloor {
+        wait: wait.to_string(),
+        placement: placement.name.clone(),
+        rtt,
+    })
+}
+
+/// `swarm ipc-pong`: the peer process of the IPC floor.
+pub fn pong(a: &crate::cli::IpcPongArgs) -> crate::CmdResult {
+    transport::signals::install();
+    transport::node::quiet_iceoryx();
+    let wait: Wait = a.wait.parse().map_err(crate::Failure::bad_input)?;
+    transport::node::check_run_id(&a.run_id).map_err(crate::Failure::bad_input)?;
+    if let Some(c) = &a.cpus {
+        transport::time::pin(&transport::time::parse_cpus(c).map_err(crate::Failure::bad_input)?)?;
+    }
+    transport::floor::pong(&a.run_id, wait, Duration::from_secs(20))?;
+    Ok(crate::exit::OK)
+}

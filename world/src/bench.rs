@@ -1,0 +1,256 @@
+//! The latency benchmark's observer inside the world: HdrHistograms of the tick latency,
+//! the three hops of a command and (realtime) the tick-start jitter, written at the end
+//! as `<file>.json` (percentiles) and `<file>.hlog` (HdrHistogram interval log).
+//!
+//! Tick latency is measured from the first perception the world published for tick k
+//! (lockstep) or from tick k's scheduled start (realtime: a late tick start counts
+//! against the latency, so coordinated omission is not hidden) to the arrival of the
+//! last of the n commands of tick k. A realtime tick whose commands did not all arrive
+//! by the deadline is a deadline miss and is recorded as one full period (a lower bound).
+
+use crate::runtime::{Mode, TickObserver};
+use anyhow::{anyhow, Context, Result};
+use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
+use hdrhistogram::serialization::V2Serializer;
+use hdrhistogram::Histogram;
+use serde_json::{json, Value};
+use shared::wire::Command;
+use std::path::Path;
+use std::time::Duration;
+
+/// Highest value a histogram holds (ns): one minute.
+const HIGHEST_NS: u64 = 60_000_000_000;
+
+fn histogram() -> Histogram<u64> {
+    Histogram::new_with_bounds(1, HIGHEST_NS, 3).expect("valid histogram bounds")
+}
+
+/// The named histograms, in the order they are written.
+pub const METRICS: [&str; 5] = ["tick", "deliver", "compute", "return", "jitter"];
+
+/// Fills the histograms from the world loop's hooks.
+pub struct BenchObserver {
+    mode: Mode,
+    dt_ns: u64,
+    /// Ticks below this are warm-up and not recorded.
+    warmup: u64,
+    tick: Histogram<u64>,
+    deliver: Histogram<u64>,
+    compute: Histogram<u64>,
+    ret: Histogram<u64>,
+    jitter: Histogram<u64>,
+    first_pub: u64,
+    ticks: u64,
+    missed_ticks: u64,
+    first_start: Option<u64>,
+    last_end: u64,
+}
+
+impl BenchObserver {
+    /// `ticks` is the run's last tick; the first 5 % (at most 200) are warm-up.
+    pub fn new(mode: Mode, dt: f64, ticks: u64) -> Self {
+        Self {
+            mode,
+            dt_ns: (dt * 1e9).round() as u64,
+            warmup: (ticks / 20).clamp(1, 200),
+            tick: histogram(),
+            deliver: histogram(),
+            compute: histogram(),
+            ret: histogram(),
+            jitter: histogram(),
+            first_pub: u64::MAX,
+            ticks: 0,
+            missed_ticks: 0,
+            first_start: None,
+            last_end: 0,
+        }
+    }
+
+    fn hists(&self) -> [&Histogram<u64>; 5] {
+        [
+            &self.tick,
+            &self.deliver,
+            &self.compute,
+            &self.ret,
+            &self.jitter,
+        ]
+    }
+
+    /// Ticks recorded (after warm-up).
+    pub fn ticks(&self) -> u64 {
+        self.ticks
+    }
+
+    /// The summary as JSON: microseconds, percentiles of every histogram.
+    pub fn summary(&self) -> Value {
+        let span_ns = self
+            .first_start
+            .map_or(0, |s| self.last_end.saturating_sub(s));
+        let ticks_per_s = if span_ns > 0 {
+            self.ticks as f64 / (span_ns as f64 * 1e-9)
+        } else {
+            0.0
+        };
+        let mut m = serde_json::Map::new();
+        for (name, h) in METRICS.iter().zip(self.hists()) {
+            m.insert(name.to_string(), stats(h));
+        }
+        json!({
+            "mode": self.mode.name(),
+            "warmup_ticks": self.warmup,
+            "ticks": self.ticks,
+            "ticks_per_s": ticks_per_s,
+            "deadline_misses": self.missed_ticks,
+            "period_us": self.dt_ns as f64 / 1e3,
+            "histograms": m,
+        })
+    }
+
+    /// Write `<base>.json` and `<base>.hlog`.
+    pub fn write(&self, base: &Path) -> Result<()> {
+        let json_path = base.with_extension("json");
+        let text = serde_json::to_string_pretty(&self.summary())?;
+        std::fs::write(&json_path, text)
+            .with_context(|| format!("writing {}", json_path.display()))?;
+        let hlog_path = base.with_extension("hlog");
+        let mut buf = Vec::new();
+        let mut ser = V2Serializer::new();
+        {
+            let mut w = IntervalLogWriterBuilder::new()
+                .add_comment("swarm bench: world-side latency histograms, values in ns")
+                .with_max_value_divisor(1000.0)
+                .begin_log_with(&mut buf, &mut ser)
+                .map_err(|e| anyhow!("hlog header: {e}"))?;
+            let span = Duration::from_nanos(
+                self.first_start
+                    .map_or(0, |s| self.last_end.saturating_sub(s)),
+            );
+            for (name, h) in METRICS.iter().zip(self.hists()) {
+                let tag = Tag::new(name).ok_or_else(|| anyhow!("bad tag {name}"))?;
+                w.write_histogram(h, Duration::ZERO, span, Some(tag))
+                    .map_err(|e| anyhow!("hlog {name}: {e:?}"))?;
+            }
+        }
+        std::fs::write(&hlog_path, buf)
+            .with_context(|| format!("writing {}", hlog_path.display()))?;
+        Ok(())
+    }
+}
+
+/// Percentiles (us) and the distribution curve of one histogram.
+pub fn stats(h: &Histogram<u64>) -> Value {
+    let us = |ns: u64| ns as f64 / 1e3;
+    let curve: Vec<[f64; 2]> = h
+        .iter_quantiles(2)
+        .map(|v| [v.quantile_iterated_to(), us(v.value_iterated_to())])
+        .collect();
+    json!({
+        "count": h.len(),
+        "min_us": us(if h.is_empty() { 0 } else { h.min() }),
+        "mean_us": h.mean() / 1e3,
+        "p50_us": us(h.value_at_quantile(0.5)),
+        "p90_us": us(h.value_at_quantile(0.9)),
+        "p99_us": us(h.value_at_quantile(0.99)),
+        "p999_us": us(h.value_at_quantile(0.999)),
+        "max_us": us(h.max()),
+        "curve": curve,
+    })
+}
+
+impl TickObserver for BenchObserver {
+    fn on_command(&mut self, c: &Command, recv_ns: u64) {
+        if c.tick < self.warmup {
+            return;
+        }
+        self.first_pub = self.first_pub.min(c.perception_published_ns);
+        self.deliver
+            .saturating_record(c.received_ns.saturating_sub(c.perception_published_ns));
+        self.compute
+            .saturating_record(c.sent_ns.saturating_sub(c.received_ns));
+        self.ret.saturating_record(recv_ns.saturating_sub(c.sent_ns));
+    }
+
+    fn on_tick(&mut self, tick: u64, start_ns: u64, published_ns: u64, complete_ns: Option<u64>) {
+        let first_pub = std::mem::replace(&mut self.first_pub, u64::MAX);
+        if tick < self.warmup {
+            return;
+        }
+        let first_pub = if first_pub == u64::MAX {
+            published_ns
+        } else {
+            first_pub
+        };
+        self.first_start.get_or_insert(start_ns);
+        self.ticks += 1;
+        match (self.mode, complete_ns) {
+            (Mode::Lockstep, Some(c)) => {
+                self.tick.saturating_record(c.saturating_sub(first_pub));
+                self.last_end = c;
+            }
+            (Mode::Realtime, Some(c)) => {
+                self.tick.saturating_record(c.saturating_sub(start_ns));
+                self.jitter
+                    .saturating_record(first_pub.saturating_sub(start_ns));
+                self.last_end = start_ns + self.dt_ns;
+            }
+            (_, None) => {
+                self.missed_ticks += 1;
+                self.tick.saturating_record(self.dt_ns);
+                self.jitter
+                    .saturating_record(first_pub.saturating_sub(start_ns));
+                self.last_end = start_ns + self.dt_ns;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cmd(tick: u64, published: u64, received: u64, sent: u64) -> Command {
+        Command {
+            tick,
+            perception_published_ns: published,
+            received_ns: received,
+            sent_ns: sent,
+            ..Command::default()
+        }
+    }
+
+    #[test]
+    fn lockstep_latency_runs_from_the_first_perception_to_the_last_command() {
+        let mut o = BenchObserver::new(Mode::Lockstep, 0.01, 20);
+        // Tick 0 is warm-up; tick 1: perceptions at 1000 and 1500, commands back at 9000, 12000.
+        o.on_command(&cmd(0, 0, 1, 2), 3);
+        o.on_tick(0, 0, 0, Some(3));
+        o.on_command(&cmd(1, 1000, 3000, 5000), 9000);
+        o.on_command(&cmd(1, 1500, 3500, 6000), 12_000);
+        o.on_tick(1, 500, 1500, Some(12_000));
+        let s = o.summary();
+        assert_eq!(s["ticks"], 1);
+        let h = &s["histograms"];
+        assert_eq!(h["tick"]["count"], 1);
+        assert!((h["tick"]["p50_us"].as_f64().unwrap() - 11.0).abs() < 0.02);
+        assert_eq!(h["deliver"]["count"], 2);
+        assert!((h["deliver"]["max_us"].as_f64().unwrap() - 2.0).abs() < 0.01);
+        assert!((h["return"]["max_us"].as_f64().unwrap() - 6.0).abs() < 0.01);
+        assert_eq!(s["deadline_misses"], 0);
+    }
+
+    #[test]
+    fn realtime_latency_counts_from_the_scheduled_start_and_misses_count_a_period() {
+        let mut o = BenchObserver::new(Mode::Realtime, 0.001, 20);
+        o.on_tick(0, 0, 0, Some(1));
+        // Scheduled at 1_000_000, first perception 30 us late, complete 80 us after schedule.
+        o.on_command(&cmd(1, 1_030_000, 1_040_000, 1_050_000), 1_080_000);
+        o.on_tick(1, 1_000_000, 1_030_000, Some(1_080_000));
+        o.on_tick(2, 2_000_000, 2_010_000, None);
+        let s = o.summary();
+        assert_eq!(s["deadline_misses"], 1);
+        let h = &s["histograms"];
+        assert!((h["tick"]["p50_us"].as_f64().unwrap() - 80.0).abs() < 0.1);
+        assert!((h["tick"]["max_us"].as_f64().unwrap() - 1000.0).abs() < 1.0);
+        assert!((h["jitter"]["max_us"].as_f64().unwrap() - 30.0).abs() < 0.05);
+    }
+}
