@@ -3,8 +3,8 @@
 //! placement, signal handling, logging, and the cleanup of crashed runs.
 
 pub mod clean;
-pub mod floor;
 pub mod cli;
+pub mod floor;
 pub mod logging;
 pub mod node;
 pub mod services;

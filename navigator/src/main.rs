@@ -76,7 +76,9 @@ fn run(a: &Args) -> Result<i32> {
         if clk.stop != 0 {
             break;
         }
-        let from = next.unwrap_or(clk.tick).max(clk.tick);
+        // Ticks the clock skipped (a late navigator in realtime) still get their reference:
+        // an agent may hold a perception of one of them and waits for its reference.
+        let from = next.unwrap_or(clk.tick);
         let to = (clk.tick + REFERENCE_LEAD).min(clk.last_tick);
         for k in from..=to {
             let r = sc.trajectory.eval(sc.time(k));

@@ -87,7 +87,9 @@ pub fn ipc_floor(
     if let Some(c) = &placement.agents {
         cmd.args(["--cpus", c]);
     }
-    let mut child = cmd.spawn().context("starting the IPC floor's pong process")?;
+    let mut child = cmd
+        .spawn()
+        .context("starting the IPC floor's pong process")?;
     pin_self(placement.world.as_deref())?;
     let result = transport::floor::ping(
         run_id,

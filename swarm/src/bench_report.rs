@@ -94,8 +94,18 @@ pub fn table(doc: &Value) -> String {
     let _ = writeln!(
         s,
         "{:>4} {:<8} {:<7} {:<9} {:>13} {:>13} {:>13} {:>13} | {:>6} {:>6} {:>7} {:>7}",
-        "n", "mode", "wait", "placement", "deliver", "compute", "return", "jitter", "world", "nav",
-        "agents", "wall"
+        "n",
+        "mode",
+        "wait",
+        "placement",
+        "deliver",
+        "compute",
+        "return",
+        "jitter",
+        "world",
+        "nav",
+        "agents",
+        "wall"
     );
     for r in &results {
         let pair = |h: &Value| {
@@ -164,7 +174,10 @@ fn key(r: &Value) -> String {
 /// The change of every configuration against the same configuration in `old`.
 pub fn compare(doc: &Value, old: &Value) -> String {
     let mut s = String::new();
-    let _ = writeln!(s, "\nchange against the baseline (new vs old; + is slower for latency)");
+    let _ = writeln!(
+        s,
+        "\nchange against the baseline (new vs old; + is slower for latency)"
+    );
     let old_results = old["results"].as_array().cloned().unwrap_or_default();
     let pct = |new: f64, old: f64| {
         if old > 0.0 && new.is_finite() {

@@ -41,9 +41,11 @@ pub enum Command {
 }
 
 #[derive(Args, Debug)]
-#[command(after_help = "Writes bench.json, hlog/*.hlog (HdrHistogram logs), tick_latency_vs_n.png, \
+#[command(
+    after_help = "Writes bench.json, hlog/*.hlog (HdrHistogram logs), tick_latency_vs_n.png, \
 latency_distribution.png and one run folder per configuration under --out. \
-Targets are printed as met / not met; see docs/performance.md.")]
+Targets are printed as met / not met; see docs/performance.md."
+)]
 pub struct BenchArgs {
     /// Agent counts, comma-separated (default 6,24,96; --quick 6,24).
     #[arg(long, value_name = "N,N,..")]

@@ -48,7 +48,10 @@ fn list(name: &str, v: &str) -> Result<Vec<String>, Failure> {
 fn settings(a: &BenchArgs) -> Result<Settings, Failure> {
     let bad = |m: String| Failure::bad_input(anyhow!(m));
     let q = a.quick;
-    let agents_s = a.agents.clone().unwrap_or(if q { "6,24" } else { "6,24,96" }.into());
+    let agents_s = a
+        .agents
+        .clone()
+        .unwrap_or(if q { "6,24" } else { "6,24,96" }.into());
     let mut agents = Vec::new();
     for s in list("--agents", &agents_s)? {
         let n: usize = s
@@ -65,7 +68,10 @@ fn settings(a: &BenchArgs) -> Result<Settings, Failure> {
             return Err(bad(format!("--modes: `{m}` is not lockstep or realtime")));
         }
     }
-    let waits_s = a.wait.clone().unwrap_or(if q { "block,spin" } else { "block,spin,hybrid" }.into());
+    let waits_s = a
+        .wait
+        .clone()
+        .unwrap_or(if q { "block,spin" } else { "block,spin,hybrid" }.into());
     let waits = list("--wait", &waits_s)?;
     for w in &waits {
         w.parse::<transport::wait::Wait>()
@@ -82,7 +88,9 @@ fn settings(a: &BenchArgs) -> Result<Settings, Failure> {
         (Some(t), _) => t,
         (None, Some(d)) => {
             if !(d.is_finite() && d > 0.0) {
-                return Err(bad(format!("--duration: {d} is not a positive number of seconds")));
+                return Err(bad(format!(
+                    "--duration: {d} is not a positive number of seconds"
+                )));
             }
             (d * a.rate).round() as u64
         }
@@ -103,7 +111,9 @@ fn settings(a: &BenchArgs) -> Result<Settings, Failure> {
         Some(id) => {
             // Each configuration appends `-cNN`/`-fNN`.
             if id.len() > 34 {
-                return Err(bad(format!("--run-id: `{id}` is longer than 34 characters")));
+                return Err(bad(format!(
+                    "--run-id: `{id}` is longer than 34 characters"
+                )));
             }
             transport::node::check_run_id(id).map_err(|e| bad(format!("--run-id: {e}")))?;
             id.clone()
@@ -253,7 +263,8 @@ fn run_config(
         if world.is_some() && swarm.alive() == 0 {
             break;
         }
-        if world.is_some() && start.elapsed() > limit + Duration::from_secs(5) {
+        if world.is_some() {
+            // The others end on the world's stop; stragglers are handled below.
             break;
         }
         if let Some(sig) = transport::signals::received() {
@@ -278,8 +289,19 @@ fn run_config(
     }
     // Stragglers: give them a moment to see the stop, then SIGTERM/SIGKILL.
     let t = Instant::now();
-    while swarm.alive() > 0 && t.elapsed() < Duration::from_secs(2) {
+    let mut termed = false;
+    while swarm.alive() > 0 && t.elapsed() < Duration::from_secs(3) {
         reap_with_rusage(&mut swarm, &mut cpu);
+        if !termed && t.elapsed() > Duration::from_secs(1) {
+            // An agent that waits for a reference the ended navigator never sends.
+            termed = true;
+            for p in swarm.procs.iter().filter(|p| p.status.is_none()) {
+                let _ = nix::sys::signal::kill(
+                    nix::unistd::Pid::from_raw(p.pid as i32),
+                    nix::sys::signal::Signal::SIGTERM,
+                );
+            }
+        }
         std::thread::sleep(Duration::from_millis(5));
     }
     if swarm.alive() > 0 {
@@ -330,8 +352,10 @@ fn targets(r: &Value, rate: f64, ticks: u64) -> Vec<Value> {
         Some("lockstep") => {
             if n == 6 {
                 let tps = f(&r["ticks_per_s"]);
-                t.push(json!({"target": "lockstep n=6: >= 25000 ticks/s", "met": tps >= 25_000.0,
-                    "detail": format!("{tps:.0} ticks/s")}));
+                t.push(
+                    json!({"target": "lockstep n=6: >= 25000 ticks/s", "met": tps >= 25_000.0,
+                    "detail": format!("{tps:.0} ticks/s")}),
+                );
             }
             if [6, 24, 96].contains(&n) {
                 t.push(json!({"target": format!("lockstep n={n}: p50 <= compute + 1.5 n one-way IPC"),

@@ -167,7 +167,8 @@ impl TickObserver for BenchObserver {
             .saturating_record(c.received_ns.saturating_sub(c.perception_published_ns));
         self.compute
             .saturating_record(c.sent_ns.saturating_sub(c.received_ns));
-        self.ret.saturating_record(recv_ns.saturating_sub(c.sent_ns));
+        self.ret
+            .saturating_record(recv_ns.saturating_sub(c.sent_ns));
     }
 
     fn on_tick(&mut self, tick: u64, start_ns: u64, published_ns: u64, complete_ns: Option<u64>) {

@@ -83,7 +83,10 @@ pub fn plot_percentiles(
             .chain(floor_bound.iter().map(|p| p.1)),
     );
     render(out, |root| {
-        let body = titled(root, "swarm bench — tick latency against the number of agents")?;
+        let body = titled(
+            root,
+            "swarm bench — tick latency against the number of agents",
+        )?;
         let (main, strip) = split_legend(&body);
         let mut c = builder(&main, "p50 solid, p99 dashed, p99.9 dotted (log-log)")
             .build_cartesian_2d(x.clone(), y.clone())?;

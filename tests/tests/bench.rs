@@ -1,0 +1,225 @@
+//! `swarm bench`: a tiny real run writes bench.json with the keys outside checks read,
+//! sane values, parseable HdrHistogram logs and the plots; bad options exit 2 naming the
+//! option; a baseline comparison prints the change. No timing is asserted.
+
+use base64::Engine;
+use swarm_tests::{arg, assert_clean, json, run_id, swarm, tmp, WATCHDOG};
+
+fn num(v: &serde_json::Value, k: &str) -> f64 {
+    v[k].as_f64()
+        .unwrap_or_else(|| panic!("`{k}` is not a number in {v}"))
+}
+
+#[test]
+fn tiny_bench_writes_every_key_histogram_log_and_plot() {
+    let dir = tmp();
+    let out = dir.path().join("bench");
+    let id = run_id("bench");
+    let o = swarm(
+        &[
+            "bench",
+            "--agents",
+            "2,3",
+            "--modes",
+            "lockstep,realtime",
+            "--wait",
+            "block",
+            "--ticks",
+            "200",
+            "--out",
+            &arg(&out),
+            "--run-id",
+            &id,
+        ],
+        WATCHDOG,
+    );
+    o.ok();
+    for id in [format!("{id}-c1"), format!("{id}-c4"), format!("{id}-f0")] {
+        assert_clean(&id);
+    }
+    // The table names every figure with its floors.
+    for word in [
+        "floors",
+        "compute (in-process sim)",
+        "IPC round trip",
+        "x bound",
+        "deliver",
+        "targets:",
+    ] {
+        assert!(
+            o.stdout.contains(word),
+            "`{word}` missing from\n{}",
+            o.stdout
+        );
+    }
+    let b = json(&out.join("bench.json"));
+    let m = &b["machine"];
+    assert!(!m["cpu_model"].as_str().unwrap().is_empty());
+    assert!(m["cores"].as_u64().unwrap() >= 1);
+    assert!(!m["kernel"].as_str().unwrap().is_empty());
+    let f = &b["floors"];
+    for n in ["2", "3"] {
+        let c = num(&f["compute_tick_us"], n);
+        assert!(c > 0.0 && c < 1e6, "compute floor n={n}: {c}");
+    }
+    let (blk, spin) = (
+        num(f, "ipc_rtt_block_p50_us"),
+        num(f, "ipc_rtt_spin_p50_us"),
+    );
+    assert!(blk > 0.0 && spin > 0.0, "{f}");
+    let results = b["results"].as_array().unwrap();
+    assert_eq!(results.len(), 4, "2 agent counts x 2 modes");
+    let mut seen = Vec::new();
+    for r in results {
+        let n = r["agents"].as_u64().unwrap();
+        let mode = r["mode"].as_str().unwrap().to_string();
+        seen.push((n, mode.clone()));
+        assert_eq!(r["wait"], "block");
+        assert_eq!(r["placement"], "default");
+        assert_eq!(num(r, "rate_hz"), 1000.0);
+        // 201 ticks (0..=200) less the 10 warm-up ticks.
+        assert_eq!(r["ticks"].as_u64().unwrap(), 191, "{r}");
+        let (p50, p99, p999, max) = (
+            num(r, "tick_p50_us"),
+            num(r, "tick_p99_us"),
+            num(r, "tick_p999_us"),
+            num(r, "tick_max_us"),
+        );
+        assert!(p50 > 0.0 && p50 <= p99 && p99 <= p999 && p999 <= max, "{r}");
+        assert!(num(r, "ticks_per_s") > 0.0);
+        let misses = r["deadline_misses"].as_u64().unwrap();
+        if mode == "lockstep" {
+            assert_eq!(misses, 0, "lockstep never misses");
+        } else {
+            assert!(misses <= 191);
+        }
+        for hop in ["deliver", "compute", "return"] {
+            let h = &r["hops"][hop];
+            let count = h["count"].as_u64().unwrap();
+            if mode == "lockstep" {
+                assert_eq!(count, 191 * n, "{hop}: every command of every tick: {h}");
+            } else {
+                assert!(count >= 1 && count <= 191 * n, "{hop}: {h}");
+            }
+            assert!(num(h, "p50_us") <= num(h, "max_us"));
+        }
+        let cpu = &r["cpu_s"];
+        assert!(
+            num(cpu, "world") > 0.0 && num(cpu, "agents_total") > 0.0,
+            "{cpu}"
+        );
+        assert!(
+            (num(&r["floor"], "compute_tick_us") - num(&f["compute_tick_us"], &n.to_string()))
+                .abs()
+                < 1e-9
+        );
+        // The HdrHistogram log parses and holds the five histograms, the tick one with every tick.
+        let hlog = out.join(r["hlog"].as_str().unwrap());
+        let text = std::fs::read(&hlog).unwrap();
+        let mut tags = Vec::new();
+        for e in hdrhistogram::serialization::interval_log::IntervalLogIterator::new(&text) {
+            if let hdrhistogram::serialization::interval_log::LogEntry::Interval(h) = e.unwrap() {
+                let tag = h.tag().unwrap().as_str().to_string();
+                let bytes = base64::engine::general_purpose::STANDARD
+                    .decode(h.encoded_histogram())
+                    .unwrap();
+                let hist: hdrhistogram::Histogram<u64> =
+                    hdrhistogram::serialization::Deserializer::new()
+                        .deserialize(&mut &bytes[..])
+                        .unwrap();
+                if tag == "tick" {
+                    assert_eq!(hist.len(), 191);
+                    assert!((hist.max() as f64 / 1e3 - max).abs() <= max * 0.01 + 0.01);
+                }
+                tags.push(tag);
+            }
+        }
+        assert_eq!(tags, ["tick", "deliver", "compute", "return", "jitter"]);
+    }
+    seen.sort();
+    assert_eq!(
+        seen,
+        [
+            (2, "lockstep".into()),
+            (2, "realtime".into()),
+            (3, "lockstep".into()),
+            (3, "realtime".into())
+        ]
+    );
+    for png in ["tick_latency_vs_n.png", "latency_distribution.png"] {
+        let bytes = std::fs::read(out.join(png)).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG", "{png}");
+    }
+
+    // The same folder as a baseline: every configuration is matched.
+    let again = dir.path().join("again");
+    let base = out.join("bench.json");
+    let o = swarm(
+        &[
+            "bench",
+            "--agents",
+            "2",
+            "--modes",
+            "lockstep",
+            "--wait",
+            "block",
+            "--ticks",
+            "100",
+            "--out",
+            &arg(&again),
+            "--run-id",
+            &run_id("bench"),
+            "--baseline",
+            &arg(&base),
+        ],
+        WATCHDOG,
+    );
+    o.ok();
+    assert!(
+        o.stdout.contains("change against the baseline"),
+        "{}",
+        o.stdout
+    );
+    assert!(
+        o.stdout.contains("n=2    lockstep block   default"),
+        "{}",
+        o.stdout
+    );
+    assert!(!o
+        .stdout
+        .contains("no configuration of this run is in the baseline"));
+}
+
+#[test]
+fn bad_bench_options_exit_2_naming_the_option() {
+    let dir = tmp();
+    let out = arg(&dir.path().join("b"));
+    for (args, needle) in [
+        (vec!["--agents", "6,x"], "--agents"),
+        (vec!["--agents", "1"], "--agents"),
+        (vec!["--modes", "fast"], "--modes"),
+        (vec!["--wait", "sleepy"], "--wait"),
+        (vec!["--placement", "moon"], "--placement"),
+        (vec!["--rate", "-5"], "--rate"),
+        (vec!["--rate", "abc"], "--rate"),
+        (vec!["--ticks", "5"], "--ticks"),
+        (vec!["--duration", "0"], "--duration"),
+        (vec!["--ticks", "100", "--duration", "1"], "--duration"),
+        (vec!["--baseline", "/nonexistent/bench.json"], "--baseline"),
+    ] {
+        let mut a = vec!["bench", "--out", &out];
+        a.extend(args.iter().copied());
+        let o = swarm(&a, WATCHDOG);
+        o.expect_code(2);
+        assert!(
+            o.stderr.contains(needle),
+            "{args:?}: stderr lacks `{needle}`:\n{}",
+            o.stderr
+        );
+        assert!(!o.stderr.contains("panicked"), "{}", o.stderr);
+    }
+    assert!(
+        !dir.path().join("b").exists(),
+        "bad input must not start a run"
+    );
+}
