@@ -200,7 +200,7 @@ fn bad_bench_options_exit_2_naming_the_option() {
         (vec!["--modes", "fast"], "--modes"),
         (vec!["--wait", "sleepy"], "--wait"),
         (vec!["--placement", "moon"], "--placement"),
-        (vec!["--rate", "-5"], "--rate"),
+        (vec!["--rate=-5"], "--rate"),
         (vec!["--rate", "abc"], "--rate"),
         (vec!["--ticks", "5"], "--ticks"),
         (vec!["--duration", "0"], "--duration"),
