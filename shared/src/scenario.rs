@@ -801,14 +801,31 @@ fn closest_pair_below(pos: &[Vec3], limit: f64, cell: f64) -> Option<(usize, usi
 }
 
 fn toml_error(e: &toml::de::Error, src: &str) -> ScenarioError {
-    let line = e
-        .span()
-        .map(|s| src[..s.start.min(src.len())].matches('\n').count() + 1);
+    let start = e.span().map(|s| s.start.min(src.len()));
     ScenarioError {
-        key: None,
-        line,
+        key: start.and_then(|at| key_at(src, at)),
+        line: start.map(|at| src[..at].matches('\n').count() + 1),
         message: e.message().trim().to_string(),
     }
+}
+
+/// The dotted key (`table.key`) of the `key = value` line holding byte `at`, if it is one.
+fn key_at(src: &str, at: usize) -> Option<String> {
+    let line_start = src[..at].rfind('\n').map_or(0, |i| i + 1);
+    let line = src[line_start..].lines().next().unwrap_or("");
+    let (key, _) = line.split_once('=')?;
+    let key = key.trim().trim_matches('"');
+    if key.is_empty() || key.starts_with('[') || key.starts_with('#') {
+        return None;
+    }
+    let table = src[..line_start].lines().rev().find_map(|l| {
+        let l = l.trim();
+        (l.starts_with('[') && !l.starts_with("[[")).then(|| l.trim_matches(|c| c == '[' || c == ']').trim().to_string())
+    });
+    Some(match table {
+        Some(t) if !t.is_empty() => format!("{t}.{key}"),
+        _ => key.to_string(),
+    })
 }
 
 /// Apply `a.b=value` to the table; the value is TOML, or a bare string.
