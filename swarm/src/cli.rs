@@ -80,6 +80,9 @@ pub struct RunArgs {
 
 #[derive(Args, Debug)]
 pub struct CleanArgs {
+    /// Only these runs (their ids, as in `iox2_swarm_<ID>_...`); default: every run that is over.
+    #[arg(value_name = "RUN_ID")]
+    pub runs: Vec<String>,
     /// Also remove resources of runs with no live process that are younger than 30 s.
     #[arg(long)]
     pub now: bool,

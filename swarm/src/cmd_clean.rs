@@ -1,32 +1,51 @@
 //! `swarm clean`: remove the iceoryx2 resources of runs that are over (crashed or killed).
 
-use crate::{exit, CmdResult};
+use crate::cli::CleanArgs;
+use crate::{exit, CmdResult, Failure};
 use std::time::Duration;
+use transport::clean::CleanReport;
 
-pub fn clean(all_quiet: bool) -> CmdResult {
+fn report(r: &CleanReport) {
+    println!(
+        "run {}: removed {} dead node(s) and {} file(s){}",
+        r.run_id,
+        r.dead_nodes_removed,
+        r.files_removed,
+        if r.alive_nodes > 0 {
+            format!("; {} node(s) alive, left running", r.alive_nodes)
+        } else {
+            String::new()
+        }
+    );
+}
+
+pub fn clean(a: &CleanArgs) -> CmdResult {
+    if !a.runs.is_empty() {
+        for id in &a.runs {
+            transport::node::check_run_id(id).map_err(Failure::bad_input)?;
+        }
+        for id in &a.runs {
+            if transport::clean::files_with_prefix(&transport::node::run_prefix(id)).is_empty() {
+                println!("run {id}: nothing to remove");
+                continue;
+            }
+            report(&transport::clean::clean_run(id)?);
+        }
+        return Ok(exit::OK);
+    }
     let runs = transport::clean::runs_on_disk();
     if runs.is_empty() {
         println!("no swarm resources on this machine");
         return Ok(exit::OK);
     }
-    let quiet = if all_quiet {
+    let quiet = if a.now {
         Duration::ZERO
     } else {
         Duration::from_secs(30)
     };
     let reports = transport::clean::clean_stale(None, quiet);
     for r in &reports {
-        println!(
-            "run {}: removed {} dead node(s) and {} file(s){}",
-            r.run_id,
-            r.dead_nodes_removed,
-            r.files_removed,
-            if r.alive_nodes > 0 {
-                format!("; {} node(s) alive, left running", r.alive_nodes)
-            } else {
-                String::new()
-            }
-        );
+        report(r);
     }
     for id in transport::clean::runs_on_disk() {
         if !reports.iter().any(|r| r.run_id == id && r.alive_nodes == 0) {

@@ -59,7 +59,7 @@ fn main() -> ExitCode {
         cli::Command::Sim(a) => cmd_sim::sim(&a),
         cli::Command::Sweep(a) => cmd_sweep::sweep(&a),
         cli::Command::Run(a) => cmd_run::run(&a),
-        cli::Command::Clean(a) => cmd_clean::clean(a.now),
+        cli::Command::Clean(a) => cmd_clean::clean(&a),
     };
     match result {
         Ok(code) => ExitCode::from(code),

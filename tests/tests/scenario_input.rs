@@ -22,19 +22,29 @@ fn check(text: &str) -> (i32, String) {
 /// Replace exactly one occurrence of `from` in the base scenario.
 fn edited(from: &str, to: &str) -> String {
     let b = base();
-    assert_eq!(b.matches(from).count(), 1, "`{from}` must occur once in the base scenario");
+    assert_eq!(
+        b.matches(from).count(),
+        1,
+        "`{from}` must occur once in the base scenario"
+    );
     b.replacen(from, to, 1)
 }
 
 /// The 1-based line of the first line starting with `prefix` in `text`.
 fn line_of(text: &str, prefix: &str) -> usize {
-    text.lines().position(|l| l.starts_with(prefix)).expect("line present") + 1
+    text.lines()
+        .position(|l| l.starts_with(prefix))
+        .expect("line present")
+        + 1
 }
 
 fn assert_rejected(text: &str, key: &str, line_prefix: Option<&str>, words: &str) {
     let (code, err) = check(text);
     assert_eq!(code, 2, "wanted exit 2 for `{key}`; stderr: {err}");
-    assert!(err.contains(&format!("`{key}`")), "message does not name `{key}`: {err}");
+    assert!(
+        err.contains(&format!("`{key}`")),
+        "message does not name `{key}`: {err}"
+    );
     assert!(err.contains(words), "message lacks `{words}`: {err}");
     if let Some(p) = line_prefix {
         let want = format!("line {}:", line_of(text, p));
@@ -64,7 +74,12 @@ fn wrong_type_is_named_with_its_line() {
 #[test]
 fn body_radius_must_be_below_avoidance_radius() {
     let t = edited("body_radius = 3.0", "body_radius = 5.0");
-    assert_rejected(&t, "agent.body_radius", Some("body_radius"), "avoidance_radius");
+    assert_rejected(
+        &t,
+        "agent.body_radius",
+        Some("body_radius"),
+        "avoidance_radius",
+    );
 }
 
 #[test]
@@ -101,18 +116,35 @@ fn dt_must_be_positive() {
 
 #[test]
 fn vectors_of_the_wrong_dimension_are_rejected() {
-    let t = edited("positions = [[5.0, -15.0]", "positions = [[5.0, -15.0, 1.0]");
+    let t = edited(
+        "positions = [[5.0, -15.0]",
+        "positions = [[5.0, -15.0, 1.0]",
+    );
     assert_rejected(&t, "initial.positions", Some("positions"), "2");
 }
 
 #[test]
 fn counts_must_match_the_formation() {
     // Five positions and five velocities for a six-agent formation.
-    let t = edited(", [7.0, 26.0]]", "]").replacen(", [-0.06697137464999159, 0.3088365485348312]]", "]", 1);
-    assert_rejected(&t, "formation.offsets", Some("offsets"), "6 offsets for 5 agents");
+    let t = edited(", [7.0, 26.0]]", "]").replacen(
+        ", [-0.06697137464999159, 0.3088365485348312]]",
+        "]",
+        1,
+    );
+    assert_rejected(
+        &t,
+        "formation.offsets",
+        Some("offsets"),
+        "6 offsets for 5 agents",
+    );
     // Six positions, five velocities.
     let t = edited(", [-0.06697137464999159, 0.3088365485348312]]", "]");
-    assert_rejected(&t, "initial.velocities", Some("velocities"), "5 velocities for 6 agents");
+    assert_rejected(
+        &t,
+        "initial.velocities",
+        Some("velocities"),
+        "5 velocities for 6 agents",
+    );
 }
 
 #[test]
@@ -129,15 +161,25 @@ fn a_broken_file_and_a_missing_scenario_are_clear_errors() {
     assert!(err.contains("line 2:"), "{err}");
     let o = swarm(&["sim", "no-such-scenario"], WATCHDOG);
     o.expect_code(2);
-    assert!(o.stderr.contains("no-such-scenario") && o.stderr.contains("paper-triangle"), "{}", o.stderr);
+    assert!(
+        o.stderr.contains("no-such-scenario") && o.stderr.contains("paper-triangle"),
+        "{}",
+        o.stderr
+    );
 }
 
 #[test]
 fn set_overrides_are_validated_like_the_file() {
-    let o = swarm(&["check", "paper-triangle", "--set", "control.bump_h=2"], WATCHDOG);
+    let o = swarm(
+        &["check", "paper-triangle", "--set", "control.bump_h=2"],
+        WATCHDOG,
+    );
     o.expect_code(2);
     assert!(o.stderr.contains("`control.bump_h`"), "{}", o.stderr);
-    let o = swarm(&["check", "paper-triangle", "--set", "control.nonsense=1"], WATCHDOG);
+    let o = swarm(
+        &["check", "paper-triangle", "--set", "control.nonsense=1"],
+        WATCHDOG,
+    );
     o.expect_code(2);
     assert!(o.stderr.contains("nonsense"), "{}", o.stderr);
 }
@@ -146,13 +188,34 @@ fn set_overrides_are_validated_like_the_file() {
 fn sim_is_repeatable_from_its_resolved_scenario() {
     let d = tmp();
     let (a, b) = (d.path().join("a"), d.path().join("b"));
-    swarm(&["sim", "paper-triangle", "--duration", "5", "--out", &arg(&a)], WATCHDOG).ok();
+    swarm(
+        &[
+            "sim",
+            "paper-triangle",
+            "--duration",
+            "5",
+            "--out",
+            &arg(&a),
+        ],
+        WATCHDOG,
+    )
+    .ok();
     // The resolved scenario written by the first run reproduces it exactly.
     let resolved = a.join("scenario.toml");
     swarm(&["sim", &arg(&resolved), "--out", &arg(&b)], WATCHDOG).ok();
-    let (ta, tb) = (read(&a.join("trajectory.csv")), read(&b.join("trajectory.csv")));
-    assert_eq!(ta.lines().count(), 6 * 501 + 1, "ticks 0..=500 for 6 agents plus the header");
-    assert!(ta == tb, "trajectory.csv differs between a run and the rerun of its resolved scenario");
+    let (ta, tb) = (
+        read(&a.join("trajectory.csv")),
+        read(&b.join("trajectory.csv")),
+    );
+    assert_eq!(
+        ta.lines().count(),
+        6 * 501 + 1,
+        "ticks 0..=500 for 6 agents plus the header"
+    );
+    assert!(
+        ta == tb,
+        "trajectory.csv differs between a run and the rerun of its resolved scenario"
+    );
     assert_eq!(read(&a.join("metrics.csv")), read(&b.join("metrics.csv")));
     assert_eq!(read(&resolved), read(&b.join("scenario.toml")));
 }
@@ -161,8 +224,17 @@ fn sim_is_repeatable_from_its_resolved_scenario() {
 fn built_ins_are_listed_and_all_valid() {
     let o = swarm(&["scenarios"], WATCHDOG);
     o.ok();
-    for name in ["paper-triangle", "paper-hexagon", "paper-hexagon-no-potential", "octahedron-helix"] {
-        assert!(o.stdout.contains(name), "`swarm scenarios` lacks {name}: {}", o.stdout);
+    for name in [
+        "paper-triangle",
+        "paper-hexagon",
+        "paper-hexagon-no-potential",
+        "octahedron-helix",
+    ] {
+        assert!(
+            o.stdout.contains(name),
+            "`swarm scenarios` lacks {name}: {}",
+            o.stdout
+        );
         swarm(&["check", name], WATCHDOG).ok();
     }
 }

@@ -1,0 +1,485 @@
+//! The multi-process swarm through the real binaries: lockstep equals the simulator
+//! byte for byte, realtime behaves, and every way a run can end leaves nothing behind.
+
+use nix::sys::signal::Signal;
+use std::path::Path;
+use std::time::Duration;
+use swarm_tests::{
+    arg, assert_clean, cmd, json, read, run_id, shm_files, swarm, tmp, wait_until, Proc, WATCHDOG,
+};
+
+/// `swarm run` of `scenario` with `extra` args into `out` under run id `id`.
+fn run_args<'a>(scenario: &'a str, out: &'a str, id: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut v = vec!["run", scenario, "--out", out, "--run-id", id];
+    v.extend_from_slice(extra);
+    v
+}
+
+/// Run lockstep, then `swarm sim` of the resolved scenario it wrote; assert the files match.
+fn lockstep_matches_sim(scenario: &str, duration: &str) -> serde_json::Value {
+    let d = tmp();
+    let (run, sim) = (d.path().join("run"), d.path().join("sim"));
+    let id = run_id("eq");
+    swarm(
+        &run_args(scenario, &arg(&run), &id, &["--duration", duration]),
+        WATCHDOG,
+    )
+    .ok();
+    assert_clean(&id);
+    swarm(
+        &["sim", &arg(&run.join("scenario.toml")), "--out", &arg(&sim)],
+        WATCHDOG,
+    )
+    .ok();
+    let (a, b) = (
+        read(&run.join("trajectory.csv")),
+        read(&sim.join("trajectory.csv")),
+    );
+    assert!(
+        a.lines().count() > 100,
+        "trajectory too short: {} lines",
+        a.lines().count()
+    );
+    assert!(
+        a == b,
+        "{scenario}: trajectory.csv of the lockstep run differs from swarm sim"
+    );
+    assert!(
+        read(&run.join("metrics.csv")) == read(&sim.join("metrics.csv")),
+        "{scenario}: metrics.csv differs"
+    );
+    let s = json(&run.join("summary.json"));
+    assert_eq!(s["mode"], "lockstep");
+    assert_eq!(s["deadline_misses"], 0);
+    assert_eq!(s["interrupted"], false);
+    let n = s["agents"].as_u64().unwrap() as usize;
+    assert_eq!(
+        s["processes"].as_array().unwrap().len(),
+        n + 2,
+        "world, navigator and one process per agent"
+    );
+    s
+}
+
+#[test]
+fn lockstep_paper_triangle_equals_sim_over_the_full_100_s() {
+    let s = lockstep_matches_sim("paper-triangle", "100");
+    assert_eq!(s["ticks"], 10_000);
+    assert_eq!(s["final_laplacian_rank"], 5);
+    assert!(s["final_velocity_error"].as_f64().unwrap() < 1e-3);
+}
+
+#[test]
+fn lockstep_paper_hexagon_equals_sim() {
+    lockstep_matches_sim("paper-hexagon", "20");
+}
+
+#[test]
+fn lockstep_paper_hexagon_no_potential_equals_sim() {
+    lockstep_matches_sim("paper-hexagon-no-potential", "20");
+}
+
+#[test]
+fn lockstep_octahedron_helix_3d_equals_sim() {
+    let s = lockstep_matches_sim("octahedron-helix", "20");
+    assert_eq!(s["dimensions"], 3);
+}
+
+#[test]
+fn lockstep_cube_figure_eight_3d_equals_sim() {
+    lockstep_matches_sim("cube-figure-eight", "10");
+}
+
+#[test]
+fn lockstep_soak_circle_equals_sim() {
+    lockstep_matches_sim("soak-circle", "10");
+}
+
+#[test]
+fn lockstep_fifty_agent_processes_equal_sim() {
+    let s = lockstep_matches_sim("lattice-50", "5");
+    assert_eq!(s["agents"], 50);
+}
+
+/// A realtime run; retried (up to 3 times) until one has no deadline miss, which must
+/// then equal the lockstep simulation of the same scenario.
+#[test]
+fn realtime_without_misses_equals_lockstep() {
+    let d = tmp();
+    let sim = d.path().join("sim");
+    for attempt in 0..3 {
+        let run = d.path().join(format!("rt{attempt}"));
+        let id = run_id("rt");
+        // 50 Hz for 4 s: 200 ticks with 20 ms deadlines.
+        let out = arg(&run);
+        let args = run_args(
+            "paper-triangle",
+            &out,
+            &id,
+            &[
+                "--mode",
+                "realtime",
+                "--duration",
+                "4",
+                "--set",
+                "run.dt=0.02",
+            ],
+        );
+        let o = swarm(&args, WATCHDOG);
+        o.ok();
+        assert_clean(&id);
+        let s = json(&run.join("summary.json"));
+        assert_eq!(s["mode"], "realtime");
+        assert_eq!(s["ticks"], 200);
+        if s["deadline_misses"] != 0 {
+            eprintln!(
+                "attempt {attempt}: {} deadline misses on a loaded machine; retrying",
+                s["deadline_misses"]
+            );
+            continue;
+        }
+        swarm(
+            &["sim", &arg(&run.join("scenario.toml")), "--out", &arg(&sim)],
+            WATCHDOG,
+        )
+        .ok();
+        assert!(
+            read(&run.join("trajectory.csv")) == read(&sim.join("trajectory.csv")),
+            "a realtime run without misses differs from lockstep"
+        );
+        return;
+    }
+    panic!("three realtime runs at 50 Hz all missed deadlines");
+}
+
+#[test]
+fn a_slow_agent_misses_deadlines_and_the_run_still_completes() {
+    let d = tmp();
+    let run = d.path().join("slow");
+    let id = run_id("slow");
+    // Agent 2 takes 30 ms per command; the tick is 10 ms.
+    let o = swarm(
+        &run_args(
+            "paper-triangle",
+            &arg(&run),
+            &id,
+            &[
+                "--mode",
+                "realtime",
+                "--duration",
+                "1",
+                "--agent-delay",
+                "2:30000",
+            ],
+        ),
+        WATCHDOG,
+    );
+    o.ok();
+    assert_clean(&id);
+    let s = json(&run.join("summary.json"));
+    assert_eq!(s["ticks"], 100);
+    let per = &s["deadline_misses_per_agent"];
+    let slow = per["2"]
+        .as_u64()
+        .or_else(|| per[2].as_u64())
+        .unwrap_or_else(|| panic!("no misses of agent 2 in {per}"));
+    assert!(
+        slow >= 30,
+        "agent 2 missed only {slow} of 100 deadlines at 3x the tick"
+    );
+    assert!(s["deadline_misses"].as_u64().unwrap() >= slow);
+    let events = read(&run.join("events.jsonl"));
+    assert!(
+        events
+            .lines()
+            .any(|l| l.contains("\"deadline_miss\"") && l.contains("\"agent\":2")),
+        "no deadline_miss event of agent 2"
+    );
+    // Every tick is still recorded once per agent.
+    let traj = read(&run.join("trajectory.csv"));
+    assert_eq!(traj.lines().count(), 6 * 101 + 1);
+}
+
+/// Pids of processes.json by role label (`world`, `navigator`, `agent-3`).
+fn pids(dir: &Path) -> Vec<(String, u32)> {
+    let v = json(&dir.join("processes.json"));
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|p| {
+            let role = p["role"].as_str().unwrap().to_string();
+            let label = match p["id"].as_u64() {
+                Some(i) => format!("{role}-{i}"),
+                None => role,
+            };
+            (label, p["pid"].as_u64().unwrap() as u32)
+        })
+        .collect()
+}
+
+/// Start a realtime run of `secs` seconds and wait until it has recorded tick 50.
+fn start_realtime(dir: &Path, id: &str, secs: &str) -> Proc {
+    let p = Proc::spawn(cmd(
+        "swarm",
+        &run_args(
+            "paper-triangle",
+            &arg(dir),
+            id,
+            &["--mode", "realtime", "--duration", secs],
+        ),
+    ));
+    let traj = dir.join("trajectory.csv");
+    let going = wait_until(Duration::from_secs(120), || {
+        std::fs::read_to_string(&traj)
+            .map(|t| t.lines().count() > 6 * 50)
+            .unwrap_or(false)
+    });
+    assert!(going, "the run did not reach tick 50");
+    p
+}
+
+/// Lines of a CSV file: complete (newline-terminated, 12 fields), ticks contiguous from 0.
+fn assert_trajectory_whole(dir: &Path, agents: usize) -> usize {
+    let t = read(&dir.join("trajectory.csv"));
+    assert!(t.ends_with('\n'), "torn last line in trajectory.csv");
+    let rows: Vec<&str> = t.lines().skip(1).collect();
+    assert_eq!(rows.len() % agents, 0, "a tick with some agents missing");
+    for (k, r) in rows.iter().enumerate() {
+        let f: Vec<&str> = r.split(',').collect();
+        assert_eq!(f.len(), 12, "row {k}: {r}");
+        assert_eq!(
+            f[0].parse::<usize>().unwrap(),
+            k / agents,
+            "row {k}: ticks not contiguous"
+        );
+        assert_eq!(f[2].parse::<usize>().unwrap(), k % agents);
+    }
+    rows.len() / agents
+}
+
+#[test]
+fn processes_are_distinct_and_alive_during_the_run() {
+    let d = tmp();
+    let id = run_id("pids");
+    let p = start_realtime(d.path(), &id, "3");
+    let list = pids(d.path());
+    assert_eq!(list.len(), 8);
+    let mut seen: Vec<u32> = list.iter().map(|(_, pid)| *pid).collect();
+    seen.sort();
+    seen.dedup();
+    assert_eq!(seen.len(), 8, "pids are not distinct: {list:?}");
+    for (label, pid) in &list {
+        assert!(
+            swarm_tests::alive(*pid),
+            "{label} (pid {pid}) not alive during the run"
+        );
+        let exe = std::fs::read_link(format!("/proc/{pid}/exe")).unwrap();
+        let want = if label.starts_with("agent") {
+            "swarm-agent"
+        } else if label == "world" {
+            "swarm-world"
+        } else {
+            "swarm-navigator"
+        };
+        assert!(exe.ends_with(want), "{label} runs {}", exe.display());
+    }
+    p.wait(WATCHDOG).ok();
+    let s = json(&d.path().join("summary.json"));
+    let in_summary: Vec<u64> = s["processes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["pid"].as_u64().unwrap())
+        .collect();
+    assert_eq!(in_summary.len(), 8);
+    for (_, pid) in &list {
+        assert!(in_summary.contains(&u64::from(*pid)));
+    }
+    assert_clean(&id);
+}
+
+fn interrupted_by(sig: Signal) {
+    let d = tmp();
+    let id = run_id("int");
+    let p = start_realtime(d.path(), &id, "60");
+    let children = pids(d.path());
+    p.signal(sig);
+    let o = p.wait(Duration::from_secs(60));
+    o.expect_code(130);
+    for (label, pid) in &children {
+        assert!(
+            !swarm_tests::alive(*pid),
+            "{label} (pid {pid}) outlived the launcher"
+        );
+    }
+    assert_clean(&id);
+    let s = json(&d.path().join("summary.json"));
+    assert_eq!(s["interrupted"], true);
+    let ticks = assert_trajectory_whole(d.path(), 6);
+    assert!(ticks > 50 && ticks < 6001, "{ticks} ticks recorded");
+    // Metrics end on the same tick as the trajectory.
+    let m = read(&d.path().join("metrics.csv"));
+    assert!(m.ends_with('\n'));
+    assert_eq!(m.lines().count() - 1, ticks);
+}
+
+#[test]
+fn sigint_stops_every_process_and_keeps_the_files() {
+    interrupted_by(Signal::SIGINT);
+}
+
+#[test]
+fn sigterm_stops_every_process_and_keeps_the_files() {
+    interrupted_by(Signal::SIGTERM);
+}
+
+fn child_killed(victim: &str, want_in_message: &str) {
+    let d = tmp();
+    let id = run_id("kill");
+    let p = start_realtime(d.path(), &id, "60");
+    let list = pids(d.path());
+    let pid = list
+        .iter()
+        .find(|(l, _)| l == victim)
+        .map(|(_, pid)| *pid)
+        .unwrap();
+    nix::sys::signal::kill(nix::unistd::Pid::from_raw(pid as i32), Signal::SIGKILL).unwrap();
+    let o = p.wait(Duration::from_secs(60));
+    o.expect_code(1);
+    assert!(
+        o.stderr.contains(want_in_message) && o.stderr.contains("SIGKILL"),
+        "stderr does not report the death: {}",
+        o.stderr
+    );
+    assert!(
+        o.stderr.contains(&pid.to_string()),
+        "stderr lacks the pid {pid}: {}",
+        o.stderr
+    );
+    for (label, pid) in &list {
+        assert!(
+            !swarm_tests::alive(*pid),
+            "{label} (pid {pid}) outlived the run"
+        );
+    }
+    assert_clean(&id);
+    let s = json(&d.path().join("summary.json"));
+    assert_eq!(s["interrupted"], true);
+    let reason = s["interrupt_reason"].as_str().unwrap_or("");
+    assert!(
+        reason.contains(want_in_message),
+        "interrupt_reason: {reason}"
+    );
+    assert_trajectory_whole(d.path(), 6);
+}
+
+#[test]
+fn sigkill_of_an_agent_stops_the_run_and_names_it() {
+    child_killed("agent-3", "agent 3");
+}
+
+#[test]
+fn sigkill_of_the_navigator_stops_the_run_and_names_it() {
+    child_killed("navigator", "navigator");
+}
+
+#[test]
+fn two_swarms_at_once_do_not_interfere() {
+    let d = tmp();
+    let (a, b) = (d.path().join("a"), d.path().join("b"));
+    let (ia, ib) = (run_id("two"), run_id("two"));
+    let pa = Proc::spawn(cmd(
+        "swarm",
+        &run_args("paper-triangle", &arg(&a), &ia, &["--duration", "30"]),
+    ));
+    let pb = Proc::spawn(cmd(
+        "swarm",
+        &run_args("paper-hexagon", &arg(&b), &ib, &["--duration", "30"]),
+    ));
+    pa.wait(WATCHDOG).ok();
+    pb.wait(WATCHDOG).ok();
+    assert_clean(&ia);
+    assert_clean(&ib);
+    for (dir, name) in [(&a, "paper-triangle"), (&b, "paper-hexagon")] {
+        let sim = d.path().join(format!("sim-{name}"));
+        swarm(
+            &["sim", name, "--duration", "30", "--out", &arg(&sim)],
+            WATCHDOG,
+        )
+        .ok();
+        assert!(
+            read(&dir.join("trajectory.csv")) == read(&sim.join("trajectory.csv")),
+            "{name} run next to another differs from sim"
+        );
+    }
+}
+
+/// Start a realtime run and kill the launcher and all its children at once: a crash
+/// that leaves the run's shared-memory files behind. Returns the run id.
+fn crash_a_run(dir: &Path) -> String {
+    let id = run_id("stale");
+    let p = start_realtime(dir, &id, "60");
+    let _ = nix::sys::signal::killpg(nix::unistd::Pid::from_raw(p.pid()), Signal::SIGKILL);
+    let _ = p.wait(Duration::from_secs(30));
+    assert!(wait_until(Duration::from_secs(10), || {
+        swarm_tests::processes_mentioning(&id).is_empty()
+    }));
+    assert!(
+        !shm_files(&id).is_empty(),
+        "a SIGKILLed run should leave files for this test to be meaningful"
+    );
+    id
+}
+
+#[test]
+fn swarm_clean_rejects_a_bad_run_id() {
+    let o = swarm(&["clean", "Bad_Id"], WATCHDOG);
+    o.expect_code(2);
+    assert!(o.stderr.contains("run id `Bad_Id`"), "{}", o.stderr);
+}
+
+#[test]
+fn swarm_clean_removes_a_crashed_runs_resources() {
+    let d = tmp();
+    let id = crash_a_run(&d.path().join("crash"));
+    let o = swarm(&["clean", &id], WATCHDOG);
+    o.ok();
+    assert!(
+        o.stdout.contains(&format!("run {id}: removed")),
+        "swarm clean did not report {id}: {}",
+        o.stdout
+    );
+    assert!(
+        shm_files(&id).is_empty(),
+        "swarm clean left {:?}",
+        shm_files(&id)
+    );
+}
+
+#[test]
+fn a_crashed_runs_resources_are_cleaned_at_the_next_start() {
+    let d = tmp();
+    let id = crash_a_run(&d.path().join("crash"));
+    let next = run_id("next");
+    let o = swarm(
+        &run_args(
+            "paper-triangle",
+            &arg(&d.path().join("next")),
+            &next,
+            &["--duration", "1"],
+        ),
+        WATCHDOG,
+    );
+    o.ok();
+    // Every run cleans stale runs at its start, so a concurrent test's run may have been
+    // first; either way a start removed them.
+    assert!(
+        shm_files(&id).is_empty(),
+        "stale files remain: {:?}",
+        shm_files(&id)
+    );
+    if !o.stderr.contains(&format!("cleaned stale run {id}")) {
+        eprintln!("run {id} was cleaned by another run's start first");
+    }
+    assert_clean(&next);
+}
