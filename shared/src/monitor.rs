@@ -59,7 +59,7 @@ impl Monitor {
 
     /// Is `tick` written to the output files?
     pub fn is_recorded(&self, tick: u64) -> bool {
-        tick % self.record_every == 0 || tick == self.last_tick
+        tick.is_multiple_of(self.record_every) || tick == self.last_tick
     }
 
     /// Observe the state of `tick`; returns the metrics when the tick is recorded.

@@ -764,7 +764,7 @@ fn place_random(init: &InitialSection, n: i64, dims: usize, p: &ControlParams) -
             format!("must exceed 2 r_in = {}", 2.0 * p.r_in),
         ));
     }
-    let mut rng = ChaCha8Rng::seed_from_u64(init.seed.unwrap_or(1) ^ 0x5eed_0f_b0c5);
+    let mut rng = ChaCha8Rng::seed_from_u64(init.seed.unwrap_or(1) ^ 0x005e_ed0f_b0c5);
     let mut placed: Vec<Vec3> = Vec::with_capacity(n);
     let mut grid = crate::neighbours::Grid::new(sep);
     let budget = 1000 * n + 10_000;
