@@ -22,6 +22,21 @@ pub struct CleanReport {
     pub files_removed: usize,
 }
 
+impl std::fmt::Display for CleanReport {
+    /// `run <id>: removed <d> dead node(s) and <f> file(s)[; <a> node(s) alive, left running]`
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "run {}: removed {} dead node(s) and {} file(s)",
+            self.run_id, self.dead_nodes_removed, self.files_removed
+        )?;
+        if self.alive_nodes > 0 {
+            write!(f, "; {} node(s) alive, left running", self.alive_nodes)?;
+        }
+        Ok(())
+    }
+}
+
 fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
     let Ok(rd) = std::fs::read_dir(dir) else {
         return;

@@ -3,21 +3,6 @@
 use crate::cli::CleanArgs;
 use crate::{exit, CmdResult, Failure};
 use std::time::Duration;
-use transport::clean::CleanReport;
-
-fn report(r: &CleanReport) {
-    println!(
-        "run {}: removed {} dead node(s) and {} file(s){}",
-        r.run_id,
-        r.dead_nodes_removed,
-        r.files_removed,
-        if r.alive_nodes > 0 {
-            format!("; {} node(s) alive, left running", r.alive_nodes)
-        } else {
-            String::new()
-        }
-    );
-}
 
 pub fn clean(a: &CleanArgs) -> CmdResult {
     if !a.runs.is_empty() {
@@ -29,7 +14,7 @@ pub fn clean(a: &CleanArgs) -> CmdResult {
                 println!("run {id}: nothing to remove");
                 continue;
             }
-            report(&transport::clean::clean_run(id)?);
+            println!("{}", transport::clean::clean_run(id)?);
         }
         return Ok(exit::OK);
     }
@@ -45,7 +30,7 @@ pub fn clean(a: &CleanArgs) -> CmdResult {
     };
     let reports = transport::clean::clean_stale(None, quiet);
     for r in &reports {
-        report(r);
+        println!("{r}");
     }
     for id in transport::clean::runs_on_disk() {
         if !reports.iter().any(|r| r.run_id == id && r.alive_nodes == 0) {

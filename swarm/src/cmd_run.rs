@@ -68,17 +68,7 @@ pub fn execute(
 ) -> Result<RunOutcome> {
     transport::signals::install();
     for r in transport::clean::clean_stale(Some(&cfg.run_id), Duration::from_secs(30)) {
-        eprintln!(
-            "swarm: cleaned stale run {}: {} dead node(s), {} file(s){}",
-            r.run_id,
-            r.dead_nodes_removed,
-            r.files_removed,
-            if r.alive_nodes > 0 {
-                format!(" ({} node(s) still alive)", r.alive_nodes)
-            } else {
-                String::new()
-            }
-        );
+        eprintln!("swarm: cleaned stale {r}");
     }
     let out = cfg.out.clone();
     let run_id = cfg.run_id.clone();
