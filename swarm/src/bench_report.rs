@@ -133,6 +133,14 @@ pub fn table(doc: &Value) -> String {
             f(&r["wall_s"]),
         );
     }
+    for r in doc["failed"].as_array().into_iter().flatten() {
+        let _ = writeln!(
+            s,
+            "FAILED {}: {}",
+            r["label"].as_str().unwrap_or("?"),
+            r["error"].as_str().unwrap_or("?")
+        );
+    }
     let _ = writeln!(s, "\ntargets:");
     let mut any = false;
     for r in &results {

@@ -245,11 +245,14 @@ fn run_config(
     let mut cpu = Cpu::default();
     let mut swarm = Swarm::start(cfg)?;
     // Generous: start-up of n processes plus ten times the nominal duration.
-    let limit = Duration::from_secs(60) + Duration::from_secs_f64(10.0 * s.ticks as f64 * s.dt);
+    let limit = Duration::from_secs(30) + Duration::from_secs_f64(10.0 * s.ticks as f64 * s.dt);
+    let mut last_progress = String::from("no progress line");
     let mut world: Option<ExitStatus> = None;
     let mut failure: Option<String> = None;
     loop {
-        let _ = swarm.poll_progress();
+        if let Some(l) = swarm.poll_progress() {
+            last_progress = l;
+        }
         for (role, st) in reap_with_rusage(&mut swarm, &mut cpu) {
             if role == Role::World {
                 world = Some(st);
@@ -270,7 +273,10 @@ fn run_config(
         if let Some(sig) = transport::signals::received() {
             failure = Some(format!("stopped by {}", transport::signals::name(sig)));
         } else if start.elapsed() > limit {
-            failure = Some(format!("still running after {:.0} s", limit.as_secs_f64()));
+            failure = Some(format!(
+                "still running after {:.0} s (world's last line: {last_progress})",
+                limit.as_secs_f64()
+            ));
         }
         if failure.is_some() && world.is_none() {
             let _ = swarm.signal(Role::World, nix::sys::signal::Signal::SIGTERM);
@@ -467,6 +473,7 @@ pub fn bench(a: &BenchArgs) -> CmdResult {
     let find_ipc = |w: &str, p: &str| ipc.iter().find(|f| f.wait == w && f.placement == p);
 
     let mut results = Vec::new();
+    let mut failed: Vec<Value> = Vec::new();
     let mut k = 0;
     for &n in &st.agents {
         for mode in &st.modes {
@@ -481,8 +488,20 @@ pub fn bench(a: &BenchArgs) -> CmdResult {
                     let dir = out.join("runs").join(&lab);
                     let base = out.join("hlog").join(&lab);
                     let id = format!("{}-c{k}", st.run_id);
-                    let m = run_config(&id, &scenarios[&n], mode, w, p, &dir, &base)
-                        .with_context(|| format!("configuration {lab}"))?;
+                    let m = match run_config(&id, &scenarios[&n], mode, w, p, &dir, &base) {
+                        Ok(m) => m,
+                        Err(e) => {
+                            if transport::signals::stop_requested() {
+                                return Ok(exit::INTERRUPTED);
+                            }
+                            eprintln!("swarm bench: configuration {lab} failed: {e:#}");
+                            failed.push(json!({
+                                "label": lab, "agents": n, "mode": mode, "wait": w,
+                                "placement": p.name, "error": format!("{e:#}"),
+                            }));
+                            continue;
+                        }
+                    };
                     let h = &m.world["histograms"];
                     let cfloor = compute[&n];
                     let one_way = find_ipc(w, &p.name).map_or(f64::NAN, IpcFloor::one_way_us);
@@ -541,6 +560,7 @@ pub fn bench(a: &BenchArgs) -> CmdResult {
         },
         "floors": floors,
         "results": results,
+        "failed": failed,
     });
     let path = out.join("bench.json");
     std::fs::write(&path, serde_json::to_string_pretty(&doc)?)
@@ -555,5 +575,12 @@ pub fn bench(a: &BenchArgs) -> CmdResult {
         println!("  plot           {}", p.display());
     }
     println!("  histograms     {}", out.join("hlog").display());
+    if !failed.is_empty() {
+        eprintln!(
+            "swarm bench: {} configuration(s) failed (see `failed` in bench.json)",
+            failed.len()
+        );
+        return Ok(exit::FAILED);
+    }
     Ok(exit::OK)
 }
