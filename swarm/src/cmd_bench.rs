@@ -245,7 +245,8 @@ fn run_config(
     let mut cpu = Cpu::default();
     let mut swarm = Swarm::start(cfg)?;
     // Generous: start-up of n processes plus ten times the nominal duration.
-    let limit = Duration::from_secs(30) + Duration::from_secs_f64(10.0 * s.ticks as f64 * s.dt);
+    // Start-up (n processes) may take long on a loaded machine; then ten times the nominal.
+    let limit = Duration::from_secs(90) + Duration::from_secs_f64(10.0 * s.ticks as f64 * s.dt);
     let mut last_progress = String::from("no progress line");
     let mut world: Option<ExitStatus> = None;
     let mut failure: Option<String> = None;
