@@ -11,7 +11,16 @@ pub fn mono_ns() -> u64 {
 }
 
 /// Sleep until the monotonic time `ns` (absolute: no drift).
+///
+/// The first call sets the calling thread's timer slack to 1 ns: Linux's default of
+/// 50 us would otherwise be added to every realtime tick start (measured by `swarm bench`).
 pub fn sleep_until_ns(ns: u64) {
+    thread_local!(static SLACK_SET: std::cell::Cell<bool> = const { std::cell::Cell::new(false) });
+    SLACK_SET.with(|s| {
+        if !s.replace(true) {
+            let _ = nix::sys::prctl::set_timerslack(1);
+        }
+    });
     let ts = TimeSpec::new((ns / 1_000_000_000) as i64, (ns % 1_000_000_000) as i64);
     while let Err(nix::errno::Errno::EINTR) = clock_nanosleep(
         ClockId::CLOCK_MONOTONIC,

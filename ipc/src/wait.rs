@@ -83,6 +83,9 @@ pub struct Waiter {
 /// The longest single block, so stop requests are seen promptly.
 const SLICE: Duration = Duration::from_millis(50);
 
+/// The shortest block: a shorter one would be rounded down to "no timeout".
+const MIN_SLICE: Duration = Duration::from_micros(1);
+
 impl Waiter {
     pub fn new(strategy: Wait, listener: Listener<Ipc>) -> Self {
         Self { strategy, listener }
@@ -117,11 +120,45 @@ impl Waiter {
             }
             let mut slice = SLICE;
             if let Some(d) = deadline_ns {
-                slice = slice.min(Duration::from_nanos(d - now));
+                // At least 1 us: iceoryx2 0.10's socket-based event turns the timeout into a
+                // `timeval` of whole microseconds, and SO_RCVTIMEO = 0 blocks forever.
+                slice = slice.min(Duration::from_nanos(d - now)).max(MIN_SLICE);
             }
             self.listener
                 .timed_wait(|_| {}, slice)
                 .map_err(|e| anyhow!("waiting on event: {e:?}"))?;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::time::mono_ns;
+    use std::sync::mpsc::channel;
+
+    #[test]
+    fn a_deadline_under_a_microsecond_away_times_out_instead_of_blocking_forever() {
+        let run_id = format!("u-wait-{}", std::process::id());
+        let (tx, rx) = channel();
+        let id = run_id.clone();
+        std::thread::spawn(move || {
+            let node = crate::node::create_node(&id, "wait-test").unwrap();
+            let name = iceoryx2::prelude::ServiceName::new(&format!("swarm/{id}/wake")).unwrap();
+            let svc = node.service_builder(&name).event().create().unwrap();
+            let waiter = Waiter::new(Wait::Block, svc.listener_builder().create().unwrap());
+            let mut timeouts = 0;
+            // Deadlines 100..1000 ns ahead: some land under 1 us when the block starts.
+            for k in 0..400u64 {
+                let d = mono_ns() + 100 + (k % 10) * 100;
+                if waiter.wait(Some(d), || Ok(None::<()>)).unwrap() == Waited::Timeout {
+                    timeouts += 1;
+                }
+            }
+            tx.send(timeouts).unwrap();
+        });
+        let got = rx.recv_timeout(Duration::from_secs(30));
+        let _ = crate::clean::clean_run(&run_id);
+        assert_eq!(got, Ok(400), "a wait with a sub-microsecond timeout blocked");
     }
 }
