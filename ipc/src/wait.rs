@@ -4,6 +4,7 @@
 use crate::Ipc;
 use anyhow::{anyhow, Result};
 use iceoryx2::port::listener::Listener;
+use iceoryx2::prelude::FileDescriptorBased;
 use std::str::FromStr;
 use std::time::Duration;
 
@@ -83,12 +84,44 @@ pub struct Waiter {
 /// The longest single block, so stop requests are seen promptly.
 const SLICE: Duration = Duration::from_millis(50);
 
-/// The shortest block: a shorter one would be rounded down to "no timeout".
+/// The shortest block.
 const MIN_SLICE: Duration = Duration::from_micros(1);
 
 impl Waiter {
     pub fn new(strategy: Wait, listener: Listener<Ipc>) -> Self {
         Self { strategy, listener }
+    }
+
+    /// Sleep until the listener's socket has a notification or `slice` passes, then drain it.
+    ///
+    /// Not `Listener::timed_wait`: iceoryx2 0.10 implements it with SO_RCVTIMEO, which the
+    /// kernel rounds up to whole jiffies (measured here: any timeout from 1 us to 1 ms
+    /// sleeps 8 ms), so a realtime world overslept every deadline with a late agent.
+    /// `ppoll` on the same descriptor honours the timeout to the microsecond.
+    fn block(&self, slice: Duration) -> Result<()> {
+        // SAFETY: the descriptor stays open while `self.listener` lives; it is only polled.
+        let fd = unsafe { self.listener.file_descriptor().native_handle() };
+        let mut pfd = libc::pollfd {
+            fd,
+            events: libc::POLLIN,
+            revents: 0,
+        };
+        let ts = libc::timespec {
+            tv_sec: slice.as_secs() as libc::time_t,
+            tv_nsec: slice.subsec_nanos() as libc::c_long,
+        };
+        // SAFETY: one valid pollfd, a valid timespec, no signal mask change.
+        let r = unsafe { libc::ppoll(&mut pfd, 1, &ts, std::ptr::null()) };
+        if r < 0 {
+            let e = std::io::Error::last_os_error();
+            if e.kind() != std::io::ErrorKind::Interrupted {
+                return Err(anyhow!("waiting on event: {e}"));
+            }
+        }
+        self.listener
+            .try_wait(|_| {})
+            .map_err(|e| anyhow!("draining event: {e:?}"))?;
+        Ok(())
     }
 
     /// Wait until `poll` yields a value, `deadline_ns` (monotonic) passes, or a stop.
@@ -120,13 +153,11 @@ impl Waiter {
             }
             let mut slice = SLICE;
             if let Some(d) = deadline_ns {
-                // At least 1 us: iceoryx2 0.10's socket-based event turns the timeout into a
-                // `timeval` of whole microseconds, and SO_RCVTIMEO = 0 blocks forever.
+                // At least 1 us. (With `Listener::timed_wait` a timeout under 1 us became a
+                // `timeval` of 0, and SO_RCVTIMEO = 0 blocks forever: hung realtime worlds.)
                 slice = slice.min(Duration::from_nanos(d - now)).max(MIN_SLICE);
             }
-            self.listener
-                .timed_wait(|_| {}, slice)
-                .map_err(|e| anyhow!("waiting on event: {e:?}"))?;
+            self.block(slice)?;
         }
     }
 }
@@ -143,22 +174,30 @@ mod tests {
         let (tx, rx) = channel();
         let id = run_id.clone();
         std::thread::spawn(move || {
-            let node = crate::node::create_node(&id, "wait-test").unwrap();
-            let name = iceoryx2::prelude::ServiceName::new(&format!("swarm/{id}/wake")).unwrap();
-            let svc = node.service_builder(&name).event().create().unwrap();
-            let waiter = Waiter::new(Wait::Block, svc.listener_builder().create().unwrap());
-            let mut timeouts = 0;
-            // Deadlines 100..1000 ns ahead: some land under 1 us when the block starts.
-            for k in 0..400u64 {
-                let d = mono_ns() + 100 + (k % 10) * 100;
-                if waiter.wait(Some(d), || Ok(None::<()>)).unwrap() == Waited::Timeout {
-                    timeouts += 1;
+            let timeouts = {
+                let node = crate::node::create_node(&id, "wait-test").unwrap();
+                let name =
+                    iceoryx2::prelude::ServiceName::new(&format!("swarm/{id}/wake")).unwrap();
+                let svc = node.service_builder(&name).event().create().unwrap();
+                let waiter = Waiter::new(Wait::Block, svc.listener_builder().create().unwrap());
+                let mut timeouts = 0;
+                // Deadlines 100..1000 ns ahead: some land under 1 us when the block starts.
+                for k in 0..400u64 {
+                    let d = mono_ns() + 100 + (k % 10) * 100;
+                    if waiter.wait(Some(d), || Ok(None::<()>)).unwrap() == Waited::Timeout {
+                        timeouts += 1;
+                    }
                 }
-            }
+                timeouts
+            }; // the node and its ports are gone before the result is sent
             tx.send(timeouts).unwrap();
         });
         let got = rx.recv_timeout(Duration::from_secs(30));
         let _ = crate::clean::clean_run(&run_id);
-        assert_eq!(got, Ok(400), "a wait with a sub-microsecond timeout blocked");
+        assert_eq!(
+            got,
+            Ok(400),
+            "a wait with a sub-microsecond timeout blocked"
+        );
     }
 }
