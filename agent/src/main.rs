@@ -172,7 +172,20 @@ fn run(a: &Args) -> Result<i32> {
                 }
             }
             if let Some(r) = refs.remove(&h.tick) {
-                break r;
+                break Some(r);
+            }
+            // The navigator publishes in tick order: with a later reference here, this
+            // tick's was lost (buffer overflow of a late agent); skip to a newer perception.
+            if refs.keys().any(|&k| k > h.tick) {
+                break None;
+            }
+            while let Some(c) = clock_sub.receive().map_err(|x| anyhow!("clock: {x:?}"))? {
+                if c.payload().stop != 0 {
+                    stop = true;
+                }
+            }
+            if stop {
+                break None;
             }
             if transport::signals::stop_requested() {
                 return Ok(130);
@@ -180,6 +193,19 @@ fn run(a: &Args) -> Result<i32> {
             std::thread::sleep(Duration::from_micros(20));
         };
         refs.retain(|&k, _| k > h.tick);
+        let Some(r) = r else {
+            if stop {
+                break;
+            }
+            stats.rejected += 1;
+            tracing::warn!(
+                agent = id,
+                tick = h.tick,
+                "reference of this tick lost; tick skipped"
+            );
+            last_tick = Some(h.tick);
+            continue;
+        };
         let rs = RefState {
             x: Vec3::from(r.x),
             v: Vec3::from(r.v),
