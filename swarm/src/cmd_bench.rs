@@ -420,6 +420,10 @@ fn label(n: usize, mode: &str, wait: &str, placement: &str) -> String {
     format!("n{n}-{mode}-{}-{placement}", wait.replace(':', "_"))
 }
 
+fn results_empty(doc: &Value) -> bool {
+    doc["results"].as_array().is_none_or(|r| r.is_empty())
+}
+
 pub fn bench(a: &BenchArgs) -> CmdResult {
     let st = settings(a)?;
     transport::signals::install();
@@ -566,7 +570,11 @@ pub fn bench(a: &BenchArgs) -> CmdResult {
     let path = out.join("bench.json");
     std::fs::write(&path, serde_json::to_string_pretty(&doc)?)
         .with_context(|| format!("writing {}", path.display()))?;
-    let plots = crate::bench_report::plots(&doc, out)?;
+    let plots = if results_empty(&doc) {
+        Vec::new()
+    } else {
+        crate::bench_report::plots(&doc, out)?
+    };
     print!("{}", crate::bench_report::table(&doc));
     if let Some(b) = &st.baseline {
         print!("{}", crate::bench_report::compare(&doc, b));
