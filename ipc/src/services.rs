@@ -168,6 +168,9 @@ pub fn event(
 /// Retry `f` until it succeeds, the timeout passes or a stop is requested.
 pub fn retry<T>(what: &str, timeout: Duration, mut f: impl FnMut() -> Result<T>) -> Result<T> {
     let start = Instant::now();
+    // Back off: hundreds of processes retrying every few ms would starve the world
+    // that is creating the services.
+    let mut pause = Duration::from_millis(2);
     loop {
         match f() {
             Ok(t) => return Ok(t),
@@ -178,7 +181,8 @@ pub fn retry<T>(what: &str, timeout: Duration, mut f: impl FnMut() -> Result<T>)
                 if crate::signals::stop_requested() {
                     return Err(e.context(format!("{what}: stopped by a signal")));
                 }
-                std::thread::sleep(Duration::from_millis(5));
+                std::thread::sleep(pause);
+                pause = (pause * 2).min(Duration::from_millis(100));
             }
         }
     }
