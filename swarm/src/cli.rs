@@ -33,6 +33,36 @@ pub enum Command {
     Run(RunArgs),
     /// Remove shared-memory resources left by runs that crashed or were killed.
     Clean(CleanArgs),
+    /// Draw the figures (PNG) and write run.mcap (Foxglove) for a run folder.
+    Plot(PlotArgs),
+    /// Print a finished run's summary again; compare paper-* runs with the paper.
+    Report(ReportArgs),
+}
+
+/// What `sim` and `run` write after the run besides the data.
+#[derive(Args, Debug, Clone, Copy)]
+pub struct FigureArgs {
+    /// Write neither the PNG figures nor run.mcap (`swarm plot` makes them later).
+    #[arg(long)]
+    pub no_plots: bool,
+    /// Write the PNG figures but not run.mcap.
+    #[arg(long)]
+    pub no_mcap: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct PlotArgs {
+    /// The run folder (of `swarm sim`, `swarm run` or `swarm soak`).
+    pub run_dir: PathBuf,
+    /// Do not write run.mcap.
+    #[arg(long)]
+    pub no_mcap: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct ReportArgs {
+    /// The run folder (of `swarm sim`, `swarm run` or `swarm soak`).
+    pub run_dir: PathBuf,
 }
 
 #[derive(Args, Debug)]
@@ -76,6 +106,8 @@ pub struct RunArgs {
     /// Test only: make agent ID sleep US microseconds before each command (ID:US, repeatable).
     #[arg(long, value_name = "ID:US", hide = true)]
     pub agent_delay: Vec<String>,
+    #[command(flatten)]
+    pub figures: FigureArgs,
 }
 
 #[derive(Args, Debug)]
@@ -123,6 +155,8 @@ pub struct SimArgs {
     /// Print the summary as JSON instead of text.
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub figures: FigureArgs,
 }
 
 #[derive(Args, Debug)]

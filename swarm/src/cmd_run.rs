@@ -292,5 +292,7 @@ pub fn run(a: &RunArgs) -> CmdResult {
     if let Some(f) = &o.failure {
         eprintln!("swarm: run stopped: {f}");
     }
-    Ok(o.code)
+    Ok(crate::cmd_plot::after_run(
+        &o.out, a.figures, o.code, a.json,
+    ))
 }

@@ -112,9 +112,10 @@ pub fn sim(a: &SimArgs) -> CmdResult {
         println!("{}", summary.human());
         println!("  run folder     {}", out.display());
     }
-    Ok(if sink.stopped_at.is_some() {
+    let code = if sink.stopped_at.is_some() {
         exit::INTERRUPTED
     } else {
         exit::OK
-    })
+    };
+    Ok(crate::cmd_plot::after_run(&out, a.figures, code, a.json))
 }

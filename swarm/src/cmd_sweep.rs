@@ -212,6 +212,14 @@ pub fn sweep(a: &SweepArgs) -> CmdResult {
         serde_json::to_string_pretty(&report)? + "\n",
     )
     .context("writing sweep.json")?;
+    // The sweep's figure; the numbers above are already on disk if it fails.
+    let d_min: Vec<f64> = report.draws.iter().map(|d| d.min_distance).collect();
+    let contacts: Vec<bool> = report.draws.iter().map(|d| d.collisions > 0).collect();
+    let figure = if d_min.is_empty() {
+        Err(anyhow!("no draw finished"))
+    } else {
+        viz::plot_sweep(&out.join("sweep.png"), &d_min, &contacts, c)
+    };
     let q = &report.d_min;
     println!(
         "{}: {} draws, velocities uniform in the scenario's velocity box, seeds {}..{}",
@@ -236,9 +244,19 @@ pub fn sweep(a: &SweepArgs) -> CmdResult {
         report.wall_seconds,
         out.display()
     );
+    let code = match figure {
+        Ok(p) => {
+            println!("  figure: {}", p.display());
+            exit::OK
+        }
+        Err(e) => {
+            eprintln!("swarm: warning: the sweep's figure failed: {e:#}");
+            exit::FAILED
+        }
+    };
     if n < a.seeds {
         println!("  INTERRUPTED after {n} of {} draws", a.seeds);
         return Ok(exit::INTERRUPTED);
     }
-    Ok(exit::OK)
+    Ok(code)
 }

@@ -2,6 +2,8 @@
 
 mod cli;
 mod cmd_clean;
+mod cmd_plot;
+mod cmd_report;
 mod cmd_run;
 mod cmd_sim;
 mod cmd_sweep;
@@ -60,6 +62,8 @@ fn main() -> ExitCode {
         cli::Command::Sweep(a) => cmd_sweep::sweep(&a),
         cli::Command::Run(a) => cmd_run::run(&a),
         cli::Command::Clean(a) => cmd_clean::clean(a.now),
+        cli::Command::Plot(a) => cmd_plot::plot(&a),
+        cli::Command::Report(a) => cmd_report::report(&a),
     };
     match result {
         Ok(code) => ExitCode::from(code),

@@ -16,10 +16,13 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::{
     agent_color, builder, dashed, extent, legend, line, mesh, padded, render, titled, Area, AXES,
-    CONTACT_RED, FONT, LINK_GREY, NAVIGATOR, TICK_SIZE,
+    CONTACT_RED, FONT, LINK_GREY, NAVIGATOR, PANEL_TITLE_SIZE, TICK_SIZE,
 };
 use crate::decimate::{stride_indices, MAX_POINTS};
 use crate::run::RunData;
+
+/// Height (px) of a 3-D panel's caption.
+const CAPTION_STRIP: u32 = 44;
 
 /// How many formation snapshots to draw.
 const SNAPSHOTS: usize = 5;
@@ -30,6 +33,14 @@ pub(super) fn trajectories(run: &RunData, path: &Path) -> anyhow::Result<()> {
         &[(0, 1), (0, 2)]
     } else {
         &[(0, 1)]
+    };
+    let captions: &[&str] = if sc.dimensions == 3 {
+        &[
+            "(a) x-y projection (top view)",
+            "(b) x-z projection (side view)",
+        ]
+    } else {
+        &[""]
     };
     let title = format!(
         "Trajectories and formation snapshots — {} agents, r_in = {} m, R = {} m",
@@ -50,11 +61,19 @@ pub(super) fn trajectories(run: &RunData, path: &Path) -> anyhow::Result<()> {
         } else {
             &[(1, 1)]
         };
-        let mut best: Option<(f64, (f64, f64), Vec<Area<'_>>)> = None;
+        let mut best: Option<(f64, (f64, f64), Vec<(Area<'_>, Area<'_>)>)> = None;
         for &layout in layouts {
-            let panels = body.split_evenly(layout);
+            // Each panel: a caption strip (drawn later) and the chart below it.
+            let panels: Vec<(Area<'_>, Area<'_>)> = body
+                .split_evenly(layout)
+                .into_iter()
+                .map(|p| match captions[0].is_empty() {
+                    true => p.split_vertically(0),
+                    false => p.split_vertically(CAPTION_STRIP),
+                })
+                .collect();
             // Building draws nothing without a caption: this only measures.
-            let pixels = builder(&panels[0], "")
+            let pixels = builder(&panels[0].1, "")
                 .build_cartesian_2d(0.0..1.0, 0.0..1.0)?
                 .plotting_area()
                 .dim_in_pixel();
@@ -70,10 +89,27 @@ pub(super) fn trajectories(run: &RunData, path: &Path) -> anyhow::Result<()> {
         let Some((per_pixel, (pw, ph), panels)) = best else {
             return Ok(());
         };
-        for (index, (panel, &axes)) in panels.iter().zip(projections).enumerate() {
+        let caption_style = TextStyle::from((FONT, PANEL_TITLE_SIZE).into_font())
+            .pos(Pos::new(HPos::Center, VPos::Center));
+        for (index, ((strip, panel), &axes)) in panels.iter().zip(projections).enumerate() {
+            if !captions[index].is_empty() {
+                let (w, h) = strip.dim_in_pixel();
+                strip.draw(&Text::new(
+                    captions[index],
+                    (w as i32 / 2, h as i32 / 2),
+                    caption_style.clone(),
+                ))?;
+            }
             let (x, y) = &ranges[index];
-            let (x, y) = (scaled(x, per_pixel * pw), scaled(y, per_pixel * ph));
-            projection(run, panel, axes, (x, y), index == 0)?;
+            let with_legend = index == 0;
+            // The legend's panel keeps the swarm at the bottom and the spare
+            // height on top, where the legend goes.
+            let y = match with_legend {
+                true => bottom_aligned(y, per_pixel * ph),
+                false => scaled(y, per_pixel * ph),
+            };
+            let x = scaled(x, per_pixel * pw);
+            projection(run, panel, axes, (x, y), with_legend)?;
         }
         Ok(())
     })
@@ -97,6 +133,11 @@ fn data_range(run: &RunData, axis: usize) -> Range<f64> {
 fn scaled(range: &Range<f64>, span: f64) -> Range<f64> {
     let c = (range.start + range.end) / 2.0;
     (c - span / 2.0)..(c + span / 2.0)
+}
+
+/// `range` with the given span, starting where it starts.
+fn bottom_aligned(range: &Range<f64>, span: f64) -> Range<f64> {
+    range.start..range.start + span.max(range.end - range.start)
 }
 
 /// Recorded tick indices of the snapshots: evenly spaced, first and last included.
@@ -191,6 +232,8 @@ fn projection(
         .pos(Pos::new(HPos::Center, VPos::Center));
     let time_style =
         TextStyle::from((FONT, TICK_SIZE).into_font()).pos(Pos::new(HPos::Center, VPos::Bottom));
+    // Instants whose formations sit at one place (a periodic navigator) share one label.
+    let mut time_labels: Vec<((f64, f64), Vec<f64>)> = Vec::new();
     for &k in &snapshots {
         for i in 0..n {
             let p = traj.pos(k, i);
@@ -226,9 +269,18 @@ fn projection(
         }
         let top = (0..n).map(|i| traj.pos(k, i)[b]).fold(f64::MIN, f64::max) + 1.3 * r_in;
         let mid = (0..n).map(|i| traj.pos(k, i)[a]).sum::<f64>() / n as f64;
+        let near =
+            |q: &(f64, f64)| (q.0 - mid).abs() < 4.0 * r_in && (q.1 - top).abs() < 2.0 * r_in;
+        match time_labels.iter_mut().find(|(q, _)| near(q)) {
+            Some((_, times)) => times.push(traj.t[k]),
+            None => time_labels.push(((mid, top), vec![traj.t[k]])),
+        }
+    }
+    for (at, times) in time_labels {
+        let times: Vec<String> = times.iter().map(|t| format!("{t:.1}")).collect();
         chart.draw_series(std::iter::once(Text::new(
-            format!("t = {:.1} s", traj.t[k]),
-            (mid, top),
+            format!("t = {} s", times.join(", ")),
+            at,
             time_style.clone(),
         )))?;
     }
