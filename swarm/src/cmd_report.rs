@@ -28,6 +28,10 @@ struct Facts {
     rank_settled_at: Option<f64>,
     /// Largest `|u_i - f_r|` at the final tick (Fig. 9: inputs end at `f_r`).
     final_control_gap: Option<f64>,
+    /// `E` of eq. (19) at the first and last tick.
+    energy: (f64, f64),
+    /// The largest rise of `E` over one recorded step, and its time.
+    energy_rise: Option<(f64, f64)>,
     interrupted: bool,
 }
 
@@ -116,6 +120,8 @@ fn from_summary(s: &Summary, run: Option<&viz::RunData>) -> Facts {
         final_t: s.final_tick as f64 * s.dt,
         rank_settled_at: run.and_then(|r| rank_settled_at(r, s.agents)),
         final_control_gap: run.and_then(final_control_gap),
+        energy: (s.energy_initial, s.energy_final),
+        energy_rise: run.and_then(energy_rise),
         interrupted: s.interrupted == Some(true),
     }
 }
@@ -159,6 +165,11 @@ fn from_data(r: &viz::RunData) -> Result<Facts, Failure> {
         final_t: tr.t[last],
         rank_settled_at: rank_settled_at(r, n),
         final_control_gap: final_control_gap(r),
+        energy: (
+            m.energy.first().copied().unwrap_or(f64::NAN),
+            m.energy.last().copied().unwrap_or(f64::NAN),
+        ),
+        energy_rise: energy_rise(r),
         interrupted: true,
     })
 }
@@ -206,6 +217,14 @@ fn final_control_gap(r: &viz::RunData) -> Option<f64> {
     (0..tr.agents)
         .map(|i| norm(sub(tr.control(k, i), f)))
         .reduce(f64::max)
+}
+
+fn energy_rise(r: &viz::RunData) -> Option<(f64, f64)> {
+    let m = &r.metrics;
+    (1..m.energy.len())
+        .map(|k| (m.energy[k] - m.energy[k - 1], m.t[k]))
+        .filter(|(d, _)| d.is_finite())
+        .max_by(|a, b| a.0.total_cmp(&b.0))
 }
 
 fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
@@ -294,8 +313,8 @@ fn compare(s: &Scenario, f: &Facts) -> Vec<String> {
     }
     if which != Paper::HexagonNoPotential && !none {
         out.push(format!(
-            "{NOTE}why: the paper's draw of initial velocities is unknown; with k = 0.02 the barrier is weak \
-             and 10-30 % of draws reach contact (SPEC section 1, Contact). Try `swarm sweep {}`.",
+            "{NOTE}why: the paper's draw of initial velocities is unknown and, with k = 0.02, the barrier is weak: \
+             some draws reach contact (SPEC section 1, Contact); `swarm sweep {}` measures how many",
             s.name
         ));
     }
@@ -382,6 +401,17 @@ fn compare(s: &Scenario, f: &Facts) -> Vec<String> {
             "connected once formed, Laplacian rank {full} ({fig}): final rank {}{settled}",
             f.final_rank
         ),
+    ));
+
+    // Energy: the paper plots none; Theorem 1 argues E' <= 0 in continuous time.
+    let rise = match f.energy_rise {
+        Some((d, t)) if d > 0.0 => format!("; largest rise over one tick {d:.3e} at t = {t:.2} s"),
+        Some(_) => "; it never rises".to_string(),
+        None => String::new(),
+    };
+    out.push(format!(
+        "{NOTE}energy E (eq. 19, not plotted in the paper) goes from {:.4} to {:.4e}{rise}",
+        f.energy.0, f.energy.1
     ));
 
     // What the paper does not give.

@@ -6,8 +6,11 @@
 //! optional `message_id`/`lineage` additions) and of this project's own
 //! `swarm.AgentCommand`, `swarm.Metrics` and `swarm.Event`. The schemas are
 //! built from small pieces (time, vector, pose, colour) so every nested type
-//! is spelled the same way everywhere; nothing uses `$ref`, which Foxglove's
-//! JSON Schema reader does not follow.
+//! is spelled the same way everywhere. Nested types are inlined rather than
+//! shared through `$ref` (Foxglove resolves internal references, but inlined
+//! schemas read the same in every tool). Schema encoding `jsonschema`,
+//! message encoding `json`, and the `foxglove.*` names are what Foxglove
+//! needs to recognise a message as one of its own types.
 
 use serde_json::{json, Value};
 

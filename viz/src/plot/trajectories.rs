@@ -173,7 +173,7 @@ fn projection(
     )?;
 
     let path_idx = stride_indices(len, MAX_POINTS);
-    let snapshots = snapshot_indices(len);
+    let snapshots = distinct_snapshots(run, &snapshot_indices(len), (a, b));
 
     // Links of each snapshot under everything else.
     let mut any_link = false;
@@ -312,6 +312,50 @@ fn projection(
         legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     }
     Ok(())
+}
+
+/// The snapshots worth drawing in projection `(a, b)`: the first and the last,
+/// and those in between whose formation does not sit on top of one already
+/// drawn (a slow navigator would stack them into a blur). "On top" means
+/// centroids closer than half the swarm's spread (RMS distance from the
+/// centroid), at least `2 r_in`.
+fn distinct_snapshots(run: &RunData, snapshots: &[usize], (a, b): (usize, usize)) -> Vec<usize> {
+    let traj = &run.trajectory;
+    let n = traj.agents as f64;
+    let centre = |k: usize| {
+        let (sa, sb) = (0..traj.agents)
+            .map(|i| traj.pos(k, i))
+            .fold((0.0, 0.0), |(sa, sb), p| (sa + p[a], sb + p[b]));
+        (sa / n, sb / n)
+    };
+    let spread = |k: usize| {
+        let c = centre(k);
+        let ss: f64 = (0..traj.agents)
+            .map(|i| {
+                let p = traj.pos(k, i);
+                (p[a] - c.0).powi(2) + (p[b] - c.1).powi(2)
+            })
+            .sum();
+        (ss / n).sqrt()
+    };
+    let (Some(&first), Some(&last)) = (snapshots.first(), snapshots.last()) else {
+        return Vec::new();
+    };
+    let mut kept = vec![first, last];
+    for &k in &snapshots[1..snapshots.len().saturating_sub(1)] {
+        let c = centre(k);
+        let far = kept.iter().all(|&q| {
+            let d = centre(q);
+            let room = (spread(k).max(spread(q)) / 2.0).max(2.0 * run.scenario.body_radius);
+            ((c.0 - d.0).powi(2) + (c.1 - d.1).powi(2)).sqrt() >= room
+        });
+        if far {
+            kept.push(k);
+        }
+    }
+    kept.sort_unstable();
+    kept.dedup();
+    kept
 }
 
 /// A closed polygon approximating a circle in data units.
