@@ -21,6 +21,9 @@ use super::{
 use crate::decimate::{stride_indices, MAX_POINTS};
 use crate::run::RunData;
 
+/// A panel's caption strip and its chart area.
+type Panel<'b> = (Area<'b>, Area<'b>);
+
 /// Height (px) of a 3-D panel's caption.
 const CAPTION_STRIP: u32 = 44;
 
@@ -61,10 +64,10 @@ pub(super) fn trajectories(run: &RunData, path: &Path) -> anyhow::Result<()> {
         } else {
             &[(1, 1)]
         };
-        let mut best: Option<(f64, (f64, f64), Vec<(Area<'_>, Area<'_>)>)> = None;
+        let mut best: Option<(f64, (f64, f64), Vec<Panel<'_>>)> = None;
         for &layout in layouts {
             // Each panel: a caption strip (drawn later) and the chart below it.
-            let panels: Vec<(Area<'_>, Area<'_>)> = body
+            let panels: Vec<Panel<'_>> = body
                 .split_evenly(layout)
                 .into_iter()
                 .map(|p| match captions[0].is_empty() {
