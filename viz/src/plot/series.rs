@@ -237,21 +237,23 @@ pub(super) fn distances(run: &RunData, path: &Path) -> anyhow::Result<()> {
         }
         let dark = RGBColor(90, 90, 90);
         // Reference levels, each only where the panel's y range shows it.
-        let references =
-            |chart: &mut super::Chart<'_, '_>, y: std::ops::Range<f64>| -> anyhow::Result<()> {
-                let levels = [
-                    (sc.spacing(), dark, 2),
-                    (Some(sc.sensing_radius), LINK_GREY, 2),
-                    (Some(contact), CONTACT_RED, 3),
-                ];
-                for (level, color, width) in levels {
-                    if let Some(level) = level.filter(|l| y.contains(l)) {
-                        dashed(chart, hline(&tr, level), color, width, None)?;
-                    }
+        let references = |chart: &mut super::Chart<'_, '_>,
+                          tr: &std::ops::Range<f64>,
+                          y: std::ops::Range<f64>|
+         -> anyhow::Result<()> {
+            let levels = [
+                (sc.spacing(), dark, 2),
+                (Some(sc.sensing_radius), LINK_GREY, 2),
+                (Some(contact), CONTACT_RED, 3),
+            ];
+            for (level, color, width) in levels {
+                if let Some(level) = level.filter(|l| y.contains(l)) {
+                    dashed(chart, hline(tr, level), color, width, None)?;
                 }
-                Ok(())
-            };
-        references(&mut chart, 0.0..top)?;
+            }
+            Ok(())
+        };
+        references(&mut chart, &tr, 0.0..top)?;
 
         // (b) the closest pair at each tick, zoomed onto the contact margin.
         let d_lo = d_min.map_or(contact, |m| m.0.min(contact));
@@ -260,20 +262,33 @@ pub(super) fn distances(run: &RunData, path: &Path) -> anyhow::Result<()> {
             d_lo - 0.15 * (ceiling - d_lo),
             ceiling + 0.35 * (ceiling - d_lo),
         );
-        let mut close = chart_with(
-            &lower,
-            "(b) closest pair min_ij d_ij, near the contact line",
-            tr.clone(),
-            lo.max(0.0)..hi,
-        )?;
-        references(&mut close, lo.max(0.0)..hi)?;
-        for piece in clip_y(&series(nearest_t, &nearest), lo.max(0.0), hi) {
+        // Its time axis covers the transient, where contacts happen.
+        let shown = transient(nearest_t, &nearest);
+        let window = match shown {
+            Some(end) => tr.start..nearest_t[end],
+            None => tr.clone(),
+        };
+        let caption = match shown {
+            Some(_) => format!(
+                "(b) closest pair min_ij d_ij near the contact line, first {} s",
+                super::tick_label(&(window.end - window.start))
+            ),
+            None => "(b) closest pair min_ij d_ij, near the contact line".to_string(),
+        };
+        let mut close = chart_with(&lower, &caption, window.clone(), lo.max(0.0)..hi)?;
+        references(&mut close, &window, lo.max(0.0)..hi)?;
+        let upto = shown.map_or(nearest.len(), |end| end + 1);
+        for piece in clip_y(
+            &series(&nearest_t[..upto], &nearest[..upto]),
+            lo.max(0.0),
+            hi,
+        ) {
             line(&mut close, piece, RGBColor(31, 119, 180), 3, None)?;
         }
         close.draw_series(
             contact_times
                 .iter()
-                .filter(|(_, d)| (lo..=hi).contains(d))
+                .filter(|(te, d)| (lo..=hi).contains(d) && window.contains(te))
                 .map(|&(te, d)| Circle::new((te, d), 7, CONTACT_RED.filled())),
         )?;
 
@@ -294,6 +309,22 @@ pub(super) fn distances(run: &RunData, path: &Path) -> anyhow::Result<()> {
         }
         side_legend(&strip, &entries)
     })
+}
+
+/// Where a close-up of `d` over `t` should end: twice the time `d` takes to
+/// settle (to within 2 % of its final value), at least a tenth of the run;
+/// `None` when that is most of the run anyway.
+fn transient(t: &[f64], d: &[f64]) -> Option<usize> {
+    let (&t0, &t1, &last) = (t.first()?, t.last()?, d.last()?);
+    let tolerance = 0.02 * last.abs().max(1.0);
+    // A non-finite value counts as not settled.
+    let within = |v: f64| (v - last).abs() <= tolerance;
+    let settled = d.iter().rposition(|&v| !within(v))?;
+    let end = t0 + (2.0 * (t[settled] - t0)).max(0.1 * (t1 - t0));
+    if end >= t0 + 0.7 * (t1 - t0) {
+        return None;
+    }
+    Some(t.partition_point(|&x| x <= end).saturating_sub(1))
 }
 
 /// A time-series panel with the distance axis.
@@ -592,6 +623,25 @@ pub(super) fn energy(run: &RunData, path: &Path) -> anyhow::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn close_up_covers_twice_the_settling_time() {
+        let t: Vec<f64> = (0..=100).map(f64::from).collect();
+        // Settles at t = 10 (within 2 % of 8 from then on).
+        let d: Vec<f64> = t
+            .iter()
+            .map(|&x| if x < 10.0 { 5.0 } else { 8.0 })
+            .collect();
+        assert_eq!(transient(&t, &d), Some(18));
+        // Never settles before the end: the whole run.
+        let d: Vec<f64> = t
+            .iter()
+            .map(|&x| if x < 90.0 { 5.0 } else { 8.0 })
+            .collect();
+        assert_eq!(transient(&t, &d), None);
+        // Constant: nothing to zoom onto.
+        assert_eq!(transient(&t, &[8.0; 101]), None);
+    }
 
     #[test]
     fn steps_hold_the_value_until_it_changes() {
