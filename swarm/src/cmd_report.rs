@@ -44,13 +44,19 @@ pub fn report(a: &ReportArgs) -> CmdResult {
         )));
     }
     let summary_path = dir.join("summary.json");
+    // Why there is no summary to print, if there is none.
+    let mut missing =
+        "no summary.json (the run did not finish: killed or still running)".to_string();
     let summary: Option<Summary> = match std::fs::read_to_string(&summary_path) {
-        Ok(text) => Some(serde_json::from_str(&text).map_err(|e| {
-            Failure::bad_input(anyhow!(
-                "{}: not a run summary: {e}",
-                summary_path.display()
-            ))
-        })?),
+        // A non-finite figure is written as null, which a Summary cannot hold:
+        // then the recorded files speak instead.
+        Ok(text) => match serde_json::from_str(&text) {
+            Ok(s) => Some(s),
+            Err(e) => {
+                missing = format!("summary.json does not read as a summary ({e})");
+                None
+            }
+        },
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
         Err(e) => return Err(anyhow!("reading {}: {e}", summary_path.display()).into()),
     };
@@ -68,15 +74,14 @@ pub fn report(a: &ReportArgs) -> CmdResult {
     } else {
         None
     };
-    let facts = match (&summary, &run) {
+    let mut facts = match (&summary, &run) {
         (Some(s), r) => {
             println!("{}", s.human());
             from_summary(s, r.as_ref())
         }
         (None, Some(r)) => {
             println!(
-                "{}: no summary.json (the run did not finish: killed or still running); \
-                 figures from the recorded data",
+                "{}: {missing}; figures from the recorded data",
                 dir.display()
             );
             let f = from_data(r)?;
@@ -98,6 +103,10 @@ pub fn report(a: &ReportArgs) -> CmdResult {
         .map_err(Failure::bad_input)?;
     let scenario = Scenario::parse(&text, &[])
         .map_err(|e| Failure::bad_input(anyhow!("{}: {e}", scenario_path.display())))?;
+    if let (None, Some(r)) = (&summary, &run) {
+        // Without a summary, the recorded ticks say whether the run got to its end.
+        facts.interrupted = r.trajectory.ticks.last() < Some(&scenario.ticks);
+    }
     println!();
     for line in compare(&scenario, &facts) {
         println!("{line}");

@@ -10,7 +10,8 @@ use swarm_tests::{
 
 /// `swarm run` of `scenario` with `extra` args into `out` under run id `id`.
 fn run_args<'a>(scenario: &'a str, out: &'a str, id: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
-    let mut v = vec!["run", scenario, "--out", out, "--run-id", id];
+    // Figures are tested in plots.rs; here they would only load the machine.
+    let mut v = vec!["run", scenario, "--out", out, "--run-id", id, "--no-plots"];
     v.extend_from_slice(extra);
     v
 }
@@ -27,7 +28,13 @@ fn lockstep_matches_sim(scenario: &str, duration: &str) -> serde_json::Value {
     .ok();
     assert_clean(&id);
     swarm(
-        &["sim", &arg(&run.join("scenario.toml")), "--out", &arg(&sim)],
+        &[
+            "sim",
+            &arg(&run.join("scenario.toml")),
+            "--no-plots",
+            "--out",
+            &arg(&sim),
+        ],
         WATCHDOG,
     )
     .ok();
@@ -139,7 +146,13 @@ fn realtime_without_misses_equals_lockstep() {
             continue;
         }
         swarm(
-            &["sim", &arg(&run.join("scenario.toml")), "--out", &arg(&sim)],
+            &[
+                "sim",
+                &arg(&run.join("scenario.toml")),
+                "--no-plots",
+                "--out",
+                &arg(&sim),
+            ],
             WATCHDOG,
         )
         .ok();
@@ -403,7 +416,15 @@ fn two_swarms_at_once_do_not_interfere() {
     for (dir, name) in [(&a, "paper-triangle"), (&b, "paper-hexagon")] {
         let sim = d.path().join(format!("sim-{name}"));
         swarm(
-            &["sim", name, "--duration", "30", "--out", &arg(&sim)],
+            &[
+                "sim",
+                name,
+                "--duration",
+                "30",
+                "--no-plots",
+                "--out",
+                &arg(&sim),
+            ],
             WATCHDOG,
         )
         .ok();

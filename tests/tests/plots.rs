@@ -550,3 +550,47 @@ fn sweep_draws_its_contact_rate_and_d_min_distribution() {
     );
     assert_figure(&out.join("sweep.png"), 1600, 1200);
 }
+
+#[test]
+fn report_falls_back_to_the_files_when_the_summary_holds_a_null() {
+    let dir = tmp();
+    let out = dir.path().join("run");
+    swarm(
+        &[
+            "sim",
+            "paper-triangle",
+            "--duration",
+            "2",
+            "--no-plots",
+            "--out",
+            &arg(&out),
+        ],
+        WATCHDOG,
+    )
+    .ok();
+    // summary.json writes a non-finite figure as null.
+    let path = out.join("summary.json");
+    let mut summary = swarm_tests::json(&path);
+    summary["energy_initial"] = serde_json::Value::Null;
+    std::fs::write(&path, summary.to_string()).unwrap();
+    let o = swarm(&["report", &arg(&out)], WATCHDOG);
+    o.ok();
+    assert!(
+        o.stdout.contains("summary.json does not read as a summary"),
+        "{}",
+        o.stdout
+    );
+    assert!(
+        o.stdout
+            .contains("  recorded       201 ticks to t = 2.00 s of 6 agents"),
+        "{}",
+        o.stdout
+    );
+    assert!(!o.stdout.contains("stopped early"), "{}", o.stdout);
+    assert!(
+        o.stdout
+            .contains("  match    no collision, d_min > 2 r_in = 6 m"),
+        "{}",
+        o.stdout
+    );
+}
