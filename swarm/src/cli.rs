@@ -38,6 +38,10 @@ pub enum Command {
     /// Internal: the peer process of `swarm bench`'s IPC floor.
     #[command(hide = true)]
     IpcPong(IpcPongArgs),
+    /// Draw the figures (PNG) and write run.mcap (Foxglove) for a run folder.
+    Plot(PlotArgs),
+    /// Print a finished run's summary again; compare paper-* runs with the paper.
+    Report(ReportArgs),
 }
 
 #[derive(Args, Debug)]
@@ -92,6 +96,32 @@ pub struct IpcPongArgs {
     pub cpus: Option<String>,
 }
 
+/// What `sim` and `run` write after the run besides the data.
+#[derive(Args, Debug, Clone, Copy)]
+pub struct FigureArgs {
+    /// Write neither the PNG figures nor run.mcap (`swarm plot` makes them later).
+    #[arg(long)]
+    pub no_plots: bool,
+    /// Write the PNG figures but not run.mcap.
+    #[arg(long)]
+    pub no_mcap: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct PlotArgs {
+    /// The run folder (of `swarm sim`, `swarm run` or `swarm soak`).
+    pub run_dir: PathBuf,
+    /// Do not write run.mcap.
+    #[arg(long)]
+    pub no_mcap: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct ReportArgs {
+    /// The run folder (of `swarm sim`, `swarm run` or `swarm soak`).
+    pub run_dir: PathBuf,
+}
+
 #[derive(Args, Debug)]
 pub struct RunArgs {
     #[command(flatten)]
@@ -133,6 +163,8 @@ pub struct RunArgs {
     /// Test only: make agent ID sleep US microseconds before each command (ID:US, repeatable).
     #[arg(long, value_name = "ID:US", hide = true)]
     pub agent_delay: Vec<String>,
+    #[command(flatten)]
+    pub figures: FigureArgs,
 }
 
 #[derive(Args, Debug)]
@@ -183,6 +215,8 @@ pub struct SimArgs {
     /// Print the summary as JSON instead of text.
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub figures: FigureArgs,
 }
 
 #[derive(Args, Debug)]

@@ -5,6 +5,8 @@ mod bench_report;
 mod cli;
 mod cmd_bench;
 mod cmd_clean;
+mod cmd_plot;
+mod cmd_report;
 mod cmd_run;
 mod cmd_sim;
 mod cmd_sweep;
@@ -65,6 +67,8 @@ fn main() -> ExitCode {
         cli::Command::Clean(a) => cmd_clean::clean(&a),
         cli::Command::Bench(a) => cmd_bench::bench(&a),
         cli::Command::IpcPong(a) => bench_floor::pong(&a),
+        cli::Command::Plot(a) => cmd_plot::plot(&a),
+        cli::Command::Report(a) => cmd_report::report(&a),
     };
     match result {
         Ok(code) => ExitCode::from(code),
