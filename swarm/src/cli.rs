@@ -134,8 +134,9 @@ pub struct RunArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// How processes wait for samples: block (sleep on an event), spin (poll and yield),
-    /// hybrid (spin 50 us, then block) or hybrid:<us>.
-    #[arg(long, default_value = "block")]
+    /// hybrid (spin 50 us, then block), hybrid:<us>, or auto: hybrid in lockstep, block in
+    /// realtime (the fastest and the cheapest measured on 2 cores; README, Performance).
+    #[arg(long, default_value = "auto")]
     pub wait: String,
     /// CPU placement: default (the kernel decides), split (world and navigator on CPU 0,
     /// agents on the others), one-core (everything on CPU 0).

@@ -219,6 +219,15 @@ pub fn parse_agent_delays(v: &[String], n: usize) -> Result<Vec<(u32, Vec<String
         .collect()
 }
 
+/// `auto`: hybrid in lockstep (fastest on 2 cores), block in realtime (least CPU, fewest misses).
+pub fn resolve_wait(wait: &str, mode: &str) -> String {
+    match (wait, mode) {
+        ("auto", "lockstep") => "hybrid".into(),
+        ("auto", _) => "block".into(),
+        (w, _) => w.into(),
+    }
+}
+
 pub fn run(a: &RunArgs) -> CmdResult {
     let s = load::load(&a.scenario)?;
     let mode = match a.mode.as_str() {
@@ -229,9 +238,9 @@ pub fn run(a: &RunArgs) -> CmdResult {
             )))
         }
     };
-    a.wait
-        .parse::<transport::wait::Wait>()
-        .map_err(Failure::bad_input)?;
+    let wait = resolve_wait(&a.wait, &mode);
+    wait.parse::<transport::wait::Wait>()
+        .map_err(|e| Failure::bad_input(anyhow!("--wait: {e}")))?;
     let placement = Placement::parse(&a.placement).map_err(Failure::bad_input)?;
     let on_agent_exit = match a.on_agent_exit.as_str() {
         "stop" => OnAgentExit::Stop,
@@ -260,7 +269,7 @@ pub fn run(a: &RunArgs) -> CmdResult {
         out: out.clone(),
         n: s.n(),
         mode,
-        wait: a.wait.clone(),
+        wait,
         placement,
         log_level: a.log_level.clone(),
         start_timeout: a.start_timeout,
