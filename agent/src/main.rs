@@ -160,7 +160,9 @@ fn run(a: &Args) -> Result<i32> {
         if stop {
             break;
         }
-        // The reference of the same tick (the navigator runs ahead; rarely a wait).
+        // The reference of the same tick (the navigator runs ahead; rarely a wait). If a
+        // newer perception arrives first (the navigator was restarted and resumes at the
+        // world's current tick), this tick is lost anyway: move on to the newer one.
         let r = loop {
             while let Some(s) = reference_sub
                 .receive()
@@ -172,14 +174,29 @@ fn run(a: &Args) -> Result<i32> {
                 }
             }
             if let Some(r) = refs.remove(&h.tick) {
-                break r;
+                break Some(r);
             }
             if transport::signals::stop_requested() {
                 return Ok(130);
             }
+            if perception_sub
+                .has_samples()
+                .map_err(|x| anyhow!("perception: {x:?}"))?
+            {
+                tracing::warn!(
+                    agent = id,
+                    tick = h.tick,
+                    "no reference for this tick; skipping to the newer perception"
+                );
+                break None;
+            }
             std::thread::sleep(Duration::from_micros(20));
         };
         refs.retain(|&k, _| k > h.tick);
+        let Some(r) = r else {
+            last_tick = Some(h.tick);
+            continue;
+        };
         let rs = RefState {
             x: Vec3::from(r.x),
             v: Vec3::from(r.v),

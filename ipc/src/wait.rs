@@ -3,7 +3,7 @@
 
 use crate::Ipc;
 use anyhow::{anyhow, Result};
-use iceoryx2::port::listener::Listener;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use std::str::FromStr;
 use std::time::Duration;
 
@@ -119,9 +119,12 @@ impl Waiter {
             if let Some(d) = deadline_ns {
                 slice = slice.min(Duration::from_nanos(d - now));
             }
-            self.listener
-                .timed_wait(|_| {}, slice)
-                .map_err(|e| anyhow!("waiting on event: {e:?}"))?;
+            match self.listener.timed_wait(|_| {}, slice) {
+                // A signal (a soak's SIGUSR1/SIGUSR2, SIGCONT after a stall) cut the
+                // sleep short: poll again; SIGINT/SIGTERM are seen by the check above.
+                Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
+                Err(e) => return Err(anyhow!("waiting on event: {e:?}")),
+            }
         }
     }
 }

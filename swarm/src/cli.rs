@@ -33,6 +33,74 @@ pub enum Command {
     Run(RunArgs),
     /// Remove shared-memory resources left by runs that crashed or were killed.
     Clean(CleanArgs),
+    /// Run the swarm in realtime for a long time while faults are injected; check it lost nothing.
+    Soak(SoakArgs),
+}
+
+#[derive(Args, Debug)]
+#[command(
+    after_help = "Fault kinds: kill-agent (SIGKILL, restarted), stall-agent (SIGSTOP for --stall-for, then SIGCONT), \
+slow-agent (compute delay of 3 ticks for --slow-for), corrupt-command (next command NaN, inf or 1e300), \
+kill-navigator (SIGKILL, restarted), kill-world (SIGKILL; ends the run, the rest is stopped cleanly).\n\
+--chaos all: every kind (kill-world once, near the end). Exit codes: 0 every invariant held; 1 one broke \
+(see soak.json); 2 bad input; 130 interrupted."
+)]
+pub struct SoakArgs {
+    /// Built-in scenario name or TOML file; its navigator must keep going (e.g. soak-circle).
+    #[arg(default_value = "soak-circle")]
+    pub scenario: String,
+    /// Override a scenario key, e.g. `--set control.bump_h=0.8` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// How long: 2h, 30m, 90s, 1h30m or seconds.
+    #[arg(long, default_value = "10m")]
+    pub duration: String,
+    /// Tick rate in Hz (default: the scenario's 1/dt).
+    #[arg(long, value_name = "HZ")]
+    pub rate: Option<f64>,
+    /// Faults: none, all, or a comma list of KIND, KIND=EVERY (about once per EVERY, e.g.
+    /// kill-agent=30s) and KIND@TIME (once, e.g. kill-world@50s).
+    #[arg(long, default_value = "none", value_name = "SPEC")]
+    pub chaos: String,
+    /// Seed of the fault schedule (same seed, same faults: a failing soak can be replayed).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output folder (default: a new folder under runs/).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Seconds without a valid command before an agent gets the braking failsafe.
+    #[arg(long, default_value_t = 1.0)]
+    pub watchdog: f64,
+    /// Failsafe braking time constant tau in u = -v / tau (seconds).
+    #[arg(long, default_value_t = 1.0)]
+    pub brake_tau: f64,
+    /// How long a stall-agent fault keeps the agent stopped.
+    #[arg(long, default_value = "2s")]
+    pub stall_for: String,
+    /// How long a slow-agent fault keeps the compute delay on.
+    #[arg(long, default_value = "3s")]
+    pub slow_for: String,
+    /// Record every K-th tick (default: the scenario's run.record_every).
+    #[arg(long, value_name = "K")]
+    pub record_every: Option<u64>,
+    /// How processes wait for samples: block, spin, hybrid or hybrid:<us>.
+    #[arg(long, default_value = "block")]
+    pub wait: String,
+    /// CPU placement: default, split or one-core.
+    #[arg(long, default_value = "default")]
+    pub placement: String,
+    /// Seconds the processes wait for each other at start (and a restarted one to rejoin).
+    #[arg(long, default_value_t = 60.0)]
+    pub start_timeout: f64,
+    /// Log level of every process (else RUST_LOG, else info); logs go to <out>/logs/.
+    #[arg(long)]
+    pub log_level: Option<String>,
+    /// Print the report as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Run id (1-40 characters of a-z, 0-9, -; default: fresh).
+    #[arg(long, value_name = "ID")]
+    pub run_id: Option<String>,
 }
 
 #[derive(Args, Debug)]

@@ -38,6 +38,10 @@ pub trait Supervisor {
     fn on_exit(&mut self, _swarm: &mut Swarm, _role: Role, _pid: u32, _status: &str) -> bool {
         false
     }
+    /// The world's newest `progress ...` line.
+    fn on_progress(&mut self, _line: &str) {}
+    /// The run is ending (any reason), before the processes are stopped.
+    fn on_stop(&mut self, _swarm: &mut Swarm) {}
 }
 
 pub struct Plain {
@@ -92,6 +96,7 @@ pub fn execute(
     let mut last_tick: Option<u64> = None;
     loop {
         if let Some(line) = swarm.poll_progress() {
+            sup.on_progress(&line);
             last_tick = progress_field(&line, "tick").and_then(|t| t.parse().ok());
             if show_progress {
                 let extra = format!(
@@ -126,6 +131,7 @@ pub fn execute(
             }
         }
         if world_status.is_some() {
+            sup.on_stop(&mut swarm);
             break;
         }
         if let Some(reason) = sup.round(&mut swarm, last_tick) {
@@ -135,6 +141,7 @@ pub fn execute(
             signalled = Some(sig);
         }
         if failure.is_some() || signalled.is_some() {
+            sup.on_stop(&mut swarm);
             // The world writes what it has and says it was interrupted.
             let _ = swarm.signal(Role::World, nix::sys::signal::Signal::SIGTERM);
             let deadline = Instant::now() + Duration::from_millis(1500);

@@ -1,13 +1,16 @@
 //! `swarm`: the launcher and the user's front door (sim, sweep, run, bench, soak, ...).
 
+mod chaos;
 mod cli;
 mod cmd_clean;
 mod cmd_run;
 mod cmd_sim;
+mod cmd_soak;
 mod cmd_sweep;
 mod launch;
 mod load;
 mod progress;
+mod soak_check;
 
 use clap::Parser;
 use std::process::ExitCode;
@@ -60,6 +63,7 @@ fn main() -> ExitCode {
         cli::Command::Sweep(a) => cmd_sweep::sweep(&a),
         cli::Command::Run(a) => cmd_run::run(&a),
         cli::Command::Clean(a) => cmd_clean::clean(a.now),
+        cli::Command::Soak(a) => cmd_soak::soak(&a),
     };
     match result {
         Ok(code) => ExitCode::from(code),

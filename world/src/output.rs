@@ -37,6 +37,21 @@ fn create(dir: &Path, name: &str, header: Option<&str>) -> Result<BufWriter<File
     Ok(w)
 }
 
+/// A file that other processes may append whole lines to while we do (`swarm soak`
+/// logs its faults here): O_APPEND, so every `write()` lands at the end, never over
+/// another writer's line. Our buffer only ever hands whole lines to `write()`.
+fn create_append(dir: &Path, name: &str) -> Result<BufWriter<File>> {
+    let path = dir.join(name);
+    let f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&path)
+        .with_context(|| format!("creating {}", path.display()))?;
+    f.set_len(0)
+        .with_context(|| format!("truncating {}", path.display()))?;
+    Ok(BufWriter::with_capacity(1 << 16, f))
+}
+
 impl RunWriter {
     /// Create `dir` (and parents) and the files, with the resolved scenario.
     pub fn create(dir: &Path, scenario: &Scenario) -> Result<Self> {
@@ -53,7 +68,7 @@ impl RunWriter {
             trajectory: create(dir, "trajectory.csv", Some(record::TRAJECTORY_HEADER))?,
             reference: create(dir, "reference.csv", Some(record::REFERENCE_HEADER))?,
             metrics: create(dir, "metrics.csv", Some(record::METRICS_HEADER))?,
-            events: create(dir, "events.jsonl", None)?,
+            events: create_append(dir, "events.jsonl")?,
             buf: String::with_capacity(1 << 14),
             last_flush: Instant::now(),
             error: None,

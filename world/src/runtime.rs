@@ -372,7 +372,7 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
             let mut o = std::io::stdout().lock();
             let _ = writeln!(
                 o,
-                "progress tick={tick} ticks={} misses={total} min_distance={md:.4} contacts={}",
+                "progress tick={tick} ticks={} misses={total} min_distance={md:.4} contacts={} rejected={rejected} start_ns={start_ns}",
                 sc.ticks, monitor.collisions
             );
             let _ = o.flush();

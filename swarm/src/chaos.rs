@@ -1,0 +1,400 @@
+//! The soak's fault plan: the `--chaos` spec, durations such as `2h` or `90s`, and
+//! the schedule drawn from `--seed` (the same seed gives the same faults at the same
+//! times on the same targets, so a failing soak can be replayed). Pure: no clock, no I/O.
+
+use anyhow::{anyhow, bail, Result};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::fmt;
+
+/// The kinds of fault a soak injects.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum FaultKind {
+    /// SIGKILL an agent; the launcher starts a new one, which rejoins.
+    KillAgent,
+    /// SIGSTOP an agent for `stall_for`, then SIGCONT.
+    StallAgent,
+    /// Toggle an agent's compute delay (SIGUSR2) on for `slow_for`, then off.
+    SlowAgent,
+    /// Make an agent's next command NaN, infinite or absurd (SIGUSR1).
+    CorruptCommand,
+    /// SIGKILL the navigator; the launcher starts a new one.
+    KillNavigator,
+    /// SIGKILL the world: the run ends, the launcher stops the rest cleanly.
+    KillWorld,
+}
+
+impl FaultKind {
+    pub const ALL: [FaultKind; 6] = [
+        FaultKind::KillAgent,
+        FaultKind::StallAgent,
+        FaultKind::SlowAgent,
+        FaultKind::CorruptCommand,
+        FaultKind::KillNavigator,
+        FaultKind::KillWorld,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            FaultKind::KillAgent => "kill-agent",
+            FaultKind::StallAgent => "stall-agent",
+            FaultKind::SlowAgent => "slow-agent",
+            FaultKind::CorruptCommand => "corrupt-command",
+            FaultKind::KillNavigator => "kill-navigator",
+            FaultKind::KillWorld => "kill-world",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.name() == s)
+    }
+
+    /// Mean interval under `--chaos all` (seconds).
+    fn default_every(self) -> f64 {
+        match self {
+            FaultKind::KillAgent => 60.0,
+            FaultKind::StallAgent => 90.0,
+            FaultKind::SlowAgent => 90.0,
+            FaultKind::CorruptCommand => 20.0,
+            FaultKind::KillNavigator => 120.0,
+            FaultKind::KillWorld => f64::INFINITY,
+        }
+    }
+
+    pub fn targets_agent(self) -> bool {
+        matches!(
+            self,
+            FaultKind::KillAgent
+                | FaultKind::StallAgent
+                | FaultKind::SlowAgent
+                | FaultKind::CorruptCommand
+        )
+    }
+}
+
+impl fmt::Display for FaultKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// When a kind of fault fires.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum When {
+    /// About once every this many seconds (one per slot, at a random time in the slot).
+    Every(f64),
+    /// Once, at this time of the run (seconds).
+    At(f64),
+    /// Once, near the end of the run (`kill-world` under `all`).
+    End,
+}
+
+/// A parsed `--chaos` spec: which kinds, how often.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ChaosSpec {
+    pub kinds: Vec<(FaultKind, When)>,
+}
+
+/// `2h`, `30m`, `90s`, `1h30m`, `1.5h`, `250ms` or plain seconds.
+pub fn parse_duration(s: &str) -> Result<f64> {
+    let t = s.trim();
+    if t.is_empty() {
+        bail!("empty duration");
+    }
+    if let Ok(v) = t.parse::<f64>() {
+        return check_secs(s, v);
+    }
+    let mut total = 0.0;
+    let mut rest = t;
+    while !rest.is_empty() {
+        let num_len = rest
+            .find(|c: char| !(c.is_ascii_digit() || c == '.'))
+            .ok_or_else(|| anyhow!("duration `{s}`: `{rest}` has no unit (h, m, s or ms)"))?;
+        if num_len == 0 {
+            bail!("duration `{s}`: expected a number before `{rest}`");
+        }
+        let v: f64 = rest[..num_len]
+            .parse()
+            .map_err(|_| anyhow!("duration `{s}`: bad number `{}`", &rest[..num_len]))?;
+        rest = &rest[num_len..];
+        let unit_len = rest
+            .find(|c: char| c.is_ascii_digit() || c == '.')
+            .unwrap_or(rest.len());
+        let scale = match &rest[..unit_len] {
+            "h" => 3600.0,
+            "m" | "min" => 60.0,
+            "s" => 1.0,
+            "ms" => 1e-3,
+            u => bail!("duration `{s}`: unknown unit `{u}` (h, m, s or ms)"),
+        };
+        total += v * scale;
+        rest = &rest[unit_len..];
+    }
+    check_secs(s, total)
+}
+
+fn check_secs(s: &str, v: f64) -> Result<f64> {
+    if !v.is_finite() || v < 0.0 {
+        bail!("duration `{s}` must be a finite number of seconds >= 0");
+    }
+    Ok(v)
+}
+
+impl ChaosSpec {
+    /// `none`, `all`, or a comma list of `KIND`, `KIND=EVERY` (e.g. `kill-agent=30s`)
+    /// and `KIND@TIME` (once, e.g. `kill-world@50s`); `all,corrupt-command=5s` overrides.
+    pub fn parse(s: &str) -> Result<Self> {
+        let mut spec = ChaosSpec::default();
+        let kinds: Vec<&str> = FaultKind::ALL.iter().map(|k| k.name()).collect();
+        for item in s.split(',').map(str::trim).filter(|x| !x.is_empty()) {
+            if item == "none" {
+                continue;
+            }
+            if item == "all" {
+                for k in FaultKind::ALL {
+                    let w = if k == FaultKind::KillWorld {
+                        When::End
+                    } else {
+                        When::Every(k.default_every())
+                    };
+                    spec.set(k, w);
+                }
+                continue;
+            }
+            let (name, when) = if let Some((n, e)) = item.split_once('=') {
+                let every = parse_duration(e).map_err(|x| anyhow!("--chaos `{item}`: {x}"))?;
+                if every <= 0.0 {
+                    bail!("--chaos `{item}`: the interval must be > 0");
+                }
+                (n, When::Every(every))
+            } else if let Some((n, at)) = item.split_once('@') {
+                let at = parse_duration(at).map_err(|x| anyhow!("--chaos `{item}`: {x}"))?;
+                (n, When::At(at))
+            } else {
+                (item, When::End)
+            };
+            let k = FaultKind::parse(name).ok_or_else(|| {
+                anyhow!(
+                    "--chaos: unknown fault `{name}` (all, none, {})",
+                    kinds.join(", ")
+                )
+            })?;
+            let when = match (k, when) {
+                (FaultKind::KillWorld, When::Every(_)) => {
+                    bail!("--chaos `{item}`: kill-world ends the run; give a time (kill-world@50s) or none (near the end)")
+                }
+                (k, When::End) if k != FaultKind::KillWorld => When::Every(k.default_every()),
+                (_, w) => w,
+            };
+            spec.set(k, when);
+        }
+        Ok(spec)
+    }
+
+    fn set(&mut self, k: FaultKind, w: When) {
+        self.kinds.retain(|(x, _)| *x != k);
+        self.kinds.push((k, w));
+        self.kinds.sort_by_key(|(x, _)| *x);
+    }
+}
+
+/// One planned fault.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Planned {
+    /// Seconds after tick 0.
+    pub at: f64,
+    pub kind: FaultKind,
+    /// Agent id for agent faults.
+    pub agent: Option<u32>,
+    /// How long a stall or a slow phase lasts (seconds); 0 otherwise.
+    pub hold: f64,
+}
+
+/// What the schedule needs to know about the run.
+#[derive(Debug, Clone, Copy)]
+pub struct PlanParams {
+    pub duration: f64,
+    pub agents: usize,
+    pub seed: u64,
+    pub stall_for: f64,
+    pub slow_for: f64,
+    /// No fault before this (the swarm settles in).
+    pub warmup: f64,
+    /// Time given to each fault to recover before the next one starts.
+    pub settle: f64,
+}
+
+/// When `kill-world` fires if no time was given: near the end, after everything else.
+pub fn world_kill_time(duration: f64) -> f64 {
+    (duration - (duration * 0.05).clamp(1.0, 5.0)).max(0.0)
+}
+
+/// The faults of a soak, one at a time (each gets `settle` seconds after its hold before
+/// the next one), sorted by time. Deterministic in `p.seed`.
+pub fn plan(spec: &ChaosSpec, p: &PlanParams) -> Vec<Planned> {
+    let mut rng = ChaCha8Rng::seed_from_u64(p.seed);
+    let world_at = spec
+        .kinds
+        .iter()
+        .find(|(k, _)| *k == FaultKind::KillWorld)
+        .map(|(_, w)| match *w {
+            When::At(t) => t,
+            _ => world_kill_time(p.duration),
+        });
+    let end = world_at.unwrap_or(p.duration);
+    // Leave the last part of the run for the last recovery.
+    let window_end = end - p.settle.max(2.0);
+    let hold_of = |k: FaultKind| match k {
+        FaultKind::StallAgent => p.stall_for,
+        FaultKind::SlowAgent => p.slow_for,
+        _ => 0.0,
+    };
+    let mut drafts: Vec<Planned> = Vec::new();
+    for &(k, w) in &spec.kinds {
+        if k == FaultKind::KillWorld {
+            continue;
+        }
+        let mut push = |at: f64, rng: &mut ChaCha8Rng| {
+            let agent = k
+                .targets_agent()
+                .then(|| rng.random_range(0..p.agents.max(1)) as u32);
+            drafts.push(Planned {
+                at,
+                kind: k,
+                agent,
+                hold: hold_of(k),
+            });
+        };
+        match w {
+            When::At(t) => push(t, &mut rng),
+            When::Every(every) => {
+                let span = window_end - p.warmup;
+                if span <= 0.0 {
+                    continue;
+                }
+                let slots = ((span / every).floor() as usize).max(1);
+                let len = span / slots as f64;
+                for s in 0..slots {
+                    let at = p.warmup + len * (s as f64 + rng.random::<f64>());
+                    push(at, &mut rng);
+                }
+            }
+            When::End => {}
+        }
+    }
+    drafts.sort_by(|a, b| a.at.total_cmp(&b.at).then(a.kind.cmp(&b.kind)));
+    // One fault at a time: push each after the previous one's hold and settle time.
+    let mut out: Vec<Planned> = Vec::new();
+    let mut free_at = 0.0f64;
+    for mut f in drafts {
+        f.at = f.at.max(free_at);
+        if f.at + f.hold > window_end {
+            continue;
+        }
+        free_at = f.at + f.hold + p.settle;
+        out.push(f);
+    }
+    if let Some(at) = world_at {
+        out.push(Planned {
+            at: at.max(free_at.min(end)),
+            kind: FaultKind::KillWorld,
+            agent: None,
+            hold: 0.0,
+        });
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params(duration: f64, seed: u64) -> PlanParams {
+        PlanParams {
+            duration,
+            agents: 6,
+            seed,
+            stall_for: 2.0,
+            slow_for: 3.0,
+            warmup: 3.0,
+            settle: 2.0,
+        }
+    }
+
+    #[test]
+    fn durations_parse_with_units() {
+        assert_eq!(parse_duration("2h").unwrap(), 7200.0);
+        assert_eq!(parse_duration("30m").unwrap(), 1800.0);
+        assert_eq!(parse_duration("90s").unwrap(), 90.0);
+        assert_eq!(parse_duration("1h30m").unwrap(), 5400.0);
+        assert_eq!(parse_duration("1.5h").unwrap(), 5400.0);
+        assert_eq!(parse_duration("250ms").unwrap(), 0.25);
+        assert_eq!(parse_duration("42").unwrap(), 42.0);
+        for bad in ["", "h", "2x", "-3", "1h-2m", "inf", "3 s"] {
+            assert!(parse_duration(bad).is_err(), "{bad} should be rejected");
+        }
+    }
+
+    #[test]
+    fn spec_all_has_every_kind_and_overrides_apply() {
+        let s = ChaosSpec::parse("all,corrupt-command=5s").unwrap();
+        assert_eq!(s.kinds.len(), FaultKind::ALL.len());
+        assert!(s
+            .kinds
+            .contains(&(FaultKind::CorruptCommand, When::Every(5.0))));
+        assert!(s.kinds.contains(&(FaultKind::KillWorld, When::End)));
+        let s = ChaosSpec::parse("kill-world@50s,stall-agent").unwrap();
+        assert_eq!(
+            s.kinds,
+            vec![
+                (FaultKind::StallAgent, When::Every(90.0)),
+                (FaultKind::KillWorld, When::At(50.0))
+            ]
+        );
+        assert!(ChaosSpec::parse("none").unwrap().kinds.is_empty());
+        let e = ChaosSpec::parse("kill-everything").unwrap_err().to_string();
+        assert!(e.contains("unknown fault `kill-everything`"), "{e}");
+        assert!(ChaosSpec::parse("kill-world=10s").is_err());
+        assert!(ChaosSpec::parse("kill-agent=0s").is_err());
+    }
+
+    #[test]
+    fn a_one_minute_plan_has_every_kind_one_at_a_time() {
+        let spec = ChaosSpec::parse("all").unwrap();
+        for seed in 0..50 {
+            let p = params(60.0, seed);
+            let plan = plan(&spec, &p);
+            for k in FaultKind::ALL {
+                assert!(
+                    plan.iter().any(|f| f.kind == k),
+                    "seed {seed}: no {k} in {plan:?}"
+                );
+            }
+            for w in plan.windows(2) {
+                assert!(
+                    w[1].at >= w[0].at + w[0].hold + p.settle - 1e-9,
+                    "seed {seed}: overlapping faults {w:?}"
+                );
+            }
+            let last = plan.last().unwrap();
+            assert_eq!(last.kind, FaultKind::KillWorld);
+            assert!(last.at <= 60.0 && last.at >= 55.0, "{last:?}");
+            assert!(plan
+                .iter()
+                .filter_map(|f| f.agent)
+                .all(|a| (a as usize) < 6));
+        }
+    }
+
+    #[test]
+    fn the_same_seed_gives_the_same_plan() {
+        let spec = ChaosSpec::parse("all").unwrap();
+        let a = plan(&spec, &params(3600.0, 7));
+        let b = plan(&spec, &params(3600.0, 7));
+        let c = plan(&spec, &params(3600.0, 8));
+        assert_eq!(a, b);
+        assert_ne!(a, c);
+        // An hour of `all` is hundreds of faults.
+        assert!(a.len() > 200, "{}", a.len());
+    }
+}
