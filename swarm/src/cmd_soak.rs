@@ -43,6 +43,19 @@ fn rss_kb(pid: u32) -> Option<u64> {
         .and_then(|v| v.split_whitespace().next()?.parse().ok())
 }
 
+/// Whether process `pid` has a handler installed for signal `sig` (`SigCgt` in
+/// /proc/PID/status). A freshly restarted agent has none for a moment, and SIGUSR1/2
+/// would then kill it instead of injecting a fault.
+fn catches(pid: u32, sig: Signal) -> bool {
+    let Ok(s) = std::fs::read_to_string(format!("/proc/{pid}/status")) else {
+        return false;
+    };
+    s.lines()
+        .find_map(|l| l.strip_prefix("SigCgt:"))
+        .and_then(|m| u64::from_str_radix(m.trim(), 16).ok())
+        .is_some_and(|mask| mask & (1u64 << (sig as i32 - 1)) != 0)
+}
+
 fn sample_rss(swarm: &Swarm) -> Rss {
     let of = |r: Role| swarm.pid_of(r).and_then(rss_kb).unwrap_or(0);
     Rss {
@@ -139,6 +152,21 @@ impl Soak {
         });
     }
 
+    /// Whether the target of fault `idx` can take it now (a restarted agent must have
+    /// installed its fault handlers first).
+    fn ready(&self, swarm: &Swarm, idx: usize) -> bool {
+        let f = &self.plan[idx];
+        let sig = match f.kind {
+            FaultKind::SlowAgent => Signal::SIGUSR2,
+            FaultKind::CorruptCommand => Signal::SIGUSR1,
+            _ => return true,
+        };
+        match swarm.pid_of(Role::Agent(f.agent.unwrap_or(0))) {
+            Some(pid) => catches(pid, sig),
+            None => false,
+        }
+    }
+
     fn inject(&mut self, swarm: &mut Swarm, idx: usize) {
         let f = self.plan[idx].clone();
         let role = match (f.kind, f.agent) {
@@ -197,7 +225,8 @@ impl Soak {
         }
         *self.injected.entry(f.kind.name().into()).or_default() += 1;
         if matches!(f.kind, FaultKind::StallAgent | FaultKind::SlowAgent) {
-            self.holding = Some((idx, f.at + f.hold, pid));
+            let now = self.run_s().unwrap_or(f.at);
+            self.holding = Some((idx, now + f.hold, pid));
         }
     }
 
@@ -260,8 +289,11 @@ impl Supervisor for Soak {
         }
         if self.holding.is_none() && self.world_killed.is_none() {
             if let Some(f) = self.plan.get(self.next) {
-                if now >= f.at {
-                    let idx = self.next;
+                let late = now - f.at;
+                let idx = self.next;
+                // Wait (up to 30 s) for a restarted target to be ready; then inject anyway
+                // and let the check report it.
+                if late >= 0.0 && (self.ready(swarm, idx) || late > 30.0) {
                     self.next += 1;
                     self.inject(swarm, idx);
                 }
