@@ -250,36 +250,51 @@ pub fn plan(spec: &ChaosSpec, p: &PlanParams) -> Vec<Planned> {
         _ => 0.0,
     };
     let mut drafts: Vec<Planned> = Vec::new();
+    let mut draft = |k: FaultKind, at: f64, rng: &mut ChaCha8Rng| {
+        let agent = k
+            .targets_agent()
+            .then(|| rng.random_range(0..p.agents.max(1)) as u32);
+        drafts.push(Planned {
+            at,
+            kind: k,
+            agent,
+            hold: hold_of(k),
+        });
+    };
+    // First round: one of each periodic kind, in a random order, back to back, so a
+    // short soak sees every kind; then about one per interval over the rest of the run.
+    let mut first: Vec<FaultKind> = spec
+        .kinds
+        .iter()
+        .filter(|(_, w)| matches!(w, When::Every(_)))
+        .map(|(k, _)| *k)
+        .collect();
+    for i in (1..first.len()).rev() {
+        first.swap(i, rng.random_range(0..=i));
+    }
+    let mut t = p.warmup;
+    for k in first {
+        t += rng.random::<f64>();
+        draft(k, t, &mut rng);
+        t += hold_of(k) + p.settle;
+    }
+    let rest_from = t;
     for &(k, w) in &spec.kinds {
-        if k == FaultKind::KillWorld {
-            continue;
-        }
-        let mut push = |at: f64, rng: &mut ChaCha8Rng| {
-            let agent = k
-                .targets_agent()
-                .then(|| rng.random_range(0..p.agents.max(1)) as u32);
-            drafts.push(Planned {
-                at,
-                kind: k,
-                agent,
-                hold: hold_of(k),
-            });
-        };
         match w {
-            When::At(t) => push(t, &mut rng),
+            When::At(at) if k != FaultKind::KillWorld => draft(k, at, &mut rng),
             When::Every(every) => {
-                let span = window_end - p.warmup;
-                if span <= 0.0 {
+                let span = window_end - rest_from;
+                let slots = (span / every).floor().max(0.0) as usize;
+                if slots == 0 {
                     continue;
                 }
-                let slots = ((span / every).floor() as usize).max(1);
                 let len = span / slots as f64;
                 for s in 0..slots {
-                    let at = p.warmup + len * (s as f64 + rng.random::<f64>());
-                    push(at, &mut rng);
+                    let at = rest_from + len * (s as f64 + rng.random::<f64>());
+                    draft(k, at, &mut rng);
                 }
             }
-            When::End => {}
+            _ => {}
         }
     }
     drafts.sort_by(|a, b| a.at.total_cmp(&b.at).then(a.kind.cmp(&b.kind)));

@@ -8,22 +8,23 @@ use shared::events::Event;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
-/// Lines of a file, with at most one torn last line dropped; `bad` counts unreadable
-/// lines before the last one (a real corruption, never tolerated).
-struct Lines {
-    lines: Vec<String>,
-    torn_last: bool,
-}
-
-fn read_lines(path: &Path) -> std::io::Result<Lines> {
-    let bytes = std::fs::read(path)?;
-    let text = String::from_utf8_lossy(&bytes);
-    let torn_last = !text.is_empty() && !text.ends_with('\n');
-    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
-    if torn_last {
-        lines.pop();
+/// Calls `f` on every whole line of a file (streamed: an hour of trajectory is large)
+/// and returns whether a torn last line (no newline, as after a SIGKILL) was dropped.
+fn each_line(path: &Path, mut f: impl FnMut(&str)) -> std::io::Result<bool> {
+    use std::io::BufRead;
+    let mut r = std::io::BufReader::with_capacity(1 << 16, std::fs::File::open(path)?);
+    let mut buf = Vec::with_capacity(256);
+    loop {
+        buf.clear();
+        if r.read_until(b'\n', &mut buf)? == 0 {
+            return Ok(false);
+        }
+        if buf.last() != Some(&b'\n') {
+            return Ok(true);
+        }
+        buf.pop();
+        f(&String::from_utf8_lossy(&buf));
     }
-    Ok(Lines { lines, torn_last })
 }
 
 /// One injected fault as the log tells it.
@@ -70,6 +71,16 @@ pub struct Analysis {
     pub interrupted: Option<String>,
 }
 
+impl Analysis {
+    fn note(&mut self, file: &str, r: std::io::Result<bool>) {
+        match r {
+            Ok(true) => self.torn_last_lines.push(file.into()),
+            Ok(false) => {}
+            Err(e) => self.unreadable_lines.push(format!("{file}: {e}")),
+        }
+    }
+}
+
 fn parse_target(t: &str) -> Option<u32> {
     t.strip_prefix("agent ")?.parse().ok()
 }
@@ -85,30 +96,27 @@ pub fn analyse(dir: &Path, n: usize, ticks: u64, record_every: u64, window: u64)
 
     // metrics.csv: one line per recorded tick.
     let mut seen = BTreeSet::new();
-    match read_lines(&dir.join("metrics.csv")) {
-        Ok(l) => {
-            if l.torn_last {
-                a.torn_last_lines.push("metrics.csv".into());
-            }
-            for line in l.lines.iter().skip(1) {
-                let cols: Vec<&str> = line.split(',').collect();
-                let tick = cols.first().and_then(|c| c.parse::<u64>().ok());
-                match (tick, cols.len()) {
-                    (Some(t), 8) => {
-                        if !seen.insert(t) {
-                            a.duplicated_ticks.push(t);
-                        }
-                        if let Ok(d) = cols[2].parse::<f64>() {
-                            a.min_distance = a.min_distance.min(d);
-                        }
-                        a.records += 1;
-                    }
-                    _ => a.unreadable_lines.push(format!("metrics.csv: {line}")),
-                }
-            }
+    let mut header = true;
+    let r = each_line(&dir.join("metrics.csv"), |line| {
+        if std::mem::take(&mut header) {
+            return;
         }
-        Err(e) => a.unreadable_lines.push(format!("metrics.csv: {e}")),
-    }
+        let cols: Vec<&str> = line.split(',').collect();
+        let tick = cols.first().and_then(|c| c.parse::<u64>().ok());
+        match (tick, cols.len()) {
+            (Some(t), 8) => {
+                if !seen.insert(t) {
+                    a.duplicated_ticks.push(t);
+                }
+                if let Ok(d) = cols[2].parse::<f64>() {
+                    a.min_distance = a.min_distance.min(d);
+                }
+                a.records += 1;
+            }
+            _ => a.unreadable_lines.push(format!("metrics.csv: {line}")),
+        }
+    });
+    a.note("metrics.csv", r);
     a.first_tick = seen.first().copied();
     a.last_tick = seen.last().copied();
     if let Some(last) = a.last_tick {
@@ -119,101 +127,98 @@ pub fn analyse(dir: &Path, n: usize, ticks: u64, record_every: u64, window: u64)
     }
 
     // trajectory.csv: n lines per recorded tick, every value finite.
-    match read_lines(&dir.join("trajectory.csv")) {
-        Ok(l) => {
-            if l.torn_last {
-                a.torn_last_lines.push("trajectory.csv".into());
-            }
-            let mut rows: BTreeMap<u64, usize> = BTreeMap::new();
-            for line in l.lines.iter().skip(1) {
-                let cols: Vec<&str> = line.split(',').collect();
-                let tick = cols.first().and_then(|c| c.parse::<u64>().ok());
-                let (Some(t), 12) = (tick, cols.len()) else {
-                    a.unreadable_lines.push(format!("trajectory.csv: {line}"));
-                    continue;
-                };
-                *rows.entry(t).or_default() += 1;
-                a.trajectory_rows += 1;
-                a.non_finite_values += cols[3..]
-                    .iter()
-                    .filter(|c| !c.parse::<f64>().is_ok_and(f64::is_finite))
-                    .count();
-            }
-            let last = rows.keys().next_back().copied();
-            a.trajectory_bad_ticks = rows
-                .iter()
-                // The last tick may be cut short by a SIGKILL between two flushes.
-                .filter(|(t, c)| **c != n && Some(**t) != last)
-                .map(|(t, _)| *t)
-                .collect();
+    // Rows per tick, streamed: (tick, rows) of the tick being read.
+    let mut current: Option<(u64, usize)> = None;
+    let mut bad_ticks = Vec::new();
+    let mut header = true;
+    let r = each_line(&dir.join("trajectory.csv"), |line| {
+        if std::mem::take(&mut header) {
+            return;
         }
-        Err(e) => a.unreadable_lines.push(format!("trajectory.csv: {e}")),
-    }
+        let cols: Vec<&str> = line.split(',').collect();
+        let tick = cols.first().and_then(|c| c.parse::<u64>().ok());
+        let (Some(t), 12) = (tick, cols.len()) else {
+            a.unreadable_lines.push(format!("trajectory.csv: {line}"));
+            return;
+        };
+        match &mut current {
+            Some((ct, c)) if *ct == t => *c += 1,
+            _ => {
+                if let Some((ct, c)) = current {
+                    if c != n {
+                        bad_ticks.push(ct);
+                    }
+                }
+                current = Some((t, 1));
+            }
+        }
+        a.trajectory_rows += 1;
+        a.non_finite_values += cols[3..]
+            .iter()
+            .filter(|c| !c.parse::<f64>().is_ok_and(f64::is_finite))
+            .count();
+    });
+    // The last tick may be cut short by a SIGKILL between two flushes: not counted.
+    a.trajectory_bad_ticks = bad_ticks;
+    a.note("trajectory.csv", r);
 
     // events.jsonl: the world's events and the launcher's faults, in any order.
     let mut bad: Vec<BTreeSet<u64>> = vec![BTreeSet::new(); n];
     let mut lost_state: Vec<(u64, bool)> = vec![(0, false); n];
     let mut lost_changes: Vec<(u64, u32, bool)> = Vec::new();
     let mut raw_faults: Vec<(u64, String, String, String)> = Vec::new();
-    match read_lines(&dir.join("events.jsonl")) {
-        Ok(l) => {
-            if l.torn_last {
-                a.torn_last_lines.push("events.jsonl".into());
+    let r = each_line(&dir.join("events.jsonl"), |line| {
+        let e: Event = match serde_json::from_str(line) {
+            Ok(e) => e,
+            Err(_) => {
+                a.unreadable_lines.push(format!("events.jsonl: {line}"));
+                return;
             }
-            for line in &l.lines {
-                let e: Event = match serde_json::from_str(line) {
-                    Ok(e) => e,
-                    Err(_) => {
-                        a.unreadable_lines.push(format!("events.jsonl: {line}"));
-                        continue;
-                    }
-                };
-                match e {
-                    Event::DeadlineMiss { tick, agent, .. } => {
-                        a.deadline_misses += 1;
-                        if let Some(b) = bad.get_mut(agent as usize) {
-                            b.insert(tick);
-                        }
-                    }
-                    Event::RejectedCommand {
-                        tick,
-                        agent,
-                        reason,
-                        ..
-                    } => {
-                        a.rejected_commands += 1;
-                        if reason.starts_with("non-finite") {
-                            a.rejected_non_finite += 1;
-                        }
-                        if let Some(b) = bad.get_mut(agent as usize) {
-                            b.insert(tick);
-                        }
-                    }
-                    Event::Contact { .. } => a.contacts += 1,
-                    Event::AgentLost { tick, agent, .. } => {
-                        a.agents_lost += 1;
-                        lost_changes.push((tick, agent, true));
-                    }
-                    Event::AgentRecovered { tick, agent, .. } => {
-                        a.agents_recovered += 1;
-                        lost_changes.push((tick, agent, false));
-                    }
-                    Event::ProcessExit { .. } => a.process_exits += 1,
-                    Event::ProcessStart { .. } => a.process_starts += 1,
-                    Event::Fault {
-                        tick,
-                        fault,
-                        target,
-                        detail,
-                        ..
-                    } => raw_faults.push((tick, fault, target, detail)),
-                    Event::Interrupted { reason, .. } => a.interrupted = Some(reason),
-                    Event::ConnectivityLost { .. } | Event::ConnectivityRegained { .. } => {}
+        };
+        match e {
+            Event::DeadlineMiss { tick, agent, .. } => {
+                a.deadline_misses += 1;
+                if let Some(b) = bad.get_mut(agent as usize) {
+                    b.insert(tick);
                 }
             }
+            Event::RejectedCommand {
+                tick,
+                agent,
+                reason,
+                ..
+            } => {
+                a.rejected_commands += 1;
+                if reason.starts_with("non-finite") {
+                    a.rejected_non_finite += 1;
+                }
+                if let Some(b) = bad.get_mut(agent as usize) {
+                    b.insert(tick);
+                }
+            }
+            Event::Contact { .. } => a.contacts += 1,
+            Event::AgentLost { tick, agent, .. } => {
+                a.agents_lost += 1;
+                lost_changes.push((tick, agent, true));
+            }
+            Event::AgentRecovered { tick, agent, .. } => {
+                a.agents_recovered += 1;
+                lost_changes.push((tick, agent, false));
+            }
+            Event::ProcessExit { .. } => a.process_exits += 1,
+            Event::ProcessStart { .. } => a.process_starts += 1,
+            Event::Fault {
+                tick,
+                fault,
+                target,
+                detail,
+                ..
+            } => raw_faults.push((tick, fault, target, detail)),
+            Event::Interrupted { reason, .. } => a.interrupted = Some(reason),
+            Event::ConnectivityLost { .. } | Event::ConnectivityRegained { .. } => {}
         }
-        Err(e) => a.unreadable_lines.push(format!("events.jsonl: {e}")),
-    }
+    });
+    a.note("events.jsonl", r);
     lost_changes.sort();
     for (tick, agent, lost) in lost_changes {
         if let Some(s) = lost_state.get_mut(agent as usize) {

@@ -119,7 +119,11 @@ fn one_minute_soak_with_every_fault_kind_recovers_from_all() {
         assert!(r["rss_start_kb"][role].as_u64().unwrap() > 0, "{role}");
         assert!(r["rss_end_kb"][role].as_u64().unwrap() > 0, "{role}");
     }
-    assert!(o.stdout.contains("[ok] every fault recovered"), "{}", o.stdout);
+    assert!(
+        o.stdout.contains("[ok] every fault recovered"),
+        "{}",
+        o.stdout
+    );
     assert!(
         o.stderr.contains("soak: ") && o.stderr.contains("faults"),
         "no progress line: {}",
@@ -298,7 +302,10 @@ fn the_log_stays_readable_after_sigkill_of_the_launcher() {
 #[test]
 fn bad_soak_arguments_are_refused_with_exit_2() {
     for (args, msg) in [
-        (vec!["--chaos", "kill-everything"], "unknown fault `kill-everything`"),
+        (
+            vec!["--chaos", "kill-everything"],
+            "unknown fault `kill-everything`",
+        ),
         (vec!["--duration", "2x"], "unknown unit `x`"),
         (vec!["--duration", "0"], "--duration must be > 0"),
         (vec!["--rate=-5"], "--rate -5"),
