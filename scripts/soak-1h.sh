@@ -8,7 +8,7 @@ cd "$(dirname "$0")/.."
 out="${1:-/work/soak-1h}"
 shift || true
 if [ -e "$out/events.jsonl" ]; then
-    echo "soak-1h: $out exists; give another folder or remove it" >&2
+    echo "soak-1h: $out already holds a run; give another folder or remove it" >&2
     exit 2
 fi
 cargo build --release --workspace --locked

@@ -27,6 +27,8 @@ pub struct RunOutcome {
     /// Why the run failed or stopped early, if it did.
     pub failure: Option<String>,
     pub out: PathBuf,
+    /// When the last process of the run was reaped.
+    pub all_stopped: Instant,
 }
 
 /// Called every supervision round (soak fault injection); may stop the run with a reason.
@@ -153,6 +155,7 @@ pub fn execute(
     if !swarm.wait_all(grace) {
         swarm.stop_all(Duration::from_millis(1000));
     }
+    let all_stopped = Instant::now();
     let history = swarm.history.clone();
     drop(swarm);
     let cleaned =
@@ -192,6 +195,7 @@ pub fn execute(
         failure: failure
             .or(signalled.map(|s| format!("stopped by {}", transport::signals::name(s)))),
         out,
+        all_stopped,
     })
 }
 

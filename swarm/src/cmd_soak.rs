@@ -36,6 +36,16 @@ pub struct Rss {
     pub launcher: u64,
 }
 
+impl std::fmt::Display for Rss {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "world {} navigator {} agent {} launcher {}",
+            self.world, self.navigator, self.agent, self.launcher
+        )
+    }
+}
+
 fn rss_kb(pid: u32) -> Option<u64> {
     let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
     s.lines()
@@ -584,7 +594,9 @@ pub fn soak(a: &SoakArgs) -> CmdResult {
     };
     let started = Instant::now();
     let outcome = execute(cfg, &s, &mut sup, false)?;
-    let stop_s = sup.world_killed.map(|(t, _)| t.elapsed().as_secs_f64());
+    let stop_s = sup
+        .world_killed
+        .map(|(t, _)| outcome.all_stopped.duration_since(t).as_secs_f64());
     let report = judge(a, &s, &sup, &outcome, &planned, duration, stop_s, started);
     let path = out.join("soak.json");
     std::fs::write(&path, serde_json::to_string_pretty(&report)? + "\n")
@@ -817,9 +829,13 @@ fn judge(
     check(
         "no process died unplanned",
         sup.unplanned_exits.is_empty() && sup.restart_errors.is_empty(),
-        [sup.unplanned_exits.clone(), sup.restart_errors.clone()]
-            .concat()
-            .join("; "),
+        if sup.unplanned_exits.is_empty() && sup.restart_errors.is_empty() {
+            format!("{} restart(s), all of injected kills", an.process_starts)
+        } else {
+            [sup.unplanned_exits.clone(), sup.restart_errors.clone()]
+                .concat()
+                .join("; ")
+        },
     );
     if let (Some(w), false) = (o.summary.deadline_misses, world_killed || interrupted) {
         check(
@@ -849,7 +865,7 @@ fn judge(
         "memory bounded",
         grew.is_empty() && sup.rss_start.is_some(),
         if grew.is_empty() {
-            format!("start {rss_start:?}, end {rss_end:?} (kB)")
+            format!("start {rss_start}, end {rss_end} (kB)")
         } else {
             format!("grew: {}", grew.join(", "))
         },
