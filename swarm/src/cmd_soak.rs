@@ -110,6 +110,8 @@ struct Soak {
     shm_start: Option<usize>,
     shm_running_end: Option<usize>,
     last_sample: Option<Instant>,
+    /// Run second of the last injection.
+    last_injected: Option<f64>,
     duration: f64,
     run_id: String,
 }
@@ -234,6 +236,7 @@ impl Soak {
             return;
         }
         *self.injected.entry(f.kind.name().into()).or_default() += 1;
+        self.last_injected = self.run_s();
         if matches!(f.kind, FaultKind::StallAgent | FaultKind::SlowAgent) {
             let now = self.run_s().unwrap_or(f.at);
             self.holding = Some((idx, now + f.hold, pid));
@@ -311,7 +314,13 @@ impl Supervisor for Soak {
         }
         // Memory and /dev/shm: first after the warm-up, then every few seconds while the
         // swarm is whole (the last sample before the end is the "end" figure).
-        if self.world_killed.is_none() && now < self.duration - 0.5 {
+        // Not while a fault is fresh: a restart in progress briefly has a process fewer
+        // (or a dead node's files not yet removed), which is not what we measure.
+        let quiet = self.holding.is_none()
+            && self
+                .last_injected
+                .is_none_or(|t| now - t >= SETTLE_S * 0.75);
+        if self.world_killed.is_none() && now < self.duration - 0.5 && quiet {
             let due = self.last_sample.is_none_or(|t| t.elapsed() >= SAMPLE_EVERY);
             if (self.rss_start.is_none() && now >= WARMUP_S.min(self.duration / 2.0))
                 || (self.rss_start.is_some() && due)
@@ -589,6 +598,7 @@ pub fn soak(a: &SoakArgs) -> CmdResult {
         shm_start: None,
         shm_running_end: None,
         last_sample: None,
+        last_injected: None,
         duration,
         run_id: run_id.clone(),
     };
