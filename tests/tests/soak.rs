@@ -318,3 +318,60 @@ fn bad_soak_arguments_are_refused_with_exit_2() {
         assert!(o.stderr.contains(msg), "{a:?}: {}", o.stderr);
     }
 }
+
+#[test]
+fn an_agent_dying_unplanned_is_restarted_and_fails_the_soak() {
+    let d = tmp();
+    let out = d.path().join("soak");
+    let id = run_id("unpl");
+    let p = Proc::spawn(cmd(
+        "swarm",
+        &[
+            "soak",
+            "--duration",
+            "15s",
+            "--out",
+            &arg(&out),
+            "--run-id",
+            &id,
+        ],
+    ));
+    let started = wait_until(Duration::from_secs(120), || {
+        std::fs::read_to_string(out.join("metrics.csv")).is_ok_and(|t| t.lines().count() > 30)
+    });
+    assert!(started, "the soak did not get going");
+    let agent = json(&out.join("processes.json"))
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["role"] == "agent" && p["id"] == 4)
+        .map(|p| p["pid"].as_u64().unwrap() as i32)
+        .unwrap();
+    nix::sys::signal::kill(nix::unistd::Pid::from_raw(agent), Signal::SIGKILL).unwrap();
+    let o = p.wait(SOAK_WATCHDOG);
+    o.expect_code(1);
+    assert_clean(&id);
+    let r = json(&out.join("soak.json"));
+    assert_eq!(r["ok"], false);
+    let failed: Vec<&str> = r["checks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|c| c["ok"] == false)
+        .map(|c| c["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(failed, vec!["no process died unplanned"], "{r:#}");
+    let why = r["unplanned_exits"][0].as_str().unwrap();
+    assert!(
+        why.starts_with(&format!("agent 4 (pid {agent}) killed by SIGKILL")),
+        "{why}"
+    );
+    // It was restarted all the same, and the run completed.
+    assert_eq!(r["process_restarts"], 1);
+    assert_eq!(r["ticks_missing"], 0);
+    assert!(
+        o.stdout.contains("[FAIL] no process died unplanned"),
+        "{}",
+        o.stdout
+    );
+}
