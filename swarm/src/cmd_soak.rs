@@ -442,6 +442,8 @@ pub struct SoakReport {
     pub shm_files_start: usize,
     pub shm_files_running_end: usize,
     pub shm_files_end: usize,
+    /// Stopped by SIGINT/SIGTERM: the checks cover the part that ran.
+    pub interrupted: bool,
     pub world_killed: bool,
     pub world_kill_stop_s: Option<f64>,
     pub checks: Vec<Check>,
@@ -931,6 +933,7 @@ fn judge(
         shm_files_start: shm_start,
         shm_files_running_end: shm_running_end,
         shm_files_end: shm_end,
+        interrupted,
         world_killed,
         world_kill_stop_s: stop_s,
         checks,
@@ -966,7 +969,13 @@ fn human(r: &SoakReport) -> String {
     s += &format!(
         "soak {} [{}]: {} agents, {:.0} Hz, {} s (seed {}, chaos `{}`), wall {:.1} s\n",
         r.scenario,
-        if r.ok { "ok" } else { "FAILED" },
+        if r.interrupted {
+            "interrupted"
+        } else if r.ok {
+            "ok"
+        } else {
+            "FAILED"
+        },
         r.agents,
         r.rate_hz,
         r.duration_s,
