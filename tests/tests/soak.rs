@@ -375,3 +375,40 @@ fn an_agent_dying_unplanned_is_restarted_and_fails_the_soak() {
         o.stdout
     );
 }
+
+#[test]
+fn sigint_stops_a_soak_with_exit_130_and_a_report() {
+    let d = tmp();
+    let out = d.path().join("soak");
+    let id = run_id("int");
+    let p = Proc::spawn(cmd(
+        "swarm",
+        &[
+            "soak",
+            "--duration",
+            "120s",
+            "--chaos",
+            "stall-agent=3s",
+            "--out",
+            &arg(&out),
+            "--run-id",
+            &id,
+        ],
+    ));
+    // Stop it in the middle of a stall: the stopped agent must be resumed to stop.
+    let stalled = wait_until(Duration::from_secs(120), || {
+        std::fs::read_to_string(out.join("events.jsonl"))
+            .is_ok_and(|t| t.contains("begin: SIGSTOP"))
+    });
+    assert!(stalled, "no stall was injected");
+    p.signal(Signal::SIGINT);
+    let o = p.wait(SOAK_WATCHDOG);
+    o.expect_code(130);
+    assert_clean(&id);
+    let r = json(&out.join("soak.json"));
+    assert_eq!(r["interrupted"], true);
+    assert_eq!(r["ok"], false);
+    assert_eq!(r["ticks_missing"], 0);
+    assert!(o.stdout.contains("[interrupted]"), "{}", o.stdout);
+    assert!(o.stderr.contains("soak interrupted"), "{}", o.stderr);
+}
