@@ -3,7 +3,7 @@
 
 use crate::Ipc;
 use anyhow::{anyhow, Result};
-use iceoryx2::port::listener::Listener;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::prelude::FileDescriptorBased;
 use std::str::FromStr;
 use std::time::Duration;
@@ -118,10 +118,12 @@ impl Waiter {
                 return Err(anyhow!("waiting on event: {e}"));
             }
         }
-        self.listener
-            .try_wait(|_| {})
-            .map_err(|e| anyhow!("draining event: {e:?}"))?;
-        Ok(())
+        match self.listener.try_wait(|_| {}) {
+            // A signal (a soak's SIGUSR1/SIGUSR2, SIGCONT after a stall) cut the call
+            // short: the caller polls again; SIGINT/SIGTERM are seen by its stop check.
+            Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(()),
+            Err(e) => Err(anyhow!("draining event: {e:?}")),
+        }
     }
 
     /// Wait until `poll` yields a value, `deadline_ns` (monotonic) passes, or a stop.

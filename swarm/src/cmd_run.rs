@@ -27,6 +27,8 @@ pub struct RunOutcome {
     /// Why the run failed or stopped early, if it did.
     pub failure: Option<String>,
     pub out: PathBuf,
+    /// When the last process of the run was reaped.
+    pub all_stopped: Instant,
 }
 
 /// Called every supervision round (soak fault injection); may stop the run with a reason.
@@ -38,6 +40,10 @@ pub trait Supervisor {
     fn on_exit(&mut self, _swarm: &mut Swarm, _role: Role, _pid: u32, _status: &str) -> bool {
         false
     }
+    /// The world's newest `progress ...` line.
+    fn on_progress(&mut self, _line: &str) {}
+    /// The run is ending (any reason), before the processes are stopped.
+    fn on_stop(&mut self, _swarm: &mut Swarm) {}
 }
 
 pub struct Plain {
@@ -82,6 +88,7 @@ pub fn execute(
     let mut last_tick: Option<u64> = None;
     loop {
         if let Some(line) = swarm.poll_progress() {
+            sup.on_progress(&line);
             last_tick = progress_field(&line, "tick").and_then(|t| t.parse().ok());
             if show_progress {
                 let extra = format!(
@@ -116,6 +123,7 @@ pub fn execute(
             }
         }
         if world_status.is_some() {
+            sup.on_stop(&mut swarm);
             break;
         }
         if let Some(reason) = sup.round(&mut swarm, last_tick) {
@@ -125,6 +133,7 @@ pub fn execute(
             signalled = Some(sig);
         }
         if failure.is_some() || signalled.is_some() {
+            sup.on_stop(&mut swarm);
             // The world writes what it has and says it was interrupted.
             let _ = swarm.signal(Role::World, nix::sys::signal::Signal::SIGTERM);
             let deadline = Instant::now() + Duration::from_millis(1500);
@@ -146,6 +155,7 @@ pub fn execute(
     if !swarm.wait_all(grace) {
         swarm.stop_all(Duration::from_millis(1000));
     }
+    let all_stopped = Instant::now();
     let history = swarm.history.clone();
     drop(swarm);
     let cleaned =
@@ -185,6 +195,7 @@ pub fn execute(
         failure: failure
             .or(signalled.map(|s| format!("stopped by {}", transport::signals::name(s)))),
         out,
+        all_stopped,
     })
 }
 

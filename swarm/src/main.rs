@@ -2,6 +2,7 @@
 
 mod bench_floor;
 mod bench_report;
+mod chaos;
 mod cli;
 mod cmd_bench;
 mod cmd_clean;
@@ -9,10 +10,12 @@ mod cmd_plot;
 mod cmd_report;
 mod cmd_run;
 mod cmd_sim;
+mod cmd_soak;
 mod cmd_sweep;
 mod launch;
 mod load;
 mod progress;
+mod soak_check;
 
 use clap::Parser;
 use std::process::ExitCode;
@@ -57,6 +60,12 @@ impl<E: Into<anyhow::Error>> From<E> for Failure {
 pub type CmdResult = Result<u8, Failure>;
 
 fn main() -> ExitCode {
+    // The launcher's own tracing goes to stderr: errors by default (what matters is printed
+    // as `swarm: ...` lines anyway), more with RUST_LOG=warn|info|debug.
+    let level = std::env::var("RUST_LOG").unwrap_or_else(|_| "error".into());
+    if let Err(e) = transport::logging::init(None, Some(&level)) {
+        eprintln!("swarm: warning: RUST_LOG: {e:#}");
+    }
     let args = cli::Cli::parse();
     let result = match args.command {
         cli::Command::Scenarios => cmd_sim::scenarios(),
@@ -69,6 +78,7 @@ fn main() -> ExitCode {
         cli::Command::IpcPong(a) => bench_floor::pong(&a),
         cli::Command::Plot(a) => cmd_plot::plot(&a),
         cli::Command::Report(a) => cmd_report::report(&a),
+        cli::Command::Soak(a) => cmd_soak::soak(&a),
     };
     match result {
         Ok(code) => ExitCode::from(code),

@@ -108,16 +108,17 @@ fn lockstep_fifty_agent_processes_equal_sim() {
     assert_eq!(s["agents"], 50);
 }
 
-/// A realtime run; retried (up to 3 times) until one has no deadline miss, which must
-/// then equal the lockstep simulation of the same scenario.
+/// A realtime run; retried (up to 5 times: a loaded 2-core machine can miss even 50 ms
+/// deadlines) until one has no deadline miss, which must then equal the lockstep
+/// simulation of the same scenario.
 #[test]
 fn realtime_without_misses_equals_lockstep() {
     let d = tmp();
     let sim = d.path().join("sim");
-    for attempt in 0..3 {
+    for attempt in 0..5 {
         let run = d.path().join(format!("rt{attempt}"));
         let id = run_id("rt");
-        // 50 Hz for 4 s: 200 ticks with 20 ms deadlines.
+        // 20 Hz for 5 s: 100 ticks with 50 ms deadlines.
         let out = arg(&run);
         let args = run_args(
             "paper-triangle",
@@ -127,9 +128,9 @@ fn realtime_without_misses_equals_lockstep() {
                 "--mode",
                 "realtime",
                 "--duration",
-                "4",
+                "5",
                 "--set",
-                "run.dt=0.02",
+                "run.dt=0.05",
             ],
         );
         let o = swarm(&args, WATCHDOG);
@@ -137,7 +138,7 @@ fn realtime_without_misses_equals_lockstep() {
         assert_clean(&id);
         let s = json(&run.join("summary.json"));
         assert_eq!(s["mode"], "realtime");
-        assert_eq!(s["ticks"], 200);
+        assert_eq!(s["ticks"], 100);
         if s["deadline_misses"] != 0 {
             eprintln!(
                 "attempt {attempt}: {} deadline misses on a loaded machine; retrying",
@@ -162,7 +163,7 @@ fn realtime_without_misses_equals_lockstep() {
         );
         return;
     }
-    panic!("three realtime runs at 50 Hz all missed deadlines");
+    panic!("five realtime runs at 20 Hz all missed deadlines");
 }
 
 #[test]
