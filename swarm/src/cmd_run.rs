@@ -230,6 +230,17 @@ pub fn parse_agent_delays(v: &[String], n: usize) -> Result<Vec<(u32, Vec<String
         .collect()
 }
 
+/// The `--run-id` given (checked), or a fresh one.
+pub fn run_id_arg(given: Option<&str>) -> Result<String, Failure> {
+    match given {
+        Some(id) => {
+            transport::node::check_run_id(id).map_err(Failure::bad_input)?;
+            Ok(id.to_string())
+        }
+        None => Ok(transport::node::new_run_id()),
+    }
+}
+
 /// `auto`: hybrid in lockstep (fastest on 2 cores), block in realtime (least CPU, fewest misses).
 pub fn resolve_wait(wait: &str, mode: &str) -> String {
     match (wait, mode) {
@@ -262,13 +273,7 @@ pub fn run(a: &RunArgs) -> CmdResult {
             )))
         }
     };
-    let run_id = match &a.run_id {
-        Some(id) => {
-            transport::node::check_run_id(id).map_err(Failure::bad_input)?;
-            id.clone()
-        }
-        None => transport::node::new_run_id(),
-    };
+    let run_id = run_id_arg(a.run_id.as_deref())?;
     let out = a
         .out
         .clone()

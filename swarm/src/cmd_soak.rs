@@ -501,13 +501,7 @@ pub fn soak(a: &SoakArgs) -> CmdResult {
         .parse::<transport::wait::Wait>()
         .map_err(Failure::bad_input)?;
     let placement = Placement::parse(&a.placement).map_err(Failure::bad_input)?;
-    let run_id = match &a.run_id {
-        Some(id) => {
-            transport::node::check_run_id(id).map_err(Failure::bad_input)?;
-            id.clone()
-        }
-        None => transport::node::new_run_id(),
-    };
+    let run_id = crate::cmd_run::run_id_arg(a.run_id.as_deref())?;
     let out = a
         .out
         .clone()
