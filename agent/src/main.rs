@@ -163,6 +163,7 @@ fn run(a: &Args) -> Result<i32> {
         // The reference of the same tick (the navigator runs ahead; rarely a wait). If a
         // newer perception arrives first (the navigator was restarted and resumes at the
         // world's current tick), this tick is lost anyway: move on to the newer one.
+        let mut pause = Duration::from_micros(20);
         let r = loop {
             while let Some(s) = reference_sub
                 .receive()
@@ -203,7 +204,10 @@ fn run(a: &Args) -> Result<i32> {
                 );
                 break None;
             }
-            std::thread::sleep(Duration::from_micros(20));
+            std::thread::sleep(pause);
+            // Back off: hundreds of processes polling every 20 us for a late reference
+            // starve the navigator that would publish it.
+            pause = (pause * 2).min(Duration::from_millis(1));
         };
         refs.retain(|&k, _| k > h.tick);
         let Some(r) = r else {

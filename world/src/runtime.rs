@@ -311,6 +311,7 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
         observer.on_tick(tick, tick_start, published_ns, complete_ns);
 
         // The reference of this tick (the agents have used it; it is here by now).
+        let mut pause = Duration::from_micros(20);
         let r = loop {
             while let Some(sample) = ports
                 .reference
@@ -335,7 +336,10 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
                 ));
                 break 'ticks;
             }
-            std::thread::sleep(Duration::from_micros(20));
+            std::thread::sleep(pause);
+            // Back off: hundreds of processes polling every 20 us for a late reference
+            // starve the navigator that would publish it.
+            pause = (pause * 2).min(Duration::from_millis(1));
         };
         refs.retain(|&k, _| k > tick);
         let r = match r.or(last_ref) {
