@@ -330,7 +330,8 @@ fn interrupted_by(sig: Signal) {
     let s = json(&d.path().join("summary.json"));
     assert_eq!(s["interrupted"], true);
     let ticks = assert_trajectory_whole(d.path(), 6);
-    assert!(ticks > 50 && ticks < 6001, "{ticks} ticks recorded");
+    // start_realtime saw at least 50 ticks on disk before the signal.
+    assert!((50..6001).contains(&ticks), "{ticks} ticks recorded");
     // Metrics end on the same tick as the trajectory.
     let m = read(&d.path().join("metrics.csv"));
     assert!(m.ends_with('\n'));
