@@ -336,8 +336,10 @@ fn an_agent_dying_unplanned_is_restarted_and_fails_the_soak() {
             &id,
         ],
     ));
+    // Past tick 500 (5 s): after the soak's first memory and /dev/shm sample at 3 s, which
+    // a kill at that very moment would make one agent's files short.
     let started = wait_until(Duration::from_secs(120), || {
-        std::fs::read_to_string(out.join("metrics.csv")).is_ok_and(|t| t.lines().count() > 30)
+        std::fs::read_to_string(out.join("metrics.csv")).is_ok_and(|t| t.lines().count() > 50)
     });
     assert!(started, "the soak did not get going");
     let agent = json(&out.join("processes.json"))
