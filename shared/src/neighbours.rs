@@ -38,6 +38,21 @@ impl Grid {
         (f(p.x), f(p.y), f(p.z))
     }
 
+    /// Refill with every position, reusing the cells' buffers (the per-tick path: no
+    /// allocation once the swarm's cells exist). A cell left empty for a whole refill is
+    /// dropped, so the map stays bounded as the swarm travels.
+    pub fn refill(&mut self, positions: &[Vec3], cell: f64) {
+        self.cell = cell;
+        self.cells.retain(|_, v| {
+            let keep = !v.is_empty();
+            v.clear();
+            keep
+        });
+        for (i, p) in positions.iter().enumerate() {
+            self.insert(i, *p);
+        }
+    }
+
     pub fn insert(&mut self, index: usize, p: Vec3) {
         self.cells.entry(self.key(p)).or_default().push(index);
     }
@@ -90,6 +105,7 @@ pub struct Perception {
     /// `lists[i]`: the neighbours of agent i with `d < R`, ascending id.
     pub lists: Vec<Vec<Neighbour>>,
     cand: Vec<usize>,
+    grid: Grid,
 }
 
 impl Perception {
@@ -97,9 +113,9 @@ impl Perception {
     pub fn update(&mut self, x: &[Vec3], v: &[Vec3], r_sense: f64) {
         let n = x.len();
         self.lists.resize_with(n, Vec::new);
-        let grid = Grid::build(x, r_sense);
+        self.grid.refill(x, r_sense);
         for i in 0..n {
-            grid.candidates(x[i], &mut self.cand);
+            self.grid.candidates(x[i], &mut self.cand);
             self.cand.sort_unstable();
             let list = &mut self.lists[i];
             list.clear();
