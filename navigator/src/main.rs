@@ -4,10 +4,10 @@
 use anyhow::{anyhow, Result};
 use clap::Parser;
 use iceoryx2::prelude::PortFactory;
-use shared::names::ServiceNames;
-use shared::wire::Reference;
+use contract::names::ServiceNames;
+use contract::wire::Reference;
 use std::process::ExitCode;
-use transport::cli::CommonArgs;
+use launch::child::CommonArgs;
 use transport::services::{self, Access, Sizing, REFERENCE_LEAD};
 use transport::time::mono_ns;
 use transport::wait::{Waited, Waiter};

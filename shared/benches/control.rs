@@ -1,13 +1,11 @@
 //! Micro-benchmarks (divan): the control law per agent against its neighbour count,
-//! the sensing filter (neighbour lists) for n from 6 to 10,000, and one in-process
-//! world tick (filter + every control + monitor + integration) for n from 6 to 384.
-//! Run: `cargo bench -p swarm-shared --bench control`.
+//! and the sensing filter (neighbour lists) for n from 6 to 10,000.
+//! Run: `cargo bench -p shared --bench control`.
 
 use divan::{black_box, Bencher};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use shared::control::{control, step, Neighbour, RefState};
-use shared::monitor::Monitor;
 use shared::neighbours::Perception;
 use shared::scenario::{builtin, Scenario};
 use shared::Vec3;
@@ -82,29 +80,4 @@ fn neighbour_filter(bencher: Bencher, n: usize) {
     let (x, v) = swarm(n);
     let mut p = Perception::default();
     bencher.bench_local(|| p.update(black_box(&x), black_box(&v), 10.0));
-}
-
-#[divan::bench(args = [6, 24, 96, 384])]
-fn world_tick_in_process(bencher: Bencher, n: usize) {
-    let s = scenario(n);
-    let mut x = s.positions.clone();
-    let mut v = s.velocities.clone();
-    let mut u = vec![Vec3::zeros(); n];
-    let mut p = Perception::default();
-    let mut m = Monitor::new(s.params, s.offsets.clone(), u64::MAX, 1_000_000);
-    let mut tick = 0u64;
-    bencher.bench_local(|| {
-        let t = s.time(tick);
-        let r = s.trajectory.eval(t);
-        p.update(&x, &v, s.params.r_sense);
-        for i in 0..n {
-            u[i] = control(i, x[i], v[i], &p.lists[i], &s.offsets, &r, &s.params);
-        }
-        black_box(m.observe(tick, t, &x, &v, &r, &p));
-        m.drain_events().for_each(drop);
-        for i in 0..n {
-            step(&mut x[i], &mut v[i], u[i], s.dt);
-        }
-        tick += 1;
-    });
 }

@@ -3,11 +3,11 @@
 //! IPC floor (a raw iceoryx2 round trip between this process and a `swarm ipc-pong`
 //! child, with the same wait strategy and placement as the swarm).
 
-use crate::launch::Placement;
+use launch::Placement;
 use anyhow::{anyhow, Context, Result};
 use hdrhistogram::Histogram;
 use serde_json::{json, Value};
-use shared::record::NullSink;
+use world::record::NullSink;
 use shared::scenario::Scenario;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -20,9 +20,9 @@ pub fn compute_floor_us(s: &Scenario, max_ticks: u64) -> f64 {
     // One untimed pass warms caches and the allocator.
     let mut warm = s.clone();
     warm.ticks = warm.ticks.min(50);
-    let _ = shared::sim::simulate(&warm, &mut NullSink);
+    let _ = world::sim::simulate(&warm, &mut NullSink);
     let t0 = Instant::now();
-    let _ = shared::sim::simulate(&s, &mut NullSink);
+    let _ = world::sim::simulate(&s, &mut NullSink);
     t0.elapsed().as_secs_f64() * 1e6 / (s.ticks + 1) as f64
 }
 

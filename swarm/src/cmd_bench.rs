@@ -6,7 +6,7 @@
 use crate::bench_floor::{compute_floor_us, ipc_floor, IpcFloor};
 use crate::cli::BenchArgs;
 use crate::cmd_run::prepare_out;
-use crate::launch::{LaunchConfig, Placement, Role, Swarm};
+use launch::{LaunchConfig, Placement, Role, Swarm};
 use crate::{exit, load, CmdResult, Failure};
 use anyhow::{anyhow, bail, Context, Result};
 use serde_json::{json, Value};
@@ -258,10 +258,10 @@ fn run_config(
             if role == Role::World {
                 world = Some(st);
                 if !st.success() {
-                    failure = Some(format!("world {}", crate::launch::describe(st)));
+                    failure = Some(format!("world {}", launch::describe(st)));
                 }
             } else if world.is_none() && !st.success() {
-                failure = Some(format!("{} {}", role.label(), crate::launch::describe(st)));
+                failure = Some(format!("{} {}", role.label(), launch::describe(st)));
             }
         }
         if world.is_some() && swarm.alive() == 0 {

@@ -5,7 +5,7 @@
 use crate::cli::ReportArgs;
 use crate::{exit, CmdResult, Failure};
 use anyhow::{anyhow, Context};
-use shared::monitor::Summary;
+use contract::summary::Summary;
 use shared::scenario::{builtin, Scenario};
 use shared::trajectory::Trajectory;
 

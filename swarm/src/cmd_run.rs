@@ -2,11 +2,11 @@
 //! supervises them, stops them on a signal or a death, cleans up, reports.
 
 use crate::cli::RunArgs;
-use crate::launch::{describe, progress_field, read_summary, LaunchConfig, Placement, Role, Swarm};
+use launch::{describe, progress_field, read_summary, LaunchConfig, Placement, Role, Swarm};
 use crate::progress::Progress;
 use crate::{exit, load, CmdResult, Failure};
 use anyhow::{anyhow, Context, Result};
-use shared::monitor::Summary;
+use contract::summary::Summary;
 use shared::scenario::Scenario;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -188,7 +188,7 @@ pub fn execute(
     } else {
         exit::OK
     };
-    world::output::write_summary(&out, &summary)?;
+    world::record::write_summary(&out, &summary)?;
     Ok(RunOutcome {
         summary,
         code,

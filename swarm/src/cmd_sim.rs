@@ -4,12 +4,13 @@ use crate::cli::{CheckArgs, SimArgs};
 use crate::progress::Progress;
 use crate::{exit, load, CmdResult, Failure};
 use anyhow::anyhow;
-use shared::events::Event;
-use shared::record::{RunSink, TickRecord};
+use contract::events::Event;
+use contract::run_folder::TickRecord;
+use world::record::RunSink;
 use shared::scenario::{Scenario, BUILTINS};
 use std::time::Instant;
 use transport::signals;
-use world::output::RunWriter;
+use world::record::RunWriter;
 
 pub fn scenarios() -> CmdResult {
     for (name, text) in BUILTINS {
@@ -91,7 +92,7 @@ pub fn sim(a: &SimArgs) -> CmdResult {
         total: s.ticks,
         stopped_at: None,
     };
-    let monitor = shared::sim::simulate(&s, &mut sink);
+    let monitor = world::sim::simulate(&s, &mut sink);
     sink.progress.finish();
     let mut summary = monitor.summary(&s, "sim");
     summary.wall_seconds = start.elapsed().as_secs_f64();

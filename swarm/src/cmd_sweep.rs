@@ -6,7 +6,7 @@ use crate::progress::Progress;
 use crate::{exit, load, CmdResult, Failure};
 use anyhow::{anyhow, Context};
 use serde::Serialize;
-use shared::record::NullSink;
+use world::record::NullSink;
 use std::fmt::Write as _;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
@@ -136,7 +136,7 @@ pub fn sweep(a: &SweepArgs) -> CmdResult {
                 let Some((seed, s)) = scenarios.get(k) else {
                     break;
                 };
-                let sum = shared::sim::simulate(s, &mut NullSink).summary(s, "sim");
+                let sum = world::sim::simulate(s, &mut NullSink).summary(s, "sim");
                 let d = Draw {
                     seed: *seed,
                     min_distance: sum.min_distance,

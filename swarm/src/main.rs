@@ -12,7 +12,6 @@ mod cmd_run;
 mod cmd_sim;
 mod cmd_soak;
 mod cmd_sweep;
-mod launch;
 mod load;
 mod progress;
 mod soak_check;

@@ -4,7 +4,7 @@
 //! state, and works out from the events when each injected fault was recovered.
 
 use crate::chaos::FaultKind;
-use shared::events::Event;
+use contract::events::Event;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
@@ -315,7 +315,7 @@ mod tests {
     #[test]
     fn a_torn_last_line_is_dropped_and_an_inner_one_is_reported() {
         let d = tempfile_dir();
-        let header = shared::record::METRICS_HEADER;
+        let header = contract::run_folder::METRICS_HEADER;
         std::fs::write(
             d.join("metrics.csv"),
             format!("{header}\n0,0,8,5,1,0,0,1\n1,0.01,8,5,1,0,0,1\n2,0.02,8"),

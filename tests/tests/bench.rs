@@ -3,7 +3,7 @@
 //! option; a baseline comparison prints the change. No timing is asserted.
 
 use base64::Engine;
-use swarm_tests::{arg, assert_clean, json, run_id, swarm, tmp, WATCHDOG};
+use tests::{arg, assert_clean, json, run_id, swarm, tmp, WATCHDOG};
 
 fn num(v: &serde_json::Value, k: &str) -> f64 {
     v[k].as_f64()

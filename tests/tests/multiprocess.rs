@@ -4,7 +4,7 @@
 use nix::sys::signal::Signal;
 use std::path::Path;
 use std::time::Duration;
-use swarm_tests::{
+use tests::{
     arg, assert_clean, cmd, json, read, run_id, shm_files, swarm, tmp, wait_until, Proc, WATCHDOG,
 };
 
@@ -284,7 +284,7 @@ fn processes_are_distinct_and_alive_during_the_run() {
     assert_eq!(seen.len(), 8, "pids are not distinct: {list:?}");
     for (label, pid) in &list {
         assert!(
-            swarm_tests::alive(*pid),
+            tests::alive(*pid),
             "{label} (pid {pid}) not alive during the run"
         );
         let exe = std::fs::read_link(format!("/proc/{pid}/exe")).unwrap();
@@ -322,7 +322,7 @@ fn interrupted_by(sig: Signal) {
     o.expect_code(130);
     for (label, pid) in &children {
         assert!(
-            !swarm_tests::alive(*pid),
+            !tests::alive(*pid),
             "{label} (pid {pid}) outlived the launcher"
         );
     }
@@ -373,7 +373,7 @@ fn child_killed(victim: &str, want_in_message: &str) {
     );
     for (label, pid) in &list {
         assert!(
-            !swarm_tests::alive(*pid),
+            !tests::alive(*pid),
             "{label} (pid {pid}) outlived the run"
         );
     }
@@ -445,7 +445,7 @@ fn crash_a_run(dir: &Path) -> String {
     let _ = nix::sys::signal::killpg(nix::unistd::Pid::from_raw(p.pid()), Signal::SIGKILL);
     let _ = p.wait(Duration::from_secs(30));
     assert!(wait_until(Duration::from_secs(10), || {
-        swarm_tests::processes_mentioning(&id).is_empty()
+        tests::processes_mentioning(&id).is_empty()
     }));
     assert!(
         !shm_files(&id).is_empty(),

@@ -6,7 +6,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use swarm_tests::{arg, assert_clean, read, run_id, swarm, tmp, WATCHDOG};
+use tests::{arg, assert_clean, read, run_id, swarm, tmp, WATCHDOG};
 
 const FIGURES: [&str; 6] = [
     "trajectories.png",
@@ -235,7 +235,7 @@ fn spatial_sim_gets_projections_and_logs_its_contacts() {
         heights.iter().any(|z| z.abs() > 1.0),
         "a 3-D run moves along z"
     );
-    let summary = swarm_tests::json(&out.join("summary.json"));
+    let summary = tests::json(&out.join("summary.json"));
     let contacts = summary["collisions"].as_u64().unwrap();
     assert!(contacts > 0, "this start has contacts");
     let logged = log.messages["/events"]
@@ -570,7 +570,7 @@ fn report_falls_back_to_the_files_when_the_summary_holds_a_null() {
     .ok();
     // summary.json writes a non-finite figure as null.
     let path = out.join("summary.json");
-    let mut summary = swarm_tests::json(&path);
+    let mut summary = tests::json(&path);
     summary["energy_initial"] = serde_json::Value::Null;
     std::fs::write(&path, summary.to_string()).unwrap();
     let o = swarm(&["report", &arg(&out)], WATCHDOG);

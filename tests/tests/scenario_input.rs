@@ -1,7 +1,7 @@
 //! Scenario files through the real `swarm` binary: every kind of bad input exits 2
 //! with a message naming the key (and the line), and good input is repeatable.
 
-use swarm_tests::{arg, read, swarm, tmp, WATCHDOG};
+use tests::{arg, read, swarm, tmp, WATCHDOG};
 
 /// The resolved paper-triangle as `swarm check --resolved` prints it.
 fn base() -> String {

@@ -8,7 +8,7 @@ use serde_json::Value;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 use std::time::Duration;
-use swarm_tests::{arg, assert_clean, cmd, json, read, run_id, swarm, tmp, wait_until, Proc};
+use tests::{arg, assert_clean, cmd, json, read, run_id, swarm, tmp, wait_until, Proc};
 
 /// A soak may take its duration plus start, stop and check time; generous for a loaded box.
 const SOAK_WATCHDOG: Duration = Duration::from_secs(300);
@@ -276,7 +276,7 @@ fn the_log_stays_readable_after_sigkill_of_the_launcher() {
     let o = p.wait(Duration::from_secs(30));
     assert_eq!(o.status.code(), None, "the launcher was killed");
     let gone = wait_until(Duration::from_secs(30), || {
-        procs.iter().all(|&pid| !swarm_tests::alive(pid))
+        procs.iter().all(|&pid| !tests::alive(pid))
     });
     assert!(gone, "children of a killed launcher remain");
     // The world stopped on its own (SIGTERM from the parent-death signal) and wrote its files.
@@ -290,7 +290,7 @@ fn the_log_stays_readable_after_sigkill_of_the_launcher() {
     assert!(out.join("chaos-plan.json").exists());
     // Every child dropped its own iceoryx2 resources; only the run's machine-wide
     // management file waits for `swarm clean` (the launcher would have removed it).
-    let left = swarm_tests::shm_files(&id);
+    let left = tests::shm_files(&id);
     assert!(
         left.iter().all(|f| f.ends_with(".global_mgmt")),
         "a killed launcher's children left {left:?}"

@@ -14,7 +14,7 @@ use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
 use hdrhistogram::serialization::V2Serializer;
 use hdrhistogram::Histogram;
 use serde_json::{json, Value};
-use shared::wire::Command;
+use contract::wire::Command;
 use std::path::Path;
 use std::time::Duration;
 

@@ -2,6 +2,8 @@
 //! its iceoryx2 ports, and the world loop that owns the state.
 
 pub mod bench;
-pub mod output;
+pub mod monitor;
 pub mod ports;
+pub mod record;
 pub mod runtime;
+pub mod sim;

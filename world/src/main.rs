@@ -5,7 +5,7 @@ use clap::Parser;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
-use transport::cli::CommonArgs;
+use launch::child::CommonArgs;
 use world::bench::BenchObserver;
 use world::runtime::{self, NoObserver, WorldSettings};
 

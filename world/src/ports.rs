@@ -7,8 +7,8 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::{Node, PortFactory};
-use shared::names::ServiceNames;
-use shared::wire::{Clock, Command, NeighbourSample, PerceptionHeader, Reference};
+use contract::names::ServiceNames;
+use contract::wire::{Clock, Command, NeighbourSample, PerceptionHeader, Reference};
 use std::time::{Duration, Instant};
 use transport::services::{
     self, Access, ClockService, CommandService, EventService, PerceptionService, ReferenceService,

@@ -6,13 +6,14 @@
 use crate::ports::WorldPorts;
 use anyhow::{anyhow, Context, Result};
 use shared::control::{step, RefState};
-use shared::events::Event;
-use shared::monitor::Summary;
-use shared::names::ServiceNames;
+use contract::events::Event;
+use contract::summary::Summary;
+use contract::names::ServiceNames;
 use shared::neighbours::Perception;
-use shared::record::{RunSink, TickRecord};
+use contract::run_folder::TickRecord;
+use crate::record::RunSink;
 use shared::scenario::Scenario;
-use shared::wire::{Clock, Command, NeighbourSample, PerceptionHeader, Reference};
+use contract::wire::{Clock, Command, NeighbourSample, PerceptionHeader, Reference};
 use shared::Vec3;
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -21,7 +22,7 @@ use std::time::{Duration, Instant};
 use transport::time::mono_ns;
 use transport::wait::{Wait, Waited, Waiter};
 
-use crate::output::RunWriter;
+use crate::record::RunWriter;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Mode {
@@ -132,7 +133,7 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
     let mut last_ref: Option<Reference> = None;
     let mut perception = Perception::default();
     let mut monitor =
-        shared::monitor::Monitor::new(sc.params, sc.offsets.clone(), sc.record_every, sc.ticks);
+        crate::monitor::Monitor::new(sc.params, sc.offsets.clone(), sc.record_every, sc.ticks);
     let dt_ns = (sc.dt * 1e9).round() as u64;
     let start_wall = Instant::now();
     let start_ns = mono_ns() + 2_000_000;

@@ -3,7 +3,6 @@
 //! placement, signal handling, logging, and the cleanup of crashed runs.
 
 pub mod clean;
-pub mod cli;
 pub mod floor;
 pub mod logging;
 pub mod node;

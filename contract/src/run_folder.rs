@@ -1,9 +1,9 @@
 //! Formatting of the run folder's rows (no file access: callers write the text).
 //! Floats use Rust's shortest round-trip form, so they parse back to the same f64.
 
-use crate::control::RefState;
-use crate::metrics::TickMetrics;
-use crate::Vec3;
+use shared::control::RefState;
+use shared::metrics::TickMetrics;
+use shared::Vec3;
 use std::fmt::Write;
 
 pub const TRAJECTORY_HEADER: &str = "tick,t,agent,x,y,z,vx,vy,vz,ux,uy,uz";
@@ -64,20 +64,3 @@ pub fn metrics_row(buf: &mut String, r: &TickRecord<'_>) {
     );
 }
 
-/// Where a run's records go (files, memory, nowhere).
-pub trait RunSink {
-    fn record(&mut self, rec: &TickRecord<'_>);
-    fn event(&mut self, e: &crate::events::Event);
-    /// Called after every tick; return false to stop the run early.
-    fn tick_done(&mut self, _tick: u64) -> bool {
-        true
-    }
-}
-
-/// A sink that keeps nothing (sweeps).
-pub struct NullSink;
-
-impl RunSink for NullSink {
-    fn record(&mut self, _: &TickRecord<'_>) {}
-    fn event(&mut self, _: &crate::events::Event) {}
-}

@@ -1,12 +1,13 @@
 //! The in-process reference simulator: every multi-process run must agree with it
 //! bit for bit. The same functions, in the same order, as world, navigator and agents.
 
-use crate::control::{control, step};
 use crate::monitor::Monitor;
-use crate::neighbours::Perception;
-use crate::record::{RunSink, TickRecord};
-use crate::scenario::Scenario;
-use crate::Vec3;
+use crate::record::RunSink;
+use contract::run_folder::TickRecord;
+use shared::control::{control, step};
+use shared::neighbours::Perception;
+use shared::scenario::Scenario;
+use shared::Vec3;
 
 /// Run the scenario; records go to `sink`. Returns the monitor holding the figures.
 pub fn simulate(s: &Scenario, sink: &mut dyn RunSink) -> Monitor {
@@ -61,9 +62,9 @@ pub fn simulate(s: &Scenario, sink: &mut dyn RunSink) -> Monitor {
 mod tests {
     use super::*;
     use crate::record::NullSink;
-    use crate::scenario::{builtin, Scenario};
+    use shared::scenario::{builtin, Scenario};
 
-    fn run(name: &str, overrides: &[&str]) -> crate::monitor::Summary {
+    fn run(name: &str, overrides: &[&str]) -> contract::summary::Summary {
         let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
         let s = Scenario::parse(builtin(name).unwrap(), &o).unwrap();
         simulate(&s, &mut NullSink).summary(&s, "sim")

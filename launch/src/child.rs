@@ -1,5 +1,5 @@
-//! Command-line options every process of a run takes, and their start-up
-//! (signals, logging, CPU placement, the scenario).
+//! The command line every child process of a run takes (world, navigator, agents),
+//! and their start-up (signals, logging, CPU placement, the scenario).
 
 use anyhow::{anyhow, Context, Result};
 use clap::Args;
@@ -7,7 +7,7 @@ use shared::scenario::Scenario;
 use std::path::PathBuf;
 use std::time::Duration;
 
-use crate::wait::Wait;
+use transport::wait::Wait;
 
 #[derive(Args, Debug, Clone)]
 pub struct CommonArgs {
@@ -45,9 +45,9 @@ pub struct Common {
 impl CommonArgs {
     /// Install signal handlers, logging and placement; load the scenario.
     pub fn start(&self, default_log: Option<PathBuf>) -> Result<Common> {
-        crate::signals::install();
-        crate::node::quiet_iceoryx();
-        crate::node::check_run_id(&self.run_id)?;
+        transport::signals::install();
+        transport::node::quiet_iceoryx();
+        transport::node::check_run_id(&self.run_id)?;
         let text = std::fs::read_to_string(&self.scenario)
             .with_context(|| format!("reading scenario {}", self.scenario.display()))?;
         let scenario = Scenario::parse(&text, &[])
@@ -58,9 +58,9 @@ impl CommonArgs {
             "--start-timeout must be > 0"
         );
         let log = self.log_file.clone().or(default_log);
-        crate::logging::init(log.as_deref(), self.log_level.as_deref())?;
+        transport::logging::init(log.as_deref(), self.log_level.as_deref())?;
         if let Some(c) = &self.cpus {
-            crate::time::pin(&crate::time::parse_cpus(c)?)?;
+            transport::time::pin(&transport::time::parse_cpus(c)?)?;
         }
         Ok(Common {
             scenario,

@@ -1,11 +1,11 @@
-//! The run folder on disk: `scenario.toml`, `trajectory.csv`, `reference.csv`,
+//! The run folder on disk, and the sink every tick's records go to: `scenario.toml`, `trajectory.csv`, `reference.csv`,
 //! `metrics.csv`, `events.jsonl`, `summary.json`. Whole lines only, flushed at least
 //! once a second, so a reader after any crash sees at most one torn last line.
 
 use anyhow::{Context, Result};
-use shared::events::Event;
-use shared::monitor::Summary;
-use shared::record::{self, RunSink, TickRecord};
+use contract::events::Event;
+use contract::summary::Summary;
+use contract::run_folder::{self as record, TickRecord};
 use shared::scenario::Scenario;
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -14,6 +14,24 @@ use std::time::{Duration, Instant};
 
 /// How often buffered records reach the files.
 pub const FLUSH_EVERY: Duration = Duration::from_millis(500);
+
+/// Where a run's records go (files, memory, nowhere).
+pub trait RunSink {
+    fn record(&mut self, rec: &TickRecord<'_>);
+    fn event(&mut self, e: &Event);
+    /// Called after every tick; return false to stop the run early.
+    fn tick_done(&mut self, _tick: u64) -> bool {
+        true
+    }
+}
+
+/// A sink that keeps nothing (sweeps).
+pub struct NullSink;
+
+impl RunSink for NullSink {
+    fn record(&mut self, _: &TickRecord<'_>) {}
+    fn event(&mut self, _: &Event) {}
+}
 
 /// Writes one run folder.
 pub struct RunWriter {

@@ -1,10 +1,12 @@
 //! Starting, supervising and stopping the processes of one multi-process run:
 //! world, navigator and one agent per process. Shared by `run`, `bench` and `soak`.
 
+pub mod child;
+
 use anyhow::{anyhow, bail, Context, Result};
 use nix::sys::signal::{kill, Signal};
 use nix::unistd::Pid;
-use shared::monitor::{ProcessInfo, Summary};
+use contract::summary::{ProcessInfo, Summary};
 use std::io::{BufRead, BufReader};
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::{Path, PathBuf};
@@ -416,13 +418,7 @@ pub fn read_summary(dir: &Path, scenario: &shared::scenario::Scenario, mode: &st
                 .count() as u64
         })
         .unwrap_or(0);
-    let mon = shared::monitor::Monitor::new(
-        scenario.params,
-        scenario.offsets.clone(),
-        scenario.record_every,
-        scenario.ticks,
-    );
-    let mut s = mon.summary(scenario, mode);
+    let mut s = Summary::new(scenario, mode);
     s.ticks_completed = ticks;
     s.min_distance = f64::NAN;
     s

@@ -2,13 +2,13 @@
 //! connectivity, the running minimum distance, metrics on recorded ticks, and the
 //! summary at the end.
 
-use crate::control::RefState;
-use crate::events::Event;
-use crate::metrics::{self, TickMetrics};
-use crate::neighbours::Perception;
-use crate::potential::ControlParams;
-use crate::Vec3;
-use serde::{Deserialize, Serialize};
+use contract::events::Event;
+use contract::summary::Summary;
+use shared::control::RefState;
+use shared::metrics::{self, TickMetrics};
+use shared::neighbours::Perception;
+use shared::potential::ControlParams;
+use shared::Vec3;
 use std::collections::BTreeSet;
 
 /// Watches a run tick by tick.
@@ -175,148 +175,26 @@ impl Monitor {
     }
 
     /// The summary of the run so far. The caller fills in what needs a clock or processes.
-    pub fn summary(&self, scenario: &crate::scenario::Scenario, mode: &str) -> Summary {
-        let (final_tick, m) = self.last.unwrap_or((
-            0,
-            TickMetrics {
-                min_distance: f64::NAN,
-                laplacian_rank: 0,
-                lambda2: f64::NAN,
-                max_velocity_error: f64::NAN,
-                max_formation_error: f64::NAN,
-                energy: f64::NAN,
-            },
-        ));
-        Summary {
-            scenario: scenario.name.clone(),
-            mode: mode.to_string(),
-            agents: scenario.n(),
-            dimensions: scenario.dimensions,
-            dt: scenario.dt,
-            ticks: scenario.ticks,
-            ticks_completed: self.ticks_observed,
-            final_tick,
-            duration: scenario.duration,
-            contact_distance: self.params.c(),
-            min_distance: self.min.map_or(f64::INFINITY, |m| m.0),
-            min_distance_time: self.min.map_or(0.0, |m| m.2),
-            min_distance_pair: self.min.map_or([0, 0], |m| [m.3, m.4]),
-            collisions: self.collisions,
-            final_distances: self.last_pairs_all.clone(),
-            final_laplacian_rank: m.laplacian_rank,
-            final_lambda2: m.lambda2,
-            final_velocity_error: m.max_velocity_error,
-            final_formation_error: m.max_formation_error,
-            energy_initial: self.energy_initial.unwrap_or(f64::NAN),
-            energy_final: m.energy,
-            wall_seconds: 0.0,
-            processes: None,
-            deadline_misses: None,
-            deadline_misses_per_agent: None,
-            rejected_commands: None,
-            interrupted: None,
-            interrupt_reason: None,
+    pub fn summary(&self, scenario: &shared::scenario::Scenario, mode: &str) -> Summary {
+        let mut s = Summary::new(scenario, mode);
+        s.ticks_completed = self.ticks_observed;
+        if let Some((tick, m)) = self.last {
+            s.final_tick = tick;
+            s.final_laplacian_rank = m.laplacian_rank;
+            s.final_lambda2 = m.lambda2;
+            s.final_velocity_error = m.max_velocity_error;
+            s.final_formation_error = m.max_formation_error;
+            s.energy_final = m.energy;
         }
-    }
-}
-
-/// One process that took part in a multi-process run.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ProcessInfo {
-    pub role: String,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub id: Option<u32>,
-    pub pid: u32,
-}
-
-/// `summary.json`. Non-finite numbers are written as `null`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Summary {
-    pub scenario: String,
-    /// `sim`, `lockstep` or `realtime`.
-    pub mode: String,
-    pub agents: usize,
-    pub dimensions: usize,
-    pub dt: f64,
-    pub ticks: u64,
-    /// How many ticks (0..) were observed: `ticks + 1` for a complete run.
-    pub ticks_completed: u64,
-    /// The tick of the `final_*` figures.
-    pub final_tick: u64,
-    pub duration: f64,
-    pub contact_distance: f64,
-    pub min_distance: f64,
-    pub min_distance_time: f64,
-    pub min_distance_pair: [usize; 2],
-    pub collisions: u64,
-    /// All pairs i < j in order, at the final tick.
-    pub final_distances: Vec<f64>,
-    pub final_laplacian_rank: usize,
-    pub final_lambda2: f64,
-    pub final_velocity_error: f64,
-    pub final_formation_error: f64,
-    pub energy_initial: f64,
-    pub energy_final: f64,
-    pub wall_seconds: f64,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub processes: Option<Vec<ProcessInfo>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub deadline_misses: Option<u64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub deadline_misses_per_agent: Option<Vec<u64>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub rejected_commands: Option<u64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub interrupted: Option<bool>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub interrupt_reason: Option<String>,
-}
-
-impl Summary {
-    /// A few lines for a person.
-    pub fn human(&self) -> String {
-        let ok = |b: bool| if b { "ok" } else { "VIOLATED" };
-        let mut s = String::new();
-        s += &format!(
-            "{} [{}]: {} agents, {}-D, {} ticks of dt = {} s ({} s)\n",
-            self.scenario,
-            self.mode,
-            self.agents,
-            self.dimensions,
-            self.ticks_completed.saturating_sub(1),
-            self.dt,
-            self.final_tick as f64 * self.dt
-        );
-        s += &format!(
-            "  min distance   {:.4} m at t = {:.2} s (agents {} and {}); contact at 2 r_in = {}: {}\n",
-            self.min_distance, self.min_distance_time, self.min_distance_pair[0], self.min_distance_pair[1], self.contact_distance,
-            ok(self.min_distance > self.contact_distance)
-        );
-        s += &format!("  contacts       {}\n", self.collisions);
-        s += &format!(
-            "  final rank     {} of {} (lambda2 = {:.4})\n",
-            self.final_laplacian_rank,
-            self.agents.saturating_sub(1),
-            self.final_lambda2
-        );
-        s += &format!(
-            "  velocity error {:.3e} m/s   formation error {:.3e} m\n",
-            self.final_velocity_error, self.final_formation_error
-        );
-        s += &format!(
-            "  energy         {:.4} -> {:.4e}\n",
-            self.energy_initial, self.energy_final
-        );
-        if let Some(m) = self.deadline_misses {
-            s += &format!("  deadline misses {m}\n");
+        if let Some((d, _, t, i, j)) = self.min {
+            s.min_distance = d;
+            s.min_distance_time = t;
+            s.min_distance_pair = [i, j];
         }
-        if self.interrupted == Some(true) {
-            s += &format!(
-                "  INTERRUPTED: {}\n",
-                self.interrupt_reason.as_deref().unwrap_or("stopped early")
-            );
-        }
-        s += &format!("  wall time      {:.2} s", self.wall_seconds);
+        s.collisions = self.collisions;
+        s.final_distances = self.last_pairs_all.clone();
+        s.energy_initial = self.energy_initial.unwrap_or(f64::NAN);
         s
     }
 }
+

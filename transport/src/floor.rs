@@ -9,7 +9,7 @@ use crate::Ipc;
 use anyhow::{anyhow, bail, Result};
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
-use shared::names::ServiceNames;
+use contract::names::ServiceNames;
 use std::time::{Duration, Instant};
 
 /// The value `ping` sends to tell `pong` to end.

@@ -5,8 +5,8 @@ use crate::Ipc;
 use anyhow::{anyhow, Result};
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
-use shared::names::ServiceNames;
-use shared::wire::{Clock, Command, NeighbourSample, PerceptionHeader, Reference};
+use contract::names::ServiceNames;
+use contract::wire::{Clock, Command, NeighbourSample, PerceptionHeader, Reference};
 use std::time::{Duration, Instant};
 
 pub type PerceptionService =
