@@ -4,6 +4,7 @@
 
 pub mod events;
 pub mod names;
+pub mod progress;
 pub mod run_folder;
 pub mod summary;
 pub mod wire;
