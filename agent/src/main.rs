@@ -1,20 +1,19 @@
-//! `swarm-agent`: one agent process. Waits for its perception and the reference of
-//! the same tick, computes `u_i` with the shared control law, publishes the command.
+//! `swarm-agent`: one agent process. Waits for its perception (which carries the tick's
+//! reference), computes `u_i` with the shared control law, publishes the command.
 
 mod faults;
 
 use anyhow::{anyhow, Result};
 use clap::Parser;
-use iceoryx2::prelude::PortFactory;
-use shared::control::{control, Neighbour, RefState};
 use contract::names::ServiceNames;
-use contract::wire::{Command, Reference};
+use contract::wire::Command;
+use iceoryx2::prelude::PortFactory;
+use launch::child::CommonArgs;
+use shared::control::{control, Neighbour, RefState};
 use shared::Vec3;
-use std::collections::BTreeMap;
 use std::process::ExitCode;
 use std::time::Duration;
-use launch::child::CommonArgs;
-use transport::services::{self, Access, Sizing, REFERENCE_LEAD};
+use transport::services::{self, Access, Sizing};
 use transport::time::mono_ns;
 use transport::wait::{Waited, Waiter};
 
@@ -73,9 +72,6 @@ fn run(a: &Args) -> Result<i32> {
     let world_wake_service = services::retry("opening world wake event", t, || {
         services::event(&node, &names.world_wake(), sz, true, Access::Open)
     })?;
-    let reference = services::retry("opening reference", t, || {
-        services::reference(&node, &names, sz, Access::Open)
-    })?;
     let clock_service = services::retry("opening clock", t, || {
         services::clock(&node, &names, sz, Access::Open)
     })?;
@@ -97,11 +93,6 @@ fn run(a: &Args) -> Result<i32> {
         .notifier_builder()
         .create()
         .map_err(|x| e("world wake notifier")(&x))?;
-    let reference_sub = reference
-        .subscriber_builder()
-        .history_request(REFERENCE_LEAD as usize + 4)
-        .create()
-        .map_err(|x| e("reference subscriber")(&x))?;
     let clock_sub = clock_service
         .subscriber_builder()
         .create()
@@ -111,7 +102,6 @@ fn run(a: &Args) -> Result<i32> {
     tracing::info!(agent = id, wait = %c.wait, "connected");
 
     let mut nbrs: Vec<Neighbour> = Vec::with_capacity(n);
-    let mut refs: BTreeMap<u64, Reference> = BTreeMap::new();
     let mut last_tick: Option<u64> = None;
     let mut stats = Stats {
         commands: 0,
@@ -119,7 +109,7 @@ fn run(a: &Args) -> Result<i32> {
     };
     let mut stop = false;
     loop {
-        // Wait for the newest perception (or the world's stop).
+        // Wait for the newest perception (it carries the tick's reference) or the stop.
         let got = waiter.wait(Some(mono_ns() + 1_000_000_000), || {
             while let Some(c) = clock_sub.receive().map_err(|x| anyhow!("clock: {x:?}"))? {
                 if c.payload().stop != 0 {
@@ -160,69 +150,7 @@ fn run(a: &Args) -> Result<i32> {
         if stop {
             break;
         }
-        // The reference of the same tick (the navigator runs ahead; rarely a wait). If a
-        // newer perception arrives first (the navigator was restarted and resumes at the
-        // world's current tick), this tick is lost anyway: move on to the newer one.
-        let mut pause = Duration::from_micros(20);
-        let r = loop {
-            while let Some(s) = reference_sub
-                .receive()
-                .map_err(|x| anyhow!("reference: {x:?}"))?
-            {
-                let r = *s.payload();
-                if r.tick >= h.tick {
-                    refs.insert(r.tick, r);
-                }
-            }
-            if let Some(r) = refs.remove(&h.tick) {
-                break Some(r);
-            }
-            // The navigator publishes in tick order: with a later reference here, this
-            // tick's was lost (buffer overflow of a late agent); skip to a newer perception.
-            if refs.keys().any(|&k| k > h.tick) {
-                break None;
-            }
-            while let Some(c) = clock_sub.receive().map_err(|x| anyhow!("clock: {x:?}"))? {
-                if c.payload().stop != 0 {
-                    stop = true;
-                }
-            }
-            if stop {
-                break None;
-            }
-            if transport::signals::stop_requested() {
-                return Ok(130);
-            }
-            if perception_sub
-                .has_samples()
-                .map_err(|x| anyhow!("perception: {x:?}"))?
-            {
-                tracing::warn!(
-                    agent = id,
-                    tick = h.tick,
-                    "no reference for this tick; skipping to the newer perception"
-                );
-                break None;
-            }
-            std::thread::sleep(pause);
-            // Back off: hundreds of processes polling every 20 us for a late reference
-            // starve the navigator that would publish it.
-            pause = (pause * 2).min(Duration::from_millis(1));
-        };
-        refs.retain(|&k, _| k > h.tick);
-        let Some(r) = r else {
-            if stop {
-                break;
-            }
-            stats.rejected += 1;
-            tracing::warn!(
-                agent = id,
-                tick = h.tick,
-                "reference of this tick lost; tick skipped"
-            );
-            last_tick = Some(h.tick);
-            continue;
-        };
+        let r = h.reference;
         let rs = RefState {
             x: Vec3::from(r.x),
             v: Vec3::from(r.v),

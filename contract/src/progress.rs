@@ -51,7 +51,10 @@ mod tests {
         };
         assert_eq!(Progress::from_line(&p.to_line()), Some(p));
         assert_eq!(Progress::from_line("progress tick=7"), None);
-        let none = Progress { min_distance: None, ..p };
+        let none = Progress {
+            min_distance: None,
+            ..p
+        };
         assert!(none.to_line().contains("\"min_distance\":null"));
     }
 }

@@ -1,15 +1,74 @@
-//! Formatting of the run folder's rows (no file access: callers write the text).
-//! Floats use Rust's shortest round-trip form, so they parse back to the same f64.
+//! The run folder's files: their names, the CSV columns, and the formatting of rows
+//! (no file access here: the world's writer writes the text; viz and the soak check
+//! read it back by these names). Floats use Rust's shortest round-trip form, so they
+//! parse back to the same f64.
 
 use shared::control::RefState;
 use shared::metrics::TickMetrics;
 use shared::Vec3;
 use std::fmt::Write;
 
-pub const TRAJECTORY_HEADER: &str = "tick,t,agent,x,y,z,vx,vy,vz,ux,uy,uz";
-pub const REFERENCE_HEADER: &str = "tick,t,x,y,z,vx,vy,vz,fx,fy,fz";
-pub const METRICS_HEADER: &str =
-    "tick,t,min_distance,laplacian_rank,lambda2,max_velocity_error,max_formation_error,energy";
+use std::path::{Path, PathBuf};
+
+/// The resolved scenario: `swarm sim DIR/scenario.toml` repeats the run exactly.
+pub const SCENARIO_FILE: &str = "scenario.toml";
+/// One JSON object a line: [`crate::events::Event`].
+pub const EVENTS_FILE: &str = "events.jsonl";
+/// [`crate::summary::Summary`], written atomically at the end.
+pub const SUMMARY_FILE: &str = "summary.json";
+/// Multi-process runs: every process that took part ([`crate::summary::ProcessInfo`]).
+pub const PROCESSES_FILE: &str = "processes.json";
+/// Multi-process runs: one log per process (`world.log`, `navigator.log`, `agent-<i>.log`).
+pub const LOGS_DIR: &str = "logs";
+
+/// A CSV file of the run folder: its name and its header line, the column names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Csv {
+    pub name: &'static str,
+    pub header: &'static str,
+}
+
+impl Csv {
+    /// The column names, in order.
+    pub fn columns(&self) -> impl Iterator<Item = &'static str> {
+        self.header.split(',')
+    }
+
+    /// The index of column `name`.
+    pub fn column(&self, name: &str) -> Option<usize> {
+        self.columns().position(|c| c == name)
+    }
+
+    /// The number of columns.
+    pub fn width(&self) -> usize {
+        self.columns().count()
+    }
+
+    /// The file in run folder `dir`.
+    pub fn path(&self, dir: &Path) -> PathBuf {
+        dir.join(self.name)
+    }
+}
+
+/// The state at each recorded tick and the command computed from it, one row per agent.
+pub const TRAJECTORY: Csv = Csv {
+    name: "trajectory.csv",
+    header: "tick,t,agent,x,y,z,vx,vy,vz,ux,uy,uz",
+};
+/// The navigator's `x_r, v_r, f_r` at each recorded tick.
+pub const REFERENCE: Csv = Csv {
+    name: "reference.csv",
+    header: "tick,t,x,y,z,vx,vy,vz,fx,fy,fz",
+};
+/// The figures of each recorded tick ([`TickMetrics`]).
+pub const METRICS: Csv = Csv {
+    name: "metrics.csv",
+    header:
+        "tick,t,min_distance,laplacian_rank,lambda2,max_velocity_error,max_formation_error,energy",
+};
+pub const TRAJECTORY_HEADER: &str = TRAJECTORY.header;
+pub const REFERENCE_HEADER: &str = REFERENCE.header;
+pub const METRICS_HEADER: &str = METRICS.header;
 
 /// One recorded tick: the state at the tick and the commands computed from it.
 #[derive(Debug, Clone, Copy)]
@@ -64,3 +123,67 @@ pub fn metrics_row(buf: &mut String, r: &TickRecord<'_>) {
     );
 }
 
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_row_has_as_many_fields_as_its_header() {
+        let x = [Vec3::new(1.0, 2.0, 0.0), Vec3::new(0.5, -1.0, 0.0)];
+        let v = [Vec3::new(0.1, 0.2, 0.0), Vec3::zeros()];
+        let u = [Vec3::zeros(), Vec3::new(1e-300, f64::MAX, 0.0)];
+        let reference = RefState {
+            x: Vec3::zeros(),
+            v: Vec3::new(1.0, 0.0, 0.0),
+            f: Vec3::zeros(),
+        };
+        let metrics = TickMetrics {
+            min_distance: 1.25,
+            laplacian_rank: 1,
+            lambda2: 0.5,
+            max_velocity_error: 0.0,
+            max_formation_error: 2.0,
+            energy: 3.0,
+        };
+        let r = TickRecord {
+            tick: 3,
+            t: 0.03,
+            x: &x,
+            v: &v,
+            u: &u,
+            reference: &reference,
+            metrics: &metrics,
+        };
+        let mut buf = String::new();
+        for (csv, rows, write) in [
+            (
+                TRAJECTORY,
+                2,
+                trajectory_rows as fn(&mut String, &TickRecord<'_>),
+            ),
+            (REFERENCE, 1, reference_row),
+            (METRICS, 1, metrics_row),
+        ] {
+            buf.clear();
+            write(&mut buf, &r);
+            assert_eq!(buf.lines().count(), rows, "{}", csv.name);
+            for line in buf.lines() {
+                assert_eq!(line.split(',').count(), csv.width(), "{}: {line}", csv.name);
+            }
+        }
+        assert_eq!(TRAJECTORY.column("ux"), Some(9));
+        assert_eq!(METRICS.column("energy"), Some(7));
+        // Shortest round-trip form: the numbers parse back to the same f64.
+        buf.clear();
+        trajectory_rows(&mut buf, &r);
+        let last: Vec<f64> = buf
+            .lines()
+            .nth(1)
+            .unwrap()
+            .split(',')
+            .map(|f| f.parse().unwrap())
+            .collect();
+        assert_eq!(last[10], f64::MAX);
+        assert_eq!(last[9], 1e-300);
+    }
+}

@@ -4,9 +4,9 @@
 pub mod child;
 
 use anyhow::{anyhow, bail, Context, Result};
+use contract::summary::{ProcessInfo, Summary};
 use nix::sys::signal::{kill, Signal};
 use nix::unistd::Pid;
-use contract::summary::{ProcessInfo, Summary};
 use std::io::{BufRead, BufReader};
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::{Path, PathBuf};

@@ -1,13 +1,14 @@
 //! `swarm-navigator`: the virtual navigator (eq. 2). Follows the world's clock and
-//! publishes the reference a few ticks ahead of it.
+//! publishes the reference a few ticks ahead of it; the world forwards each tick's
+//! reference to the agents in their perceptions.
 
 use anyhow::{anyhow, Result};
 use clap::Parser;
-use iceoryx2::prelude::PortFactory;
 use contract::names::ServiceNames;
 use contract::wire::Reference;
-use std::process::ExitCode;
+use iceoryx2::prelude::PortFactory;
 use launch::child::CommonArgs;
+use std::process::ExitCode;
 use transport::services::{self, Access, Sizing, REFERENCE_LEAD};
 use transport::time::mono_ns;
 use transport::wait::{Waited, Waiter};
@@ -39,6 +40,9 @@ fn run(a: &Args) -> Result<i32> {
     let wake = services::retry("opening navigator wake", t, || {
         services::event(&node, &names.navigator_wake(), sz, false, Access::Open)
     })?;
+    let world_wake = services::retry("opening world wake event", t, || {
+        services::event(&node, &names.world_wake(), sz, true, Access::Open)
+    })?;
     let publisher = reference
         .publisher_builder()
         .create()
@@ -52,7 +56,12 @@ fn run(a: &Args) -> Result<i32> {
         .listener_builder()
         .create()
         .map_err(|e| anyhow!("navigator wake listener: {e:?}"))?;
+    let world_wake = world_wake
+        .notifier_builder()
+        .create()
+        .map_err(|e| anyhow!("world wake notifier: {e:?}"))?;
     let waiter = Waiter::new(c.wait, listener);
+    let notify = c.wait.needs_notify();
     tracing::info!(trajectory = ?sc.trajectory, "connected");
     let mut next: Option<u64> = None;
     loop {
@@ -90,6 +99,10 @@ fn run(a: &Args) -> Result<i32> {
                     f: r.f.into(),
                 })
                 .map_err(|e| anyhow!("sending reference: {e:?}"))?;
+        }
+        if notify && from <= to {
+            // The world waits for a reference only when the navigator fell behind.
+            let _ = world_wake.notify();
         }
         next = Some(to + 1);
     }

@@ -5,7 +5,7 @@
 use divan::{black_box, Bencher};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use shared::control::{control, step, Neighbour, RefState};
+use shared::control::{control, Neighbour, RefState};
 use shared::neighbours::Perception;
 use shared::scenario::{builtin, Scenario};
 use shared::Vec3;

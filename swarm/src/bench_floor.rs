@@ -3,15 +3,15 @@
 //! IPC floor (a raw iceoryx2 round trip between this process and a `swarm ipc-pong`
 //! child, with the same wait strategy and placement as the swarm).
 
-use launch::Placement;
 use anyhow::{anyhow, Context, Result};
 use hdrhistogram::Histogram;
+use launch::Placement;
 use serde_json::{json, Value};
-use world::record::NullSink;
 use shared::scenario::Scenario;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 use transport::wait::Wait;
+use world::record::NullSink;
 
 /// The in-process simulator's mean time per tick (us) for `s` (at most `max_ticks` ticks).
 pub fn compute_floor_us(s: &Scenario, max_ticks: u64) -> f64 {

@@ -6,9 +6,9 @@
 use crate::bench_floor::{compute_floor_us, ipc_floor, IpcFloor};
 use crate::cli::BenchArgs;
 use crate::cmd_run::prepare_out;
-use launch::{LaunchConfig, Placement, Role, Swarm};
 use crate::{exit, load, CmdResult, Failure};
 use anyhow::{anyhow, bail, Context, Result};
+use launch::{LaunchConfig, Placement, Role, Swarm};
 use serde_json::{json, Value};
 use shared::scenario::Scenario;
 use std::collections::BTreeMap;

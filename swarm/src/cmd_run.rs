@@ -2,11 +2,11 @@
 //! supervises them, stops them on a signal or a death, cleans up, reports.
 
 use crate::cli::RunArgs;
-use launch::{describe, progress_field, read_summary, LaunchConfig, Placement, Role, Swarm};
 use crate::progress::Progress;
 use crate::{exit, load, CmdResult, Failure};
 use anyhow::{anyhow, Context, Result};
 use contract::summary::Summary;
+use launch::{describe, progress_field, read_summary, LaunchConfig, Placement, Role, Swarm};
 use shared::scenario::Scenario;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};

@@ -6,10 +6,10 @@ use crate::{exit, load, CmdResult, Failure};
 use anyhow::anyhow;
 use contract::events::Event;
 use contract::run_folder::TickRecord;
-use world::record::RunSink;
 use shared::scenario::{Scenario, BUILTINS};
 use std::time::Instant;
 use transport::signals;
+use world::record::RunSink;
 use world::record::RunWriter;
 
 pub fn scenarios() -> CmdResult {
@@ -72,13 +72,15 @@ impl RunSink for SimSink {
 }
 
 pub fn sim(a: &SimArgs) -> CmdResult {
-    let mut s = load::load(&a.scenario)?;
+    // Through the scenario, so the run folder's scenario.toml repeats the run exactly.
+    let mut args = a.scenario.clone();
     if let Some(k) = a.record_every {
         if k == 0 {
             return Err(Failure::bad_input(anyhow!("--record-every must be >= 1")));
         }
-        s.record_every = k;
+        args.set.push(format!("run.record_every={k}"));
     }
+    let s = load::load(&args)?;
     let out = a
         .out
         .clone()

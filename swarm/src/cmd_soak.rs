@@ -6,14 +6,14 @@
 use crate::chaos::{self, ChaosSpec, FaultKind, PlanParams, Planned};
 use crate::cli::SoakArgs;
 use crate::cmd_run::{execute, prepare_out, Supervisor};
-use launch::{progress_field, LaunchConfig, Placement, Role, Swarm};
 use crate::progress::Progress;
 use crate::soak_check::{self, Analysis};
 use crate::{exit, load, CmdResult, Failure};
 use anyhow::anyhow;
+use contract::events::Event;
+use launch::{progress_field, LaunchConfig, Placement, Role, Swarm};
 use nix::sys::signal::Signal;
 use serde::Serialize;
-use contract::events::Event;
 use shared::scenario::Scenario;
 use std::collections::{BTreeMap, BTreeSet};
 use std::io::Write;

@@ -6,12 +6,12 @@ use crate::progress::Progress;
 use crate::{exit, load, CmdResult, Failure};
 use anyhow::{anyhow, Context};
 use serde::Serialize;
-use world::record::NullSink;
 use std::fmt::Write as _;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 use transport::signals;
+use world::record::NullSink;
 
 /// One draw's outcome.
 #[derive(Debug, Clone, Serialize)]

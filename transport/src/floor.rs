@@ -7,9 +7,9 @@ use crate::time::mono_ns;
 use crate::wait::{Wait, Waited, Waiter};
 use crate::Ipc;
 use anyhow::{anyhow, bail, Result};
+use contract::names::ServiceNames;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
-use contract::names::ServiceNames;
 use std::time::{Duration, Instant};
 
 /// The value `ping` sends to tell `pong` to end.

@@ -3,10 +3,10 @@
 
 use crate::Ipc;
 use anyhow::{anyhow, Result};
-use iceoryx2::prelude::*;
-use iceoryx2::service::port_factory::{event, publish_subscribe};
 use contract::names::ServiceNames;
 use contract::wire::{Clock, Command, NeighbourSample, PerceptionHeader, Reference};
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::{event, publish_subscribe};
 use std::time::{Duration, Instant};
 
 pub type PerceptionService =

@@ -1,5 +1,5 @@
-//! Micro-benchmark (divan): one in-process world tick (sensing filter + every control
-//! + monitor + integration) for n from 6 to 384.
+//! Micro-benchmark (divan): one in-process world tick (the sensing filter, every
+//! control, the monitor and the integration) for n from 6 to 384.
 //! Run: `cargo bench -p world --bench tick`.
 
 use divan::{black_box, Bencher};

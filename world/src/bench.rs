@@ -10,11 +10,11 @@
 
 use crate::runtime::{Mode, TickObserver};
 use anyhow::{anyhow, Context, Result};
+use contract::wire::Command;
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
 use hdrhistogram::serialization::V2Serializer;
 use hdrhistogram::Histogram;
 use serde_json::{json, Value};
-use contract::wire::Command;
 use std::path::Path;
 use std::time::Duration;
 

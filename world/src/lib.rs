@@ -1,7 +1,9 @@
-//! The world process's library: the run folder writer (also used by `swarm sim`),
-//! its iceoryx2 ports, and the world loop that owns the state.
+//! The world: the tick core that owns the true state (shared by the in-process
+//! simulator and the world process), the monitor, the run folder writer, the
+//! process's iceoryx2 ports and its loop.
 
 pub mod bench;
+pub mod core;
 pub mod monitor;
 pub mod ports;
 pub mod record;

@@ -2,10 +2,10 @@
 
 use anyhow::Result;
 use clap::Parser;
+use launch::child::CommonArgs;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
-use launch::child::CommonArgs;
 use world::bench::BenchObserver;
 use world::runtime::{self, NoObserver, WorldSettings};
 

@@ -2,13 +2,13 @@
 //! and waits until every peer has connected before tick 0.
 
 use anyhow::{bail, Result};
+use contract::names::ServiceNames;
+use contract::wire::{Clock, Command, NeighbourSample, PerceptionHeader, Reference};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::{Node, PortFactory};
-use contract::names::ServiceNames;
-use contract::wire::{Clock, Command, NeighbourSample, PerceptionHeader, Reference};
 use std::time::{Duration, Instant};
 use transport::services::{
     self, Access, ClockService, CommandService, EventService, PerceptionService, ReferenceService,

@@ -1,11 +1,12 @@
-//! The run folder on disk, and the sink every tick's records go to: `scenario.toml`, `trajectory.csv`, `reference.csv`,
-//! `metrics.csv`, `events.jsonl`, `summary.json`. Whole lines only, flushed at least
-//! once a second, so a reader after any crash sees at most one torn last line.
+//! The run folder on disk, and the sink every tick's records go to: `scenario.toml`,
+//! `trajectory.csv`, `reference.csv`, `metrics.csv`, `events.jsonl`, `summary.json`
+//! (names and columns: `contract::run_folder`). Whole lines only, flushed every
+//! [`FLUSH_EVERY`], so a reader after any crash sees at most one torn last line.
 
 use anyhow::{Context, Result};
 use contract::events::Event;
+use contract::run_folder::{self as folder, TickRecord};
 use contract::summary::Summary;
-use contract::run_folder::{self as record, TickRecord};
 use shared::scenario::Scenario;
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -45,14 +46,22 @@ pub struct RunWriter {
     error: Option<anyhow::Error>,
 }
 
-fn create(dir: &Path, name: &str, header: Option<&str>) -> Result<BufWriter<File>> {
-    let path = dir.join(name);
+/// A CSV file with its header line.
+fn create(dir: &Path, csv: folder::Csv) -> Result<BufWriter<File>> {
+    let path = csv.path(dir);
     let f = File::create(&path).with_context(|| format!("creating {}", path.display()))?;
     let mut w = BufWriter::with_capacity(1 << 16, f);
-    if let Some(h) = header {
-        writeln!(w, "{h}").with_context(|| format!("writing {}", path.display()))?;
-    }
+    writeln!(w, "{}", csv.header).with_context(|| format!("writing {}", path.display()))?;
     Ok(w)
+}
+
+/// The files a tick's records go to.
+#[derive(Debug, Clone, Copy)]
+enum Stream {
+    Trajectory,
+    Reference,
+    Metrics,
+    Events,
 }
 
 /// A file that other processes may append whole lines to while we do (`swarm soak`
@@ -76,27 +85,23 @@ impl RunWriter {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("creating run folder {}", dir.display()))?;
         // Via a rename: other processes may be reading the same file right now.
-        let st = dir.join("scenario.toml");
-        let tmp = dir.join(format!(".scenario.toml.{}", std::process::id()));
+        let st = dir.join(folder::SCENARIO_FILE);
+        let tmp = dir.join(format!(".{}.{}", folder::SCENARIO_FILE, std::process::id()));
         std::fs::write(&tmp, scenario.resolved_toml())
             .with_context(|| format!("writing {}", tmp.display()))?;
         std::fs::rename(&tmp, &st).with_context(|| format!("writing {}", st.display()))?;
         let mut w = Self {
             dir: dir.to_path_buf(),
-            trajectory: create(dir, "trajectory.csv", Some(record::TRAJECTORY_HEADER))?,
-            reference: create(dir, "reference.csv", Some(record::REFERENCE_HEADER))?,
-            metrics: create(dir, "metrics.csv", Some(record::METRICS_HEADER))?,
-            events: create_append(dir, "events.jsonl")?,
+            trajectory: create(dir, folder::TRAJECTORY)?,
+            reference: create(dir, folder::REFERENCE)?,
+            metrics: create(dir, folder::METRICS)?,
+            events: create_append(dir, folder::EVENTS_FILE)?,
             buf: String::with_capacity(1 << 14),
             last_flush: Instant::now(),
             error: None,
         };
         w.flush()?;
         Ok(w)
-    }
-
-    pub fn dir(&self) -> &Path {
-        &self.dir
     }
 
     /// Push everything buffered to the files.
@@ -123,17 +128,14 @@ impl RunWriter {
         }
     }
 
-    /// The first write error, if any (writes go on being attempted).
-    pub fn take_error(&mut self) -> Option<anyhow::Error> {
-        self.error.take()
-    }
-
-    fn put(&mut self, which: u8) {
-        let w = match which {
-            0 => &mut self.trajectory,
-            1 => &mut self.reference,
-            2 => &mut self.metrics,
-            _ => &mut self.events,
+    /// Hand the buffered text to one file. A write error is kept (the first one) and
+    /// reported by [`RunWriter::finish`]; later writes are still attempted.
+    fn put(&mut self, stream: Stream) {
+        let w = match stream {
+            Stream::Trajectory => &mut self.trajectory,
+            Stream::Reference => &mut self.reference,
+            Stream::Metrics => &mut self.metrics,
+            Stream::Events => &mut self.events,
         };
         if let Err(e) = w.write_all(self.buf.as_bytes()) {
             self.error.get_or_insert(
@@ -155,28 +157,28 @@ impl RunWriter {
 
 /// Write `summary.json` via a temporary file and a rename.
 pub fn write_summary(dir: &Path, summary: &Summary) -> Result<()> {
-    let tmp = dir.join("summary.json.tmp");
+    let path = dir.join(folder::SUMMARY_FILE);
+    let tmp = dir.join(format!("{}.tmp", folder::SUMMARY_FILE));
     let text = serde_json::to_string_pretty(summary)? + "\n";
     std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, dir.join("summary.json"))
-        .with_context(|| format!("writing {}/summary.json", dir.display()))?;
+    std::fs::rename(&tmp, &path).with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
 
 impl RunSink for RunWriter {
     fn record(&mut self, rec: &TickRecord<'_>) {
-        record::trajectory_rows(&mut self.buf, rec);
-        self.put(0);
-        record::reference_row(&mut self.buf, rec);
-        self.put(1);
-        record::metrics_row(&mut self.buf, rec);
-        self.put(2);
+        folder::trajectory_rows(&mut self.buf, rec);
+        self.put(Stream::Trajectory);
+        folder::reference_row(&mut self.buf, rec);
+        self.put(Stream::Reference);
+        folder::metrics_row(&mut self.buf, rec);
+        self.put(Stream::Metrics);
     }
 
     fn event(&mut self, e: &Event) {
         self.buf.push_str(&e.to_json());
         self.buf.push('\n');
-        self.put(3);
+        self.put(Stream::Events);
     }
 
     fn tick_done(&mut self, _tick: u64) -> bool {

@@ -3,17 +3,17 @@
 //! Lockstep waits for every command; realtime ticks on the wall clock and holds the
 //! last command of an agent that missed its deadline.
 
+use crate::core::{CommandRules, Offer, TickCore};
 use crate::ports::WorldPorts;
-use anyhow::{anyhow, Context, Result};
-use shared::control::{step, RefState};
-use contract::events::Event;
-use contract::summary::Summary;
-use contract::names::ServiceNames;
-use shared::neighbours::Perception;
-use contract::run_folder::TickRecord;
 use crate::record::RunSink;
-use shared::scenario::Scenario;
+use anyhow::{anyhow, bail, Context, Result};
+use contract::events::Event;
+use contract::names::ServiceNames;
+use contract::progress::Progress;
+use contract::summary::Summary;
 use contract::wire::{Clock, Command, NeighbourSample, PerceptionHeader, Reference};
+use shared::control::RefState;
+use shared::scenario::Scenario;
 use shared::Vec3;
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -85,21 +85,6 @@ pub trait TickObserver {
 pub struct NoObserver;
 impl TickObserver for NoObserver {}
 
-/// Why a command was not used.
-fn validate(c: &Command, dims: usize, max: f64) -> Result<Vec3, String> {
-    let u = Vec3::from(c.u);
-    if !u.iter().all(|x| x.is_finite()) {
-        return Err(format!("non-finite command {:?}", c.u));
-    }
-    if u.norm() > max {
-        return Err(format!("absurd command |u| = {:e} > {max:e}", u.norm()));
-    }
-    if dims == 2 && u.z != 0.0 {
-        return Err(format!("non-zero z = {} in a 2-D run", u.z));
-    }
-    Ok(u)
-}
-
 /// The outcome of a world run.
 pub struct WorldOutcome {
     pub summary: Summary,
@@ -117,31 +102,44 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
     tracing::info!("all peers connected");
     let waiter = Waiter::new(s.wait, ports.wake.take().expect("listener present"));
     let notify = s.wait.needs_notify();
-
-    let mut x = sc.positions.clone();
-    let mut v = sc.velocities.clone();
-    let mut u = vec![Vec3::zeros(); n];
-    let mut held = vec![Vec3::zeros(); n];
-    let mut got: Vec<bool> = vec![false; n];
-    let mut last_valid_tick: Vec<Option<u64>> = vec![None; n];
-    let mut lost = vec![false; n];
-    let mut lost_since = vec![0u64; n];
-    let mut misses = vec![0u64; n];
-    let mut rejected = 0u64;
-    let mut late = 0u64;
-    let mut refs: BTreeMap<u64, Reference> = BTreeMap::new();
-    let mut last_ref: Option<Reference> = None;
-    let mut perception = Perception::default();
-    let mut monitor =
-        crate::monitor::Monitor::new(sc.params, sc.offsets.clone(), sc.record_every, sc.ticks);
+    let rules = CommandRules {
+        max_command: s.max_command,
+        watchdog_ticks: match (s.mode, s.watchdog) {
+            (Mode::Realtime, Some(wd)) => Some((wd.as_secs_f64() / sc.dt).ceil() as u64),
+            _ => None,
+        },
+        brake_tau: s.brake_tau,
+    };
+    let mut core = TickCore::new(sc, rules);
+    let mut references = References::default();
     let dt_ns = (sc.dt * 1e9).round() as u64;
     let start_wall = Instant::now();
-    let start_ns = mono_ns() + 2_000_000;
     let mut interrupted = None::<String>;
     let mut last_progress = Instant::now();
     let mut completed: Option<u64> = None;
+    let stopped = |when: &str, tick: u64| {
+        let sig = transport::signals::received().unwrap_or(15);
+        format!("{} {when} tick {tick}", transport::signals::name(sig))
+    };
 
-    'ticks: for tick in 0..=sc.ticks {
+    // Tick 0's reference before the clock starts: the navigator publishes a few ticks
+    // ahead of every clock sample, so later ticks find theirs already here.
+    send_clock(&ports, 0, sc.ticks, false, notify)?;
+    let start_deadline = mono_ns() + s.start_timeout.as_nanos() as u64;
+    match waiter.wait(Some(start_deadline), || references.take(&ports, 0))? {
+        Waited::Got(_) => {}
+        Waited::Timeout => bail!(
+            "no reference for tick 0 from the navigator within {:.0} s",
+            s.start_timeout.as_secs_f64()
+        ),
+        Waited::Stopped => interrupted = Some(stopped("before", 0)),
+    }
+    let start_ns = mono_ns() + 2_000_000;
+
+    for tick in 0..=sc.ticks {
+        if interrupted.is_some() {
+            break;
+        }
         let t = sc.time(tick);
         let tick_start = match s.mode {
             Mode::Realtime => {
@@ -152,107 +150,50 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
             Mode::Lockstep => mono_ns(),
         };
         if transport::signals::stop_requested() {
-            interrupted = Some(format!(
-                "{} before tick {tick}",
-                transport::signals::name(transport::signals::received().unwrap_or(15))
-            ));
-            break 'ticks;
+            interrupted = Some(stopped("before", tick));
+            break;
         }
-        ports
-            .clock
-            .send_copy(Clock {
-                tick,
-                last_tick: sc.ticks,
-                stop: 0,
-                _reserved: 0,
-            })
-            .map_err(|e| anyhow!("clock: {e:?}"))?;
-        if notify {
-            let _ = ports.navigator_wake.notify();
-        }
-        // The sensing filter, then one perception per agent straight into shared memory.
-        perception.update(&x, &v, sc.params.r_sense);
-        let mut published_ns = 0;
-        for (i, a) in ports.agents.iter().enumerate() {
-            let list = &perception.lists[i];
-            let mut sample = a
-                .publisher
-                .loan_slice_uninit(list.len())
-                .map_err(|e| anyhow!("loaning perception of agent {i}: {e:?}"))?;
-            published_ns = mono_ns();
-            *sample.user_header_mut() = PerceptionHeader {
-                tick,
-                agent: i as u32,
-                neighbours: list.len() as u32,
-                x: x[i].into(),
-                v: v[i].into(),
-                published_ns,
-                tick_start_ns: tick_start,
-            };
-            let sample = sample.write_from_fn(|k| {
-                let nb = &list[k];
-                NeighbourSample {
-                    id: nb.id,
-                    _reserved: 0,
-                    rel_x: nb.rel_x.into(),
-                    rel_v: nb.rel_v.into(),
+        send_clock(&ports, tick, sc.ticks, false, notify)?;
+        // This tick's reference: lockstep waits for it; realtime holds the last one
+        // while the navigator is late (it is normally published ticks ahead).
+        let reference = match s.mode {
+            Mode::Lockstep => match waiter.wait(None, || references.take(&ports, tick))? {
+                Waited::Got(r) => r,
+                _ => {
+                    interrupted = Some(stopped("during", tick));
+                    break;
                 }
-            });
-            sample
-                .send()
-                .map_err(|e| anyhow!("sending perception of agent {i}: {e:?}"))?;
-            if notify {
-                let _ = a.wake.notify();
-            }
-        }
+            },
+            Mode::Realtime => references.take_or_hold(&ports, tick)?.unwrap_or_else(|| {
+                // Only when the navigator never delivered one (tick 0 is waited for).
+                sc.trajectory.eval(t).into_wire(tick)
+            }),
+        };
+        core.perceive(tick, t);
+        let published_ns =
+            publish_perceptions(&ports, &core, tick, tick_start, &reference, notify)?;
 
         // Collect the commands of this tick.
-        got.iter_mut().for_each(|g| *g = false);
-        let mut count = 0usize;
         let mut complete_ns = None;
         let deadline = match s.mode {
             Mode::Realtime => Some(tick_start + dt_ns),
             Mode::Lockstep => None,
         };
         let outcome = waiter.wait(deadline, || {
-            while let Some(sample) = ports.commands.receive().map_err(|e| anyhow!("receiving commands: {e:?}"))? {
+            while let Some(sample) = ports
+                .commands
+                .receive()
+                .map_err(|e| anyhow!("receiving commands: {e:?}"))?
+            {
                 let c = *sample.payload();
                 let recv = mono_ns();
-                let id = c.agent as usize;
-                if id >= n {
-                    rejected += 1;
-                    monitor.push_event(Event::RejectedCommand { tick, t, agent: c.agent, reason: format!("unknown agent id {}", c.agent) });
-                    continue;
+                if matches!(
+                    core.offer(c.agent, c.tick, c.u),
+                    Offer::Used | Offer::Rejected(_)
+                ) {
+                    observer.on_command(&c, recv);
                 }
-                if c.tick < tick {
-                    late += 1;
-                    continue;
-                }
-                if c.tick > tick {
-                    rejected += 1;
-                    monitor.push_event(Event::RejectedCommand { tick, t, agent: c.agent, reason: format!("command for future tick {}", c.tick) });
-                    continue;
-                }
-                if got[id] {
-                    continue;
-                }
-                got[id] = true;
-                count += 1;
-                observer.on_command(&c, recv);
-                match validate(&c, sc.dimensions, s.max_command) {
-                    Ok(cmd) => {
-                        u[id] = cmd;
-                        held[id] = cmd;
-                        last_valid_tick[id] = Some(tick);
-                    }
-                    Err(reason) => {
-                        rejected += 1;
-                        tracing::warn!(agent = id, tick, %reason, "command rejected; holding the last valid one");
-                        monitor.push_event(Event::RejectedCommand { tick, t, agent: c.agent, reason });
-                        u[id] = held[id];
-                    }
-                }
-                if count == n {
+                if core.all_answered() {
                     complete_ns = Some(recv);
                     return Ok(Some(()));
                 }
@@ -262,142 +203,36 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
         match outcome {
             Waited::Got(()) => {}
             Waited::Stopped => {
-                interrupted = Some(format!(
-                    "{} during tick {tick}",
-                    transport::signals::name(transport::signals::received().unwrap_or(15))
-                ));
-                break 'ticks;
+                interrupted = Some(stopped("during", tick));
+                break;
             }
-            Waited::Timeout => {
-                for i in (0..n).filter(|&i| !got[i]) {
-                    misses[i] += 1;
-                    u[i] = held[i];
-                    monitor.push_event(Event::DeadlineMiss {
-                        tick,
-                        t,
-                        agent: i as u32,
-                    });
-                }
-            }
-        }
-        // Watchdog: braking failsafe for agents without a valid command for too long.
-        if let (Mode::Realtime, Some(wd)) = (s.mode, s.watchdog) {
-            let limit = (wd.as_secs_f64() / sc.dt).ceil() as u64;
-            for i in 0..n {
-                let silent = tick - last_valid_tick[i].unwrap_or(0);
-                let valid_now = last_valid_tick[i] == Some(tick);
-                if !lost[i] && !valid_now && silent >= limit {
-                    lost[i] = true;
-                    lost_since[i] = tick;
-                    tracing::warn!(agent = i, tick, "agent lost: failsafe braking");
-                    monitor.push_event(Event::AgentLost {
-                        tick,
-                        t,
-                        agent: i as u32,
-                    });
-                } else if lost[i] && valid_now {
-                    lost[i] = false;
-                    monitor.push_event(Event::AgentRecovered {
-                        tick,
-                        t,
-                        agent: i as u32,
-                        lost_ticks: tick - lost_since[i],
-                    });
-                }
-                if lost[i] {
-                    u[i] = -v[i] / s.brake_tau;
-                }
-            }
+            Waited::Timeout => core.miss_unanswered(),
         }
         observer.on_tick(tick, tick_start, published_ns, complete_ns);
-
-        // The reference of this tick (the agents have used it; it is here by now).
-        let mut pause = Duration::from_micros(20);
-        let r = loop {
-            while let Some(sample) = ports
-                .reference
-                .receive()
-                .map_err(|e| anyhow!("receiving reference: {e:?}"))?
-            {
-                let r = *sample.payload();
-                if r.tick >= tick {
-                    refs.insert(r.tick, r);
-                }
-            }
-            if let Some(r) = refs.remove(&tick) {
-                break Some(r);
-            }
-            if s.mode == Mode::Realtime && mono_ns() >= tick_start + dt_ns {
-                break None;
-            }
-            if transport::signals::stop_requested() {
-                interrupted = Some(format!(
-                    "{} during tick {tick}",
-                    transport::signals::name(transport::signals::received().unwrap_or(15))
-                ));
-                break 'ticks;
-            }
-            std::thread::sleep(pause);
-            // Back off: hundreds of processes polling every 20 us for a late reference
-            // starve the navigator that would publish it.
-            pause = (pause * 2).min(Duration::from_millis(1));
-        };
-        refs.retain(|&k, _| k > tick);
-        let r = match r.or(last_ref) {
-            Some(r) => r,
-            None => sc.trajectory.eval(t).into_wire(tick),
-        };
-        last_ref = Some(r);
-        let rs = RefState {
-            x: Vec3::from(r.x),
-            v: Vec3::from(r.v),
-            f: Vec3::from(r.f),
-        };
-
-        if let Some(m) = monitor.observe(tick, t, &x, &v, &rs, &perception) {
-            writer.record(&TickRecord {
-                tick,
-                t,
-                x: &x,
-                v: &v,
-                u: &u,
-                reference: &rs,
-                metrics: &m,
-            });
-        }
-        for e in monitor.drain_events() {
-            writer.event(&e);
-        }
+        core.close(&reference.state(), &mut writer);
         writer.tick_done(tick);
         completed = Some(tick);
         if s.progress && last_progress.elapsed() >= Duration::from_millis(500) {
             last_progress = Instant::now();
-            let total: u64 = misses.iter().sum();
-            let md = monitor.min.map_or(f64::INFINITY, |m| m.0);
+            let p = Progress {
+                tick,
+                ticks: sc.ticks,
+                misses: core.slots.iter().map(|a| a.misses).sum(),
+                min_distance: core.monitor.min.map(|m| m.0),
+                contacts: core.monitor.collisions,
+                rejected: core.rejected,
+                start_ns,
+            };
             let mut o = std::io::stdout().lock();
-            let _ = writeln!(
-                o,
-                "progress tick={tick} ticks={} misses={total} min_distance={md:.4} contacts={} rejected={rejected} start_ns={start_ns}",
-                sc.ticks, monitor.collisions
-            );
+            let _ = writeln!(o, "{}", p.to_line());
             let _ = o.flush();
         }
-        if tick < sc.ticks {
-            for i in 0..n {
-                step(&mut x[i], &mut v[i], u[i], sc.dt);
-            }
-        }
+        core.step();
     }
 
     // Tell everyone the run is over.
     let last = completed.unwrap_or(0);
-    let _ = ports.clock.send_copy(Clock {
-        tick: last,
-        last_tick: sc.ticks,
-        stop: 1,
-        _reserved: 0,
-    });
-    let _ = ports.navigator_wake.notify();
+    let _ = send_clock(&ports, last, sc.ticks, true, true);
     for a in &ports.agents {
         let _ = a.wake.notify();
     }
@@ -409,14 +244,19 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
             reason: reason.clone(),
         });
     }
-    let mut summary = monitor.summary(sc, s.mode.name());
+    let mut summary = core.monitor.summary(sc, s.mode.name());
     summary.wall_seconds = start_wall.elapsed().as_secs_f64();
+    let misses = core.misses();
     summary.deadline_misses = Some(misses.iter().sum());
     summary.deadline_misses_per_agent = Some(misses);
-    summary.rejected_commands = Some(rejected);
+    summary.rejected_commands = Some(core.rejected);
     summary.interrupted = Some(interrupted.is_some());
     summary.interrupt_reason = interrupted.clone();
-    tracing::info!(late, "run finished");
+    tracing::info!(
+        late = core.late,
+        held_references = references.held,
+        "run finished"
+    );
     writer
         .finish(&summary)
         .context("finishing the run folder")?;
@@ -424,6 +264,128 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
         summary,
         interrupted: interrupted.is_some(),
     })
+}
+
+/// Publish the clock (and wake the navigator).
+fn send_clock(
+    ports: &WorldPorts,
+    tick: u64,
+    last_tick: u64,
+    stop: bool,
+    notify: bool,
+) -> Result<()> {
+    ports
+        .clock
+        .send_copy(Clock {
+            tick,
+            last_tick,
+            stop: u32::from(stop),
+            _reserved: 0,
+        })
+        .map_err(|e| anyhow!("clock: {e:?}"))?;
+    if notify {
+        let _ = ports.navigator_wake.notify();
+    }
+    Ok(())
+}
+
+/// One perception per agent, written straight into loaned shared memory: the agent's
+/// own state, the tick's reference, every neighbour within R. Returns the time the
+/// last one went out.
+fn publish_perceptions(
+    ports: &WorldPorts,
+    core: &TickCore,
+    tick: u64,
+    tick_start: u64,
+    reference: &Reference,
+    notify: bool,
+) -> Result<u64> {
+    let mut published_ns = 0;
+    for (i, a) in ports.agents.iter().enumerate() {
+        let list = &core.perception().lists[i];
+        let mut sample = a
+            .publisher
+            .loan_slice_uninit(list.len())
+            .map_err(|e| anyhow!("loaning perception of agent {i}: {e:?}"))?;
+        published_ns = mono_ns();
+        *sample.user_header_mut() = PerceptionHeader {
+            tick,
+            agent: i as u32,
+            neighbours: list.len() as u32,
+            x: core.x[i].into(),
+            v: core.v[i].into(),
+            reference: *reference,
+            published_ns,
+            tick_start_ns: tick_start,
+        };
+        let sample = sample.write_from_fn(|k| {
+            let nb = &list[k];
+            NeighbourSample {
+                id: nb.id,
+                _reserved: 0,
+                rel_x: nb.rel_x.into(),
+                rel_v: nb.rel_v.into(),
+            }
+        });
+        sample
+            .send()
+            .map_err(|e| anyhow!("sending perception of agent {i}: {e:?}"))?;
+        if notify {
+            let _ = a.wake.notify();
+        }
+    }
+    Ok(published_ns)
+}
+
+/// The navigator's references as they arrive (it publishes a few ticks ahead).
+#[derive(Default)]
+struct References {
+    ahead: BTreeMap<u64, Reference>,
+    last: Option<Reference>,
+    /// Ticks that went out with an earlier tick's reference (a late navigator).
+    held: u64,
+}
+
+impl References {
+    fn drain(&mut self, ports: &WorldPorts, tick: u64) -> Result<()> {
+        while let Some(sample) = ports
+            .reference
+            .receive()
+            .map_err(|e| anyhow!("receiving reference: {e:?}"))?
+        {
+            let r = *sample.payload();
+            if r.tick >= tick {
+                self.ahead.insert(r.tick, r);
+            }
+        }
+        Ok(())
+    }
+
+    /// The reference of `tick`, if it is here.
+    fn take(&mut self, ports: &WorldPorts, tick: u64) -> Result<Option<Reference>> {
+        if self.last.is_some_and(|l| l.tick == tick) {
+            return Ok(self.last);
+        }
+        self.drain(ports, tick)?;
+        self.ahead.retain(|&k, _| k >= tick);
+        let r = self.ahead.remove(&tick);
+        if r.is_some() {
+            self.last = r;
+        }
+        Ok(r)
+    }
+
+    /// The reference of `tick`, or else the last one there was.
+    fn take_or_hold(&mut self, ports: &WorldPorts, tick: u64) -> Result<Option<Reference>> {
+        if let Some(r) = self.take(ports, tick)? {
+            return Ok(Some(r));
+        }
+        if self.held == 0 || self.last.is_some_and(|l| l.tick + 1 == tick) {
+            tracing::warn!(tick, last = ?self.last.map(|l| l.tick), "no reference for this tick yet; holding the last one");
+        }
+        self.held += 1;
+        Ok(self.last)
+    }
 }
 
 /// Wire form of a reference computed locally (only when the navigator sent none).
@@ -438,6 +400,20 @@ impl IntoWire for RefState {
             x: self.x.into(),
             v: self.v.into(),
             f: self.f.into(),
+        }
+    }
+}
+
+trait State {
+    fn state(&self) -> RefState;
+}
+
+impl State for Reference {
+    fn state(&self) -> RefState {
+        RefState {
+            x: Vec3::from(self.x),
+            v: Vec3::from(self.v),
+            f: Vec3::from(self.f),
         }
     }
 }

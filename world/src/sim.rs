@@ -1,61 +1,39 @@
-//! The in-process reference simulator: every multi-process run must agree with it
-//! bit for bit. The same functions, in the same order, as world, navigator and agents.
+//! The in-process reference simulator: the world's tick core with the agents' control
+//! law called in place of processes, so every lockstep run agrees with it bit for bit.
 
+use crate::core::{CommandRules, TickCore};
 use crate::monitor::Monitor;
 use crate::record::RunSink;
-use contract::run_folder::TickRecord;
-use shared::control::{control, step};
-use shared::neighbours::Perception;
+use shared::control::control;
 use shared::scenario::Scenario;
 use shared::Vec3;
 
 /// Run the scenario; records go to `sink`. Returns the monitor holding the figures.
+/// The agents are function calls here; everything else is the world's tick core.
 pub fn simulate(s: &Scenario, sink: &mut dyn RunSink) -> Monitor {
     let n = s.n();
-    let mut x = s.positions.clone();
-    let mut v = s.velocities.clone();
+    let mut core = TickCore::new(s, CommandRules::default());
     let mut u = vec![Vec3::zeros(); n];
-    let mut perception = Perception::default();
-    let mut monitor = Monitor::new(s.params, s.offsets.clone(), s.record_every, s.ticks);
     for tick in 0..=s.ticks {
         let t = s.time(tick);
         let r = s.trajectory.eval(t);
-        perception.update(&x, &v, s.params.r_sense);
-        for i in 0..n {
-            u[i] = control(
-                i,
-                x[i],
-                v[i],
-                &perception.lists[i],
-                &s.offsets,
-                &r,
-                &s.params,
+        core.perceive(tick, t);
+        let lists = &core.perception().lists;
+        for (i, ui) in u.iter_mut().enumerate() {
+            *ui = control(
+                i, core.x[i], core.v[i], &lists[i], &s.offsets, &r, &s.params,
             );
         }
-        if let Some(m) = monitor.observe(tick, t, &x, &v, &r, &perception) {
-            sink.record(&TickRecord {
-                tick,
-                t,
-                x: &x,
-                v: &v,
-                u: &u,
-                reference: &r,
-                metrics: &m,
-            });
+        for (i, ui) in u.iter().enumerate() {
+            core.offer(i as u32, tick, (*ui).into());
         }
-        for e in monitor.drain_events() {
-            sink.event(&e);
-        }
+        core.close(&r, sink);
         if !sink.tick_done(tick) {
             break;
         }
-        if tick < s.ticks {
-            for i in 0..n {
-                step(&mut x[i], &mut v[i], u[i], s.dt);
-            }
-        }
+        core.step();
     }
-    monitor
+    core.monitor
 }
 
 #[cfg(test)]
@@ -76,7 +54,7 @@ mod tests {
         let a = 8.0;
         let mut d = sum.final_distances.clone();
         d.sort_by(f64::total_cmp);
-        // 9 edges at a, 3 at sqrt(3) a, 3 at 2a (SPEC section 2: 13.856, not 13.68).
+        // 9 edges at a, 3 at sqrt(3) a, 3 at 2a (the equilibrium sqrt(3) a = 13.856, not the paper's 13.68: docs/model.md).
         let want: Vec<f64> = [vec![a; 9], vec![3f64.sqrt() * a; 3], vec![2.0 * a; 3]].concat();
         for (g, w) in d.iter().zip(&want) {
             assert!((g - w).abs() < 1e-3, "{d:?}");
