@@ -395,10 +395,12 @@ impl Drop for Swarm {
     }
 }
 
-/// Parse `key=value` fields of a world progress line.
+/// One field of a world progress line (`contract::progress::Progress` as JSON), as text.
 pub fn progress_field<'a>(line: &'a str, key: &str) -> Option<&'a str> {
-    line.split_whitespace()
-        .find_map(|f| f.strip_prefix(key)?.strip_prefix('='))
+    contract::progress::Progress::from_line(line)?;
+    let at = line.find(&format!("\"{key}\":"))? + key.len() + 3;
+    let rest = &line[at..];
+    Some(&rest[..rest.find([',', '}'])?])
 }
 
 /// Read the world's `summary.json`, or make one for a run whose world wrote none.
