@@ -1,5 +1,5 @@
 //! `swarm report`: a finished run's summary again, and for the paper's own
-//! scenarios a line-by-line comparison with what the paper reports (SPEC §2):
+//! scenarios a line-by-line comparison with what the paper reports (docs/model.md, Scenarios):
 //! what matches, what differs and why.
 
 use crate::cli::ReportArgs;
@@ -323,7 +323,7 @@ fn compare(s: &Scenario, f: &Facts) -> Vec<String> {
     if which != Paper::HexagonNoPotential && !none {
         out.push(format!(
             "{NOTE}why: the paper's draw of initial velocities is unknown and, with k = 0.02, the barrier is weak: \
-             some draws reach contact (SPEC section 1, Contact); `swarm sweep {}` measures how many",
+             some draws reach contact (docs/model.md, Contacts); `swarm sweep {}` measures how many",
             s.name
         ));
     }
@@ -358,7 +358,7 @@ fn compare(s: &Scenario, f: &Facts) -> Vec<String> {
     if which == Paper::Triangle {
         out.push(format!(
             "{NOTE}the paper's text says 8, 13.68 and 16 m; the equilibrium of eqs. 10-18 is a, sqrt(3) a, 2a = {:.3}, {:.3}, {:.3} m: \
-             13.68 is a slip in the paper (SPEC section 2)",
+             13.68 is a slip in the paper (docs/model.md, Scenarios)",
             a,
             3f64.sqrt() * a,
             2.0 * a
@@ -425,7 +425,7 @@ fn compare(s: &Scenario, f: &Facts) -> Vec<String> {
 
     // What the paper does not give.
     out.push(format!(
-        "{NOTE}not given by the paper, so chosen here (SPEC section 2): h = {}, dt = {} s, duration {} s, \
+        "{NOTE}not given by the paper, so chosen here (docs/model.md, Scenarios): h = {}, dt = {} s, duration {} s, \
          initial velocities drawn uniformly from [-2, 2]^2 (the paper's draw is unknown, so transients, \
          d_min and its time differ from the paper's figures)",
         s.params.h, s.dt, s.duration

@@ -353,7 +353,7 @@ fn report_compares_paper_runs_with_the_paper() {
         "  match    velocities track v_r (Fig. 8)",
         "  match    control inputs settle to the navigator's f_r",
         "  match    connected once formed, Laplacian rank 5 (Fig. 10): final rank 5, rank 5 from t = 1.60 s on",
-        "  note     not given by the paper, so chosen here (SPEC section 2): h = 0.9, dt = 0.01 s, duration 100 s",
+        "  note     not given by the paper, so chosen here (docs/model.md, Scenarios): h = 0.9, dt = 0.01 s, duration 100 s",
     ] {
         assert!(text.contains(line), "missing `{line}` in\n{text}");
     }

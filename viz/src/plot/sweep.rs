@@ -1,6 +1,7 @@
 //! The figure of a sweep over random seeds: the contact rate with its 95 %
 //! Wilson interval, and the distribution of each run's `d_min` against the
-//! contact distance `2 r_in` (the SPEC's "sensitivity is a result to show").
+//! contact distance `2 r_in`: how much the paper's collision-free claim depends on the draw
+//! (docs/model.md, Contacts).
 
 use std::path::{Path, PathBuf};
 
