@@ -1,4 +1,4 @@
-//! The figures every run reports (SPEC section 1, Metrics): distances, the weighted
+//! The figures every run reports (docs/model.md, Metrics): distances, the weighted
 //! Laplacian's rank and algebraic connectivity (Lemma 1), tracking errors, energy (eq. 19).
 
 use crate::control::RefState;

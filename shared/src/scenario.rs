@@ -221,7 +221,7 @@ impl Default for RunSection {
     }
 }
 
-/// A validated scenario: every invariant of SPEC section 1 holds.
+/// A validated scenario: every invariant of docs/model.md (Parameters) holds.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scenario {
     pub name: String,
