@@ -51,7 +51,14 @@ pub struct AgentSlot {
     pub lost_since: Option<u64>,
     /// Deadline misses so far.
     pub misses: u64,
+    /// The publisher that speaks for this agent: the first to send a command for it
+    /// ([`TickCore::offer_from`]); released when that publisher is gone.
+    pub speaker: Option<Speaker>,
 }
+
+/// The sender of a command: the raw value of its iceoryx2 publisher id, unique on the
+/// machine for the publisher's lifetime.
+pub type Speaker = u128;
 
 /// What became of one offered command.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -169,6 +176,44 @@ impl TickCore {
                 Offer::Rejected(reason)
             }
         }
+    }
+
+    /// A command `u` for `agent` computed for `cmd_tick`, sent by publisher `speaker`.
+    ///
+    /// The first publisher to send a command for an agent is bound to it; a command for
+    /// that agent from any other publisher is refused ("agent 3 is bound to another
+    /// publisher") and changes nothing, unless `connected(bound)` says the bound
+    /// publisher is gone: then `speaker` takes its place (a restarted agent). Everything
+    /// else is [`TickCore::offer`].
+    pub fn offer_from(
+        &mut self,
+        agent: u32,
+        speaker: Speaker,
+        cmd_tick: u64,
+        u: [f64; 3],
+        connected: &mut dyn FnMut(Speaker) -> bool,
+    ) -> Offer {
+        let tick = self.tick;
+        if let Some(slot) = self.slots.get_mut(agent as usize) {
+            match slot.speaker {
+                Some(bound) if bound == speaker => {}
+                Some(bound) if connected(bound) => {
+                    return self.refuse(
+                        agent,
+                        format!("agent {agent} is bound to another publisher"),
+                    );
+                }
+                previous => {
+                    slot.speaker = Some(speaker);
+                    if let Some(bound) = previous {
+                        tracing::info!(agent, tick, old = %format!("{bound:x}"), new = %format!("{speaker:x}"), "the agent's publisher is gone; re-bound to a new one");
+                    } else {
+                        tracing::debug!(agent, tick, publisher = %format!("{speaker:x}"), "bound");
+                    }
+                }
+            }
+        }
+        self.offer(agent, cmd_tick, u)
     }
 
     fn refuse(&mut self, agent: u32, reason: String) -> Offer {
@@ -363,5 +408,64 @@ mod tests {
         c.close(&r, &mut NullSink);
         assert_eq!(c.slots[0].lost_since, None);
         assert_eq!(c.u[0], Vec3::new(0.5, 0.0, 0.0));
+    }
+
+    #[test]
+    fn an_agent_is_bound_to_its_first_publisher_until_that_publisher_is_gone() {
+        let mut c = core(CommandRules::default());
+        let (agent, impostor, restarted) = (0xa, 0xb, 0xc);
+        let mut live = vec![agent, impostor];
+        c.perceive(0, 0.0);
+        let mut up = |live: &Vec<Speaker>| {
+            let l = live.clone();
+            move |p: Speaker| l.contains(&p)
+        };
+        assert_eq!(
+            c.offer_from(3, agent, 0, [1.0, 0.0, 0.0], &mut up(&live)),
+            Offer::Used
+        );
+        c.perceive(1, 0.01);
+        let refused = c.offer_from(3, impostor, 1, [9.0, 9.0, 0.0], &mut up(&live));
+        assert_eq!(
+            refused,
+            Offer::Refused("agent 3 is bound to another publisher".into())
+        );
+        // The impostor's command neither answers for agent 3 nor changes its command.
+        assert!(!c.slots[3].answered);
+        assert_eq!(c.u[3], Vec3::new(1.0, 0.0, 0.0));
+        assert_eq!(
+            c.offer_from(3, agent, 1, [2.0, 0.0, 0.0], &mut up(&live)),
+            Offer::Used
+        );
+        assert_eq!(c.u[3], Vec3::new(2.0, 0.0, 0.0));
+        let events: Vec<Event> = c.monitor.drain_events().collect();
+        assert_eq!(
+            events,
+            vec![Event::RejectedCommand {
+                tick: 1,
+                t: 0.01,
+                agent: 3,
+                reason: "agent 3 is bound to another publisher".into()
+            }]
+        );
+        // The agent's process dies; its restart binds, and the impostor is still refused.
+        live.retain(|&p| p != agent);
+        live.push(restarted);
+        c.perceive(2, 0.02);
+        assert_eq!(
+            c.offer_from(3, restarted, 2, [3.0, 0.0, 0.0], &mut up(&live)),
+            Offer::Used
+        );
+        assert_eq!(c.slots[3].speaker, Some(restarted));
+        assert!(matches!(
+            c.offer_from(3, impostor, 2, [0.0; 3], &mut up(&live)),
+            Offer::Refused(_)
+        ));
+        // One publisher may speak for several agents (a bridge for a group of vehicles).
+        assert_eq!(
+            c.offer_from(4, restarted, 2, [0.5, 0.0, 0.0], &mut up(&live)),
+            Offer::Used
+        );
+        assert_eq!(c.rejected, 2);
     }
 }

@@ -12,6 +12,8 @@ use contract::names::ServiceNames;
 use contract::progress::Progress;
 use contract::summary::Summary;
 use contract::wire::{Clock, Command, NeighbourSample, PerceptionHeader, Reference};
+use iceoryx2::prelude::{CallbackProgression, PortFactory};
+use iceoryx2::service::dynamic_config::publish_subscribe::PublisherDetails;
 use shared::control::RefState;
 use shared::scenario::Scenario;
 use shared::Vec3;
@@ -186,9 +188,11 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
                 .map_err(|e| anyhow!("receiving commands: {e:?}"))?
             {
                 let c = *sample.payload();
+                let speaker = sample.header().publisher_id().value();
                 let recv = mono_ns();
+                let mut connected = |p| command_publisher_connected(&ports, p);
                 if matches!(
-                    core.offer(c.agent, c.tick, c.u),
+                    core.offer_from(c.agent, speaker, c.tick, c.u, &mut connected),
                     Offer::Used | Offer::Rejected(_)
                 ) {
                     observer.on_command(&c, recv);
@@ -264,6 +268,26 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
         summary,
         interrupted: interrupted.is_some(),
     })
+}
+
+/// Is publisher `id` (the raw value of an iceoryx2 `UniquePublisherId`) still connected to the commands
+/// service? A publisher that was dropped is gone at once; one of a killed process when
+/// the first node is created or service opened after its death (iceoryx2 cleans dead
+/// nodes then: a restarted agent does both before it publishes).
+fn command_publisher_connected(ports: &WorldPorts, id: u128) -> bool {
+    let mut found = false;
+    ports
+        .commands_service
+        .dynamic_config()
+        .list_publishers(|p: &PublisherDetails| {
+            found = p.publisher_id.value() == id;
+            if found {
+                CallbackProgression::Stop
+            } else {
+                CallbackProgression::Continue
+            }
+        });
+    found
 }
 
 /// Publish the clock (and wake the navigator).
