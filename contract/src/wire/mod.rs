@@ -4,8 +4,13 @@
 //! between processes without serialisation. Every sample carries its tick. Timestamps
 //! are CLOCK_MONOTONIC nanoseconds written by the process that sends (0 when unused);
 //! they feed the latency benchmark and never the control law.
+//!
+//! docs/wire.md is the contract for other languages (layouts, type names, services, the
+//! tick protocol); the `layout` test asserts its tables against these definitions.
 
 pub mod agent_to_world;
+#[cfg(test)]
+mod layout;
 pub mod navigator_to_agent;
 pub mod world_to_agent;
 pub mod world_to_navigator;
