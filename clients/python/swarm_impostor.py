@@ -31,6 +31,7 @@ def main() -> int:
     ap.add_argument("--u", type=float, nargs=3, default=[3.0, -3.0, 0.0],
                     help="the command to send (valid, so only the binding can refuse it)")
     ap.add_argument("--start-timeout", type=float, default=60.0)
+    ap.add_argument("--ready", metavar="FILE", help="create FILE once the ports exist")
     a = ap.parse_args()
     wire.check_run_id(a.run_id)
     iox2.set_log_level(iox2.LogLevel.Error)
@@ -55,6 +56,8 @@ def main() -> int:
     publisher = commands.publisher_builder().create()
     clock = clock_service.subscriber_builder().create()
     notifier = world_wake.notifier_builder().create()
+    if a.ready:
+        open(a.ready, "w").close()
     sent = 0
     last = None
     seen_clock = False

@@ -416,8 +416,8 @@ mod tests {
         let (agent, impostor, restarted) = (0xa, 0xb, 0xc);
         let mut live = vec![agent, impostor];
         c.perceive(0, 0.0);
-        let mut up = |live: &Vec<Speaker>| {
-            let l = live.clone();
+        let up = |live: &[Speaker]| {
+            let l = live.to_vec();
             move |p: Speaker| l.contains(&p)
         };
         assert_eq!(
