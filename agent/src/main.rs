@@ -3,18 +3,19 @@
 
 mod faults;
 
-use anyhow::{anyhow, Result};
+use anyhow::{anyhow, Context, Result};
 use clap::Parser;
-use iceoryx2::prelude::PortFactory;
-use shared::control::{control, Neighbour, RefState};
 use contract::names::ServiceNames;
 use contract::wire::{Command, Reference};
+use iceoryx2::prelude::PortFactory;
+use launch::child::CommonArgs;
+use shared::control::{control, Neighbour, RefState};
 use shared::Vec3;
 use std::collections::BTreeMap;
 use std::process::ExitCode;
 use std::time::Duration;
-use launch::child::CommonArgs;
-use transport::services::{self, Access, Sizing, REFERENCE_LEAD};
+use transport::port;
+use transport::services::{self, Open, Sizing, REFERENCE_LEAD};
 use transport::time::mono_ns;
 use transport::wait::{Waited, Waiter};
 
@@ -59,53 +60,35 @@ fn run(a: &Args) -> Result<i32> {
     let id = a.id;
     let names = ServiceNames::new(&c.run_id);
     let sz = Sizing { agents: n };
-    let node = transport::node::create_node(&c.run_id, &format!("agent-{id}"))?;
+    let node = transport::node::create_node(&c.run_id, &format!("agent-{id}"))
+        .with_context(|| format!("agent {id}: its node"))?;
     let t = c.start_timeout;
-    let perception = services::retry("opening perception", t, || {
-        services::perception(&node, &names, id, Access::Open)
-    })?;
-    let wake_service = services::retry("opening wake event", t, || {
-        services::event(&node, &names.agent_wake(id), sz, false, Access::Open)
-    })?;
-    let commands = services::retry("opening commands", t, || {
-        services::commands(&node, &names, sz, Access::Open)
-    })?;
-    let world_wake_service = services::retry("opening world wake event", t, || {
-        services::event(&node, &names.world_wake(), sz, true, Access::Open)
-    })?;
-    let reference = services::retry("opening reference", t, || {
-        services::reference(&node, &names, sz, Access::Open)
-    })?;
-    let clock_service = services::retry("opening clock", t, || {
-        services::clock(&node, &names, sz, Access::Open)
-    })?;
-    let e =
-        |what: &'static str| move |x: &dyn std::fmt::Debug| anyhow!("agent {id}: {what}: {x:?}");
-    let perception_sub = perception
-        .subscriber_builder()
-        .create()
-        .map_err(|x| e("perception subscriber")(&x))?;
-    let listener = wake_service
-        .listener_builder()
-        .create()
-        .map_err(|x| e("wake listener")(&x))?;
-    let publisher = commands
-        .publisher_builder()
-        .create()
-        .map_err(|x| e("command publisher")(&x))?;
-    let world_wake = world_wake_service
-        .notifier_builder()
-        .create()
-        .map_err(|x| e("world wake notifier")(&x))?;
-    let reference_sub = reference
-        .subscriber_builder()
-        .history_request(REFERENCE_LEAD as usize + 4)
-        .create()
-        .map_err(|x| e("reference subscriber")(&x))?;
-    let clock_sub = clock_service
-        .subscriber_builder()
-        .create()
-        .map_err(|x| e("clock subscriber")(&x))?;
+    let opening = |what: &str| format!("agent {id}: opening the {what} service");
+    let perception = services::retry(t, || services::perception(&node, &names, id, Open))
+        .with_context(|| opening("perception"))?;
+    let wake_service = services::retry(t, || {
+        services::event(&node, &names.agent_wake(id), sz, false, Open)
+    })
+    .with_context(|| opening("wake-up"))?;
+    let commands = services::retry(t, || services::commands(&node, &names, sz, Open))
+        .with_context(|| opening("commands"))?;
+    let world_wake_service = services::retry(t, || {
+        services::event(&node, &names.world_wake(), sz, true, Open)
+    })
+    .with_context(|| opening("world wake-up"))?;
+    let reference = services::retry(t, || services::reference(&node, &names, sz, Open))
+        .with_context(|| opening("reference"))?;
+    let clock_service = services::retry(t, || services::clock(&node, &names, sz, Open))
+        .with_context(|| opening("clock"))?;
+    let port_on = |what: &str| format!("agent {id}: a port on the {what} service");
+    let perception_sub = port::subscriber(&perception).with_context(|| port_on("perception"))?;
+    let listener = port::listener(&wake_service).with_context(|| port_on("wake-up"))?;
+    let publisher = port::publisher(&commands).with_context(|| port_on("commands"))?;
+    let world_wake =
+        port::notifier(&world_wake_service).with_context(|| port_on("world wake-up"))?;
+    let reference_sub = port::subscriber_with_history(&reference, REFERENCE_LEAD as usize + 4)
+        .with_context(|| port_on("reference"))?;
+    let clock_sub = port::subscriber(&clock_service).with_context(|| port_on("clock"))?;
     let waiter = Waiter::new(c.wait, listener);
     let notify = c.wait.needs_notify();
     tracing::info!(agent = id, wait = %c.wait, "connected");

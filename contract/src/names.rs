@@ -17,10 +17,6 @@ impl ServiceNames {
         }
     }
 
-    pub fn prefix(&self) -> &str {
-        &self.prefix
-    }
-
     /// Pub-sub, world → agent `id`: the agent's perception.
     pub fn perception(&self, id: u32) -> String {
         format!("{}/agent/{id}/perception", self.prefix)

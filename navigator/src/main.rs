@@ -1,14 +1,15 @@
 //! `swarm-navigator`: the virtual navigator (eq. 2). Follows the world's clock and
 //! publishes the reference a few ticks ahead of it.
 
-use anyhow::{anyhow, Result};
+use anyhow::{Context, Result};
 use clap::Parser;
-use iceoryx2::prelude::PortFactory;
 use contract::names::ServiceNames;
 use contract::wire::Reference;
-use std::process::ExitCode;
+use iceoryx2::prelude::PortFactory;
 use launch::child::CommonArgs;
-use transport::services::{self, Access, Sizing, REFERENCE_LEAD};
+use std::process::ExitCode;
+use transport::port;
+use transport::services::{self, Open, Sizing, REFERENCE_LEAD};
 use transport::time::mono_ns;
 use transport::wait::{Waited, Waiter};
 
@@ -28,37 +29,30 @@ fn run(a: &Args) -> Result<i32> {
     let sc = &c.scenario;
     let names = ServiceNames::new(&c.run_id);
     let sz = Sizing { agents: sc.n() };
-    let node = transport::node::create_node(&c.run_id, "navigator")?;
+    let node =
+        transport::node::create_node(&c.run_id, "navigator").context("navigator: its node")?;
     let t = c.start_timeout;
-    let reference = services::retry("opening reference", t, || {
-        services::reference(&node, &names, sz, Access::Open)
-    })?;
-    let clock = services::retry("opening clock", t, || {
-        services::clock(&node, &names, sz, Access::Open)
-    })?;
-    let wake = services::retry("opening navigator wake", t, || {
-        services::event(&node, &names.navigator_wake(), sz, false, Access::Open)
-    })?;
-    let publisher = reference
-        .publisher_builder()
-        .create()
-        .map_err(|e| anyhow!("reference publisher: {e:?}"))?;
-    let clock_sub = clock
-        .subscriber_builder()
-        .history_request(1)
-        .create()
-        .map_err(|e| anyhow!("clock subscriber: {e:?}"))?;
-    let listener = wake
-        .listener_builder()
-        .create()
-        .map_err(|e| anyhow!("navigator wake listener: {e:?}"))?;
+    let opening = |what: &str| format!("navigator: opening the {what} service");
+    let reference = services::retry(t, || services::reference(&node, &names, sz, Open))
+        .with_context(|| opening("reference"))?;
+    let clock = services::retry(t, || services::clock(&node, &names, sz, Open))
+        .with_context(|| opening("clock"))?;
+    let wake = services::retry(t, || {
+        services::event(&node, &names.navigator_wake(), sz, false, Open)
+    })
+    .with_context(|| opening("navigator wake-up"))?;
+    let publisher =
+        port::publisher(&reference).context("navigator: a port on the reference service")?;
+    let clock_sub = port::subscriber_with_history(&clock, 1)
+        .context("navigator: a port on the clock service")?;
+    let listener = port::listener(&wake).context("navigator: a port on its wake-up service")?;
     let waiter = Waiter::new(c.wait, listener);
     tracing::info!(trajectory = ?sc.trajectory, "connected");
     let mut next: Option<u64> = None;
     loop {
         let got = waiter.wait(Some(mono_ns() + 1_000_000_000), || {
             let mut newest = None;
-            while let Some(s) = clock_sub.receive().map_err(|e| anyhow!("clock: {e:?}"))? {
+            while let Some(s) = clock_sub.receive()? {
                 newest = Some(*s.payload());
             }
             Ok(newest)
@@ -82,14 +76,12 @@ fn run(a: &Args) -> Result<i32> {
         let to = (clk.tick + REFERENCE_LEAD).min(clk.last_tick);
         for k in from..=to {
             let r = sc.trajectory.eval(sc.time(k));
-            publisher
-                .send_copy(Reference {
-                    tick: k,
-                    x: r.x.into(),
-                    v: r.v.into(),
-                    f: r.f.into(),
-                })
-                .map_err(|e| anyhow!("sending reference: {e:?}"))?;
+            publisher.send_copy(Reference {
+                tick: k,
+                x: r.x.into(),
+                v: r.v.into(),
+                f: r.f.into(),
+            })?;
         }
         next = Some(to + 1);
     }

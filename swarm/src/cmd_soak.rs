@@ -454,16 +454,6 @@ fn dur_arg(name: &str, v: &str) -> Result<f64, Failure> {
     chaos::parse_duration(v).map_err(|e| Failure::bad_input(anyhow!("{name}: {e}")))
 }
 
-fn pid_alive(pid: u32) -> bool {
-    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| {
-        !s.rsplit(')')
-            .next()
-            .unwrap_or("")
-            .trim_start()
-            .starts_with('Z')
-    })
-}
-
 /// Memory may settle in (page cache of the iceoryx2 segments, buffers) but not keep
 /// growing: the end may exceed the start by a quarter or 8 MB, whichever is more.
 fn rss_grew(start: u64, end: u64) -> bool {
@@ -777,7 +767,7 @@ fn judge(
         .iter()
         .flatten()
         .map(|p| p.pid)
-        .filter(|&p| pid_alive(p))
+        .filter(|&p| transport::process::alive(p))
         .collect();
     let shm_end = transport::clean::shm_files_of_run(&sup.run_id).len();
     if world_killed {

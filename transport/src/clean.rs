@@ -2,9 +2,9 @@
 //! no process of a run is alive, every file carrying the run's prefix (in /dev/shm
 //! and under /tmp/iceoryx2), the machine-wide management file included.
 
+use crate::error::ListError;
 use crate::node::{run_config, run_prefix, SWARM_PREFIX};
 use crate::Ipc;
-use anyhow::{anyhow, Result};
 use iceoryx2::prelude::*;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -90,8 +90,8 @@ pub fn runs_on_disk() -> BTreeSet<String> {
         .collect()
 }
 
-/// (alive, dead) node counts of run `id`, removing dead nodes' resources if `remove`.
-fn scan_nodes(id: &str, remove: bool) -> Result<(usize, usize)> {
+/// (alive, dead) node counts of run `id`, removing the dead nodes' resources.
+fn scan_nodes(id: &str) -> Result<(usize, usize), ListError> {
     let cfg = run_config(id)?;
     let (mut alive, mut dead) = (0, 0);
     Node::<Ipc>::list(&cfg, |state| {
@@ -99,21 +99,17 @@ fn scan_nodes(id: &str, remove: bool) -> Result<(usize, usize)> {
             NodeState::Alive(_) => alive += 1,
             NodeState::Dead(view) => {
                 dead += 1;
-                if remove {
-                    let _ = view.try_remove_stale_resources();
-                }
+                let _ = view.try_remove_stale_resources();
             }
             NodeState::Inaccessible(_) | NodeState::Undefined(_) => alive += 1,
         }
         CallbackProgression::Continue
     })
-    .map_err(|e| anyhow!("listing nodes of run {id}: {e:?}"))?;
+    .map_err(|cause| ListError::Failed {
+        run_id: id.to_string(),
+        cause,
+    })?;
     Ok((alive, dead))
-}
-
-/// How many nodes of run `id` are alive.
-pub fn alive_nodes(id: &str) -> Result<usize> {
-    scan_nodes(id, false).map(|(a, _)| a)
 }
 
 fn remove_files(id: &str) -> usize {
@@ -138,8 +134,8 @@ fn remove_files(id: &str) -> usize {
 }
 
 /// Clean run `id`: remove dead nodes' resources; if no node is alive, every file of the run.
-pub fn clean_run(id: &str) -> Result<CleanReport> {
-    let (alive, dead) = scan_nodes(id, true)?;
+pub fn clean_run(id: &str) -> Result<CleanReport, ListError> {
+    let (alive, dead) = scan_nodes(id)?;
     let mut r = CleanReport {
         run_id: id.to_string(),
         alive_nodes: alive,
@@ -170,7 +166,7 @@ pub fn clean_stale(except: Option<&str>, quiet: Duration) -> Vec<CleanReport> {
         if Some(id.as_str()) == except {
             continue;
         }
-        let Ok((alive, dead)) = scan_nodes(&id, true) else {
+        let Ok((alive, dead)) = scan_nodes(&id) else {
             continue;
         };
         if alive > 0 {

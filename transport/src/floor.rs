@@ -3,13 +3,15 @@
 //! `ping` creates the services and times each round trip; `pong` (another process)
 //! echoes every sample. What is left of a swarm tick above n times this is the swarm's.
 
+use crate::port;
+use crate::services::{self, Access, Create, EventLimits, EventService, Open, PubSubLimits};
 use crate::time::mono_ns;
 use crate::wait::{Wait, Waited, Waiter};
 use crate::Ipc;
-use anyhow::{anyhow, bail, Result};
-use iceoryx2::prelude::*;
-use iceoryx2::service::port_factory::{event, publish_subscribe};
+use anyhow::{bail, Context, Result};
 use contract::names::ServiceNames;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe;
 use std::time::{Duration, Instant};
 
 /// The value `ping` sends to tell `pong` to end.
@@ -17,35 +19,28 @@ const STOP: u64 = u64::MAX;
 
 type Leg = publish_subscribe::PortFactory<Ipc, u64, ()>;
 
-fn leg(node: &Node<Ipc>, name: &str, create: bool) -> Result<Leg> {
-    let sn = ServiceName::new(name).map_err(|e| anyhow!("service name {name}: {e:?}"))?;
-    let b = node.service_builder(&sn).publish_subscribe::<u64>();
-    if create {
-        b.max_publishers(2)
-            .max_subscribers(2)
-            .max_nodes(4)
-            .subscriber_max_buffer_size(2)
-            .history_size(0)
-            .enable_safe_overflow(true)
-            .create()
-            .map_err(|e| anyhow!("creating {name}: {e:?}"))
-    } else {
-        b.open().map_err(|e| anyhow!("opening {name}: {e:?}"))
-    }
+/// One direction of the ping-pong: a publisher and a subscriber of `u64`s.
+const LEG: PubSubLimits = PubSubLimits {
+    publishers: 2,
+    subscribers: 2,
+    nodes: 4,
+    buffer: 2,
+    history: 0,
+};
+
+/// "A sample of one leg arrived".
+const WAKE: EventLimits = EventLimits {
+    notifiers: 2,
+    listeners: 2,
+    nodes: 4,
+};
+
+fn leg<A: Access>(node: &Node<Ipc>, name: &str, access: A) -> Result<Leg, A::Error> {
+    services::pubsub::<u64, A>(node, name, &LEG, access)
 }
 
-fn wake(node: &Node<Ipc>, name: &str, create: bool) -> Result<event::PortFactory<Ipc>> {
-    let sn = ServiceName::new(name).map_err(|e| anyhow!("service name {name}: {e:?}"))?;
-    let b = node.service_builder(&sn).event();
-    if create {
-        b.max_notifiers(2)
-            .max_listeners(2)
-            .max_nodes(4)
-            .create()
-            .map_err(|e| anyhow!("creating {name}: {e:?}"))
-    } else {
-        b.open().map_err(|e| anyhow!("opening {name}: {e:?}"))
-    }
+fn wake<A: Access>(node: &Node<Ipc>, name: &str, access: A) -> Result<EventService, A::Error> {
+    services::event_named(node, name, &WAKE, access)
 }
 
 /// Time `iterations` round trips (after `warmup` untimed ones) against a `pong` process
@@ -59,26 +54,14 @@ pub fn ping(
 ) -> Result<Vec<u64>> {
     let names = ServiceNames::new(run_id);
     let node = crate::node::create_node(run_id, "floor-ping")?;
-    let out = leg(&node, &names.floor("ping"), true)?;
-    let back = leg(&node, &names.floor("pong"), true)?;
-    let out_wake = wake(&node, &names.floor_wake("ping"), true)?;
-    let back_wake = wake(&node, &names.floor_wake("pong"), true)?;
-    let publisher = out
-        .publisher_builder()
-        .create()
-        .map_err(|e| anyhow!("ping publisher: {e:?}"))?;
-    let subscriber = back
-        .subscriber_builder()
-        .create()
-        .map_err(|e| anyhow!("pong subscriber: {e:?}"))?;
-    let notifier = out_wake
-        .notifier_builder()
-        .create()
-        .map_err(|e| anyhow!("ping notifier: {e:?}"))?;
-    let listener = back_wake
-        .listener_builder()
-        .create()
-        .map_err(|e| anyhow!("pong listener: {e:?}"))?;
+    let out = leg(&node, &names.floor("ping"), Create)?;
+    let back = leg(&node, &names.floor("pong"), Create)?;
+    let out_wake = wake(&node, &names.floor_wake("ping"), Create)?;
+    let back_wake = wake(&node, &names.floor_wake("pong"), Create)?;
+    let publisher = port::publisher(&out)?;
+    let subscriber = port::subscriber(&back)?;
+    let notifier = port::notifier(&out_wake)?;
+    let listener = port::listener(&back_wake)?;
     let waiter = Waiter::new(wait, listener);
     // The peer is ready once it subscribes to ping and publishes pong.
     let start = Instant::now();
@@ -101,19 +84,12 @@ pub fn ping(
     let mut rtt = Vec::with_capacity(iterations as usize);
     for k in 0..warmup + iterations {
         let t0 = mono_ns();
-        publisher
-            .send_copy(k)
-            .map_err(|e| anyhow!("sending ping: {e:?}"))?;
+        publisher.send_copy(k)?;
         if notify {
-            notifier
-                .notify()
-                .map_err(|e| anyhow!("notifying pong: {e:?}"))?;
+            notifier.notify()?;
         }
         let got = waiter.wait(Some(t0 + timeout.as_nanos() as u64), || {
-            while let Some(s) = subscriber
-                .receive()
-                .map_err(|e| anyhow!("receiving pong: {e:?}"))?
-            {
+            while let Some(s) = subscriber.receive()? {
                 if *s.payload() == k {
                     return Ok(Some(mono_ns()));
                 }
@@ -140,53 +116,29 @@ pub fn pong(run_id: &str, wait: Wait, timeout: Duration) -> Result<()> {
     let names = ServiceNames::new(run_id);
     let node = crate::node::create_node(run_id, "floor-pong")?;
     let t = timeout;
-    let inp = crate::services::retry("opening floor ping", t, || {
-        leg(&node, &names.floor("ping"), false)
-    })?;
-    let back = crate::services::retry("opening floor pong", t, || {
-        leg(&node, &names.floor("pong"), false)
-    })?;
-    let in_wake = crate::services::retry("opening floor ping wake", t, || {
-        wake(&node, &names.floor_wake("ping"), false)
-    })?;
-    let back_wake = crate::services::retry("opening floor pong wake", t, || {
-        wake(&node, &names.floor_wake("pong"), false)
-    })?;
-    let listener = in_wake
-        .listener_builder()
-        .create()
-        .map_err(|e| anyhow!("ping listener: {e:?}"))?;
-    let subscriber = inp
-        .subscriber_builder()
-        .create()
-        .map_err(|e| anyhow!("ping subscriber: {e:?}"))?;
-    let notifier = back_wake
-        .notifier_builder()
-        .create()
-        .map_err(|e| anyhow!("pong notifier: {e:?}"))?;
-    let publisher = back
-        .publisher_builder()
-        .create()
-        .map_err(|e| anyhow!("pong publisher: {e:?}"))?;
+    let opening = "IPC floor: opening the ping process's services";
+    let inp = services::retry(t, || leg(&node, &names.floor("ping"), Open)).context(opening)?;
+    let back = services::retry(t, || leg(&node, &names.floor("pong"), Open)).context(opening)?;
+    let in_wake =
+        services::retry(t, || wake(&node, &names.floor_wake("ping"), Open)).context(opening)?;
+    let back_wake =
+        services::retry(t, || wake(&node, &names.floor_wake("pong"), Open)).context(opening)?;
+    let listener = port::listener(&in_wake)?;
+    let subscriber = port::subscriber(&inp)?;
+    let notifier = port::notifier(&back_wake)?;
+    let publisher = port::publisher(&back)?;
     let waiter = Waiter::new(wait, listener);
     let notify = wait.needs_notify();
     loop {
         let got = waiter.wait(Some(mono_ns() + 1_000_000_000), || {
-            Ok(subscriber
-                .receive()
-                .map_err(|e| anyhow!("receiving ping: {e:?}"))?
-                .map(|s| *s.payload()))
+            Ok(subscriber.receive()?.map(|s| *s.payload()))
         })?;
         match got {
             Waited::Got(STOP) => return Ok(()),
             Waited::Got(k) => {
-                publisher
-                    .send_copy(k)
-                    .map_err(|e| anyhow!("sending pong: {e:?}"))?;
+                publisher.send_copy(k)?;
                 if notify {
-                    notifier
-                        .notify()
-                        .map_err(|e| anyhow!("notifying ping: {e:?}"))?;
+                    notifier.notify()?;
                 }
             }
             Waited::Timeout => {

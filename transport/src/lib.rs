@@ -1,14 +1,23 @@
 //! The iceoryx2 plumbing every process of a run shares: the per-run config and
-//! node, the services sized from the swarm's n, wait strategies, clocks and CPU
-//! placement, signal handling, logging, and the cleanup of crashed runs.
+//! node, the services sized from the swarm's n, named ports, wait strategies, clocks
+//! and CPU placement, signal handling, logging, the cleanup of crashed runs, and the
+//! typed errors of all of these.
 
 pub mod clean;
+pub mod error;
 pub mod floor;
 pub mod logging;
 pub mod node;
+pub mod port;
+pub mod process;
 pub mod services;
 pub mod signals;
 pub mod time;
 pub mod wait;
 
+pub use error::{
+    CreateError, InvalidRunId, ListError, NodeError, OpenError, PortError, ReceiveError, SendError,
+    Transient, WaitError,
+};
 pub use iceoryx2::prelude::ipc::Service as Ipc;
+pub use services::RetryError;

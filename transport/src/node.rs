@@ -1,21 +1,22 @@
 //! The per-run iceoryx2 config: every file of run `<id>` starts with
 //! `iox2_swarm_<id>_`, so runs never meet and a crashed run's files are known by name.
 
-use anyhow::{anyhow, bail, Context, Result};
+use crate::error::{InvalidRunId, NodeError};
+use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 
 /// The file-name prefix of every iceoryx2 file of the swarm's runs.
 pub const SWARM_PREFIX: &str = "iox2_swarm_";
 
 /// A run id: 1-40 characters of `[a-z0-9-]` (no `_`, which ends it in file names).
-pub fn check_run_id(id: &str) -> Result<()> {
+pub fn check_run_id(id: &str) -> Result<(), InvalidRunId> {
     if id.is_empty()
         || id.len() > 40
         || !id
             .bytes()
             .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-')
     {
-        bail!("run id `{id}` must be 1-40 characters of a-z, 0-9 and -");
+        return Err(InvalidRunId { id: id.to_string() });
     }
     Ok(())
 }
@@ -32,12 +33,12 @@ pub fn run_prefix(id: &str) -> String {
 }
 
 /// The iceoryx2 config of run `id` (defaults otherwise; no config file is read).
-pub fn run_config(id: &str) -> Result<Config> {
+pub fn run_config(id: &str) -> Result<Config, InvalidRunId> {
     check_run_id(id)?;
     let mut c = Config::default();
-    let prefix = run_prefix(id);
-    c.global.prefix =
-        FileName::new(prefix.as_bytes()).map_err(|e| anyhow!("run prefix {prefix}: {e:?}"))?;
+    // A checked id is at most 40 characters of [a-z0-9-]: always a valid file name.
+    c.global.prefix = FileName::new(run_prefix(id).as_bytes())
+        .map_err(|_| InvalidRunId { id: id.to_string() })?;
     Ok(c)
 }
 
@@ -47,14 +48,33 @@ pub fn quiet_iceoryx() {
 }
 
 /// A node of run `id`. Signals are ours to handle (see [`crate::signals`]).
-pub fn create_node(id: &str, name: &str) -> Result<Node<crate::Ipc>> {
+pub fn create_node(id: &str, name: &str) -> Result<Node<crate::Ipc>, NodeError> {
     let cfg = run_config(id)?;
-    let node_name = NodeName::new(name).map_err(|e| anyhow!("node name {name}: {e:?}"))?;
+    let node_name = NodeName::new(name).map_err(|cause| NodeError::InvalidName {
+        node: name.to_string(),
+        cause,
+    })?;
     NodeBuilder::new()
         .name(&node_name)
         .config(&cfg)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<crate::Ipc>()
-        .map_err(|e| anyhow!("{e:?}"))
-        .with_context(|| format!("creating iceoryx2 node `{name}` of run {id}"))
+        .map_err(|cause| NodeError::new(name, id, cause))
+}
+
+/// How many nodes of `node`'s run are alive besides `node` itself (a node that cannot
+/// be inspected counts as alive). `None` if the nodes cannot be listed.
+pub fn other_live_nodes(node: &Node<crate::Ipc>) -> Option<usize> {
+    let me = *node.id();
+    let mut live = 0;
+    Node::<crate::Ipc>::list(node.config(), |state| {
+        match &state {
+            NodeState::Alive(view) if *view.id() == me => {}
+            NodeState::Alive(_) | NodeState::Inaccessible(_) | NodeState::Undefined(_) => live += 1,
+            NodeState::Dead(_) => {}
+        }
+        CallbackProgression::Continue
+    })
+    .ok()?;
+    Some(live)
 }

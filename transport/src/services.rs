@@ -1,12 +1,14 @@
 //! The services of one run, sized from the swarm's n: created by the world (the
 //! owner), opened by everyone else with a retry until the world has made them.
 
+use crate::error::{CreateError, OpenError, Transient};
 use crate::Ipc;
-use anyhow::{anyhow, Result};
-use iceoryx2::prelude::*;
-use iceoryx2::service::port_factory::{event, publish_subscribe};
 use contract::names::ServiceNames;
 use contract::wire::{Clock, Command, NeighbourSample, PerceptionHeader, Reference};
+use iceoryx2::prelude::*;
+use iceoryx2::service::builder::{event as event_builder, publish_subscribe as pubsub_builder};
+use iceoryx2::service::port_factory::{event, publish_subscribe};
+use std::fmt::Debug;
 use std::time::{Duration, Instant};
 
 pub type PerceptionService =
@@ -36,137 +38,328 @@ impl Sizing {
     }
 }
 
-fn service_name(s: &str) -> Result<ServiceName> {
-    ServiceName::new(s).map_err(|e| anyhow!("service name {s}: {e:?}"))
+/// The limits the owner creates a publish-subscribe service with (always with safe
+/// overflow: a slow subscriber loses its oldest sample, it never blocks the publisher).
+#[derive(Debug, Clone, Copy)]
+pub struct PubSubLimits {
+    pub publishers: usize,
+    pub subscribers: usize,
+    pub nodes: usize,
+    pub buffer: usize,
+    pub history: usize,
 }
 
-/// Create (world) or open (everyone else) a service.
+impl PubSubLimits {
+    fn apply<P: Debug + IceoryxSend + ?Sized, H: Debug + ZeroCopySend>(
+        &self,
+        b: pubsub_builder::Builder<P, H, Ipc>,
+    ) -> pubsub_builder::Builder<P, H, Ipc> {
+        b.max_publishers(self.publishers)
+            .max_subscribers(self.subscribers)
+            .max_nodes(self.nodes)
+            .subscriber_max_buffer_size(self.buffer)
+            .history_size(self.history)
+            .enable_safe_overflow(true)
+    }
+}
+
+/// The limits the owner creates an event service with.
+#[derive(Debug, Clone, Copy)]
+pub struct EventLimits {
+    pub notifiers: usize,
+    pub listeners: usize,
+    pub nodes: usize,
+}
+
+/// Whether a call creates a service (the world, its owner) or opens one (everyone
+/// else): [`Create`] fails with a [`CreateError`], [`Open`] with an [`OpenError`].
+pub trait Access: Copy {
+    type Error: std::error::Error + Transient + Send + Sync + 'static;
+
+    /// The error for a service name iceoryx2 does not accept.
+    fn invalid_name(
+        service: &str,
+        cause: iceoryx2::service::service_name::ServiceNameError,
+    ) -> Self::Error;
+
+    /// Create the publish-subscribe service `b` of `node` with `limits`, or open it.
+    fn pubsub<P: Debug + IceoryxSend + ?Sized, H: Debug + ZeroCopySend, F>(
+        self,
+        node: &Node<Ipc>,
+        service: &str,
+        b: pubsub_builder::Builder<P, H, Ipc>,
+        limits: &PubSubLimits,
+        create: impl FnOnce(
+            pubsub_builder::Builder<P, H, Ipc>,
+        ) -> Result<F, pubsub_builder::PublishSubscribeCreateError>,
+        open: impl FnOnce(
+            pubsub_builder::Builder<P, H, Ipc>,
+        ) -> Result<F, pubsub_builder::PublishSubscribeOpenError>,
+    ) -> Result<F, Self::Error>;
+
+    /// Create the event service `b` of `node` with `limits`, or open it.
+    fn event(
+        self,
+        node: &Node<Ipc>,
+        service: &str,
+        b: event_builder::Builder<Ipc>,
+        limits: &EventLimits,
+    ) -> Result<EventService, Self::Error>;
+}
+
+/// Create the service (the owner).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Access {
-    Create,
-    Open,
+pub struct Create;
+
+/// Open a service that the owner has created.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Open;
+
+/// The other live nodes of `node`'s run; 0 if they cannot be listed (the error then
+/// points at `swarm clean`, which lists them itself and leaves a live run alone).
+fn others(node: &Node<Ipc>) -> usize {
+    crate::node::other_live_nodes(node).unwrap_or(0)
 }
 
-pub fn perception(
+impl Access for Create {
+    type Error = CreateError;
+
+    fn invalid_name(
+        service: &str,
+        cause: iceoryx2::service::service_name::ServiceNameError,
+    ) -> CreateError {
+        CreateError::InvalidName {
+            service: service.to_string(),
+            cause,
+        }
+    }
+
+    fn pubsub<P: Debug + IceoryxSend + ?Sized, H: Debug + ZeroCopySend, F>(
+        self,
+        node: &Node<Ipc>,
+        service: &str,
+        b: pubsub_builder::Builder<P, H, Ipc>,
+        limits: &PubSubLimits,
+        create: impl FnOnce(
+            pubsub_builder::Builder<P, H, Ipc>,
+        ) -> Result<F, pubsub_builder::PublishSubscribeCreateError>,
+        _open: impl FnOnce(
+            pubsub_builder::Builder<P, H, Ipc>,
+        ) -> Result<F, pubsub_builder::PublishSubscribeOpenError>,
+    ) -> Result<F, CreateError> {
+        create(limits.apply(b)).map_err(|e| CreateError::new(service, e, || others(node)))
+    }
+
+    fn event(
+        self,
+        node: &Node<Ipc>,
+        service: &str,
+        b: event_builder::Builder<Ipc>,
+        limits: &EventLimits,
+    ) -> Result<EventService, CreateError> {
+        b.max_notifiers(limits.notifiers)
+            .max_listeners(limits.listeners)
+            .max_nodes(limits.nodes)
+            .create()
+            .map_err(|e| CreateError::new(service, e, || others(node)))
+    }
+}
+
+impl Access for Open {
+    type Error = OpenError;
+
+    fn invalid_name(
+        service: &str,
+        cause: iceoryx2::service::service_name::ServiceNameError,
+    ) -> OpenError {
+        OpenError::InvalidName {
+            service: service.to_string(),
+            cause,
+        }
+    }
+
+    fn pubsub<P: Debug + IceoryxSend + ?Sized, H: Debug + ZeroCopySend, F>(
+        self,
+        _node: &Node<Ipc>,
+        service: &str,
+        b: pubsub_builder::Builder<P, H, Ipc>,
+        _limits: &PubSubLimits,
+        _create: impl FnOnce(
+            pubsub_builder::Builder<P, H, Ipc>,
+        ) -> Result<F, pubsub_builder::PublishSubscribeCreateError>,
+        open: impl FnOnce(
+            pubsub_builder::Builder<P, H, Ipc>,
+        ) -> Result<F, pubsub_builder::PublishSubscribeOpenError>,
+    ) -> Result<F, OpenError> {
+        open(b).map_err(|e| OpenError::new(service, e))
+    }
+
+    fn event(
+        self,
+        _node: &Node<Ipc>,
+        service: &str,
+        b: event_builder::Builder<Ipc>,
+        _limits: &EventLimits,
+    ) -> Result<EventService, OpenError> {
+        b.open().map_err(|e| OpenError::new(service, e))
+    }
+}
+
+fn service_name<A: Access>(s: &str) -> Result<ServiceName, A::Error> {
+    ServiceName::new(s).map_err(|e| A::invalid_name(s, e))
+}
+
+/// A publish-subscribe service of fixed-size `P` samples named `name` (what the floor
+/// benchmark and tests use; the run's services have their own functions below).
+pub fn pubsub<P: Debug + IceoryxSend + ZeroCopySend, A: Access>(
+    node: &Node<Ipc>,
+    name: &str,
+    limits: &PubSubLimits,
+    access: A,
+) -> Result<publish_subscribe::PortFactory<Ipc, P, ()>, A::Error> {
+    let b = node
+        .service_builder(&service_name::<A>(name)?)
+        .publish_subscribe::<P>();
+    access.pubsub(node, name, b, limits, |b| b.create(), |b| b.open())
+}
+
+/// An event service named `name`.
+pub fn event_named<A: Access>(
+    node: &Node<Ipc>,
+    name: &str,
+    limits: &EventLimits,
+    access: A,
+) -> Result<EventService, A::Error> {
+    let b = node.service_builder(&service_name::<A>(name)?).event();
+    access.event(node, name, b, limits)
+}
+
+/// World -> agent `id`: the agent's perception (its own state and its neighbours).
+pub fn perception<A: Access>(
     node: &Node<Ipc>,
     names: &ServiceNames,
     id: u32,
-    access: Access,
-) -> Result<PerceptionService> {
+    access: A,
+) -> Result<PerceptionService, A::Error> {
     let name = names.perception(id);
     let b = node
-        .service_builder(&service_name(&name)?)
+        .service_builder(&service_name::<A>(&name)?)
         .publish_subscribe::<[NeighbourSample]>()
         .user_header::<PerceptionHeader>();
-    match access {
-        Access::Create => b
-            .max_publishers(2)
-            .max_subscribers(4)
-            .max_nodes(8)
-            .subscriber_max_buffer_size(2)
-            .history_size(0)
-            .enable_safe_overflow(true)
-            .create()
-            .map_err(|e| anyhow!("creating {name}: {e:?}")),
-        Access::Open => b.open().map_err(|e| anyhow!("opening {name}: {e:?}")),
-    }
+    let limits = PubSubLimits {
+        publishers: 2,
+        subscribers: 4,
+        nodes: 8,
+        buffer: 2,
+        history: 0,
+    };
+    access.pubsub(node, &name, b, &limits, |b| b.create(), |b| b.open())
 }
 
-pub fn commands(
+/// Every agent -> world: the commands.
+pub fn commands<A: Access>(
     node: &Node<Ipc>,
     names: &ServiceNames,
     sz: Sizing,
-    access: Access,
-) -> Result<CommandService> {
-    let name = names.commands();
-    let b = node
-        .service_builder(&service_name(&name)?)
-        .publish_subscribe::<Command>();
-    match access {
-        Access::Create => b
-            .max_publishers(sz.many())
-            .max_subscribers(4)
-            .max_nodes(sz.many() + 4)
-            .subscriber_max_buffer_size(8)
-            .history_size(0)
-            .enable_safe_overflow(true)
-            .create()
-            .map_err(|e| anyhow!("creating {name}: {e:?}")),
-        Access::Open => b.open().map_err(|e| anyhow!("opening {name}: {e:?}")),
-    }
+    access: A,
+) -> Result<CommandService, A::Error> {
+    let limits = PubSubLimits {
+        publishers: sz.many(),
+        subscribers: 4,
+        nodes: sz.many() + 4,
+        buffer: 8,
+        history: 0,
+    };
+    pubsub(node, &names.commands(), &limits, access)
 }
 
-pub fn reference(
+/// Navigator -> world and agents: the reference, a few ticks ahead.
+pub fn reference<A: Access>(
     node: &Node<Ipc>,
     names: &ServiceNames,
     sz: Sizing,
-    access: Access,
-) -> Result<ReferenceService> {
-    let name = names.reference();
-    let b = node
-        .service_builder(&service_name(&name)?)
-        .publish_subscribe::<Reference>();
-    match access {
-        Access::Create => b
-            .max_publishers(4)
-            .max_subscribers(sz.many())
-            .max_nodes(sz.many() + 4)
-            .subscriber_max_buffer_size(REFERENCE_LEAD as usize + 8)
-            .history_size(REFERENCE_LEAD as usize + 4)
-            .enable_safe_overflow(true)
-            .create()
-            .map_err(|e| anyhow!("creating {name}: {e:?}")),
-        Access::Open => b.open().map_err(|e| anyhow!("opening {name}: {e:?}")),
-    }
+    access: A,
+) -> Result<ReferenceService, A::Error> {
+    let limits = PubSubLimits {
+        publishers: 4,
+        subscribers: sz.many(),
+        nodes: sz.many() + 4,
+        buffer: REFERENCE_LEAD as usize + 8,
+        history: REFERENCE_LEAD as usize + 4,
+    };
+    pubsub(node, &names.reference(), &limits, access)
 }
 
-pub fn clock(
+/// World -> everyone: the clock (tick, last tick, stop).
+pub fn clock<A: Access>(
     node: &Node<Ipc>,
     names: &ServiceNames,
     sz: Sizing,
-    access: Access,
-) -> Result<ClockService> {
-    let name = names.clock();
-    let b = node
-        .service_builder(&service_name(&name)?)
-        .publish_subscribe::<Clock>();
-    match access {
-        Access::Create => b
-            .max_publishers(2)
-            .max_subscribers(sz.many())
-            .max_nodes(sz.many() + 4)
-            .subscriber_max_buffer_size(4)
-            .history_size(1)
-            .enable_safe_overflow(true)
-            .create()
-            .map_err(|e| anyhow!("creating {name}: {e:?}")),
-        Access::Open => b.open().map_err(|e| anyhow!("opening {name}: {e:?}")),
-    }
+    access: A,
+) -> Result<ClockService, A::Error> {
+    let limits = PubSubLimits {
+        publishers: 2,
+        subscribers: sz.many(),
+        nodes: sz.many() + 4,
+        buffer: 4,
+        history: 1,
+    };
+    pubsub(node, &names.clock(), &limits, access)
 }
 
-/// An event service; `many` sizes it for every agent as notifier (world wake-up).
-pub fn event(
+/// An event service of the run; `many` sizes it for every agent as notifier (world wake-up).
+pub fn event<A: Access>(
     node: &Node<Ipc>,
     name: &str,
     sz: Sizing,
     many: bool,
-    access: Access,
-) -> Result<EventService> {
-    let b = node.service_builder(&service_name(name)?).event();
+    access: A,
+) -> Result<EventService, A::Error> {
     let ports = if many { sz.many() } else { 4 };
-    match access {
-        Access::Create => b
-            .max_notifiers(ports)
-            .max_listeners(4)
-            .max_nodes(ports + 4)
-            .create()
-            .map_err(|e| anyhow!("creating {name}: {e:?}")),
-        Access::Open => b.open().map_err(|e| anyhow!("opening {name}: {e:?}")),
+    let limits = EventLimits {
+        notifiers: ports,
+        listeners: 4,
+        nodes: ports + 4,
+    };
+    event_named(node, name, &limits, access)
+}
+
+/// Why [`retry`] gave up.
+#[derive(Debug, thiserror::Error)]
+pub enum RetryError<E: std::error::Error + 'static> {
+    /// A failure that waiting cannot fix, returned at the first attempt.
+    #[error(transparent)]
+    Failed(E),
+    /// Still failing (with a failure that could pass) when the timeout ran out.
+    #[error("gave up after {:.1} s", .waited.as_secs_f64())]
+    TimedOut {
+        waited: Duration,
+        #[source]
+        last: E,
+    },
+    /// SIGINT/SIGTERM arrived while waiting.
+    #[error("stopped by a signal while waiting")]
+    Stopped {
+        #[source]
+        last: E,
+    },
+}
+
+impl<E: std::error::Error + 'static> RetryError<E> {
+    /// The last failure.
+    pub fn last(&self) -> &E {
+        match self {
+            Self::Failed(e) | Self::TimedOut { last: e, .. } | Self::Stopped { last: e } => e,
+        }
     }
 }
 
-/// Retry `f` until it succeeds, the timeout passes or a stop is requested.
-pub fn retry<T>(what: &str, timeout: Duration, mut f: impl FnMut() -> Result<T>) -> Result<T> {
+/// Call `f` until it succeeds, fails with what cannot pass by waiting ([`Transient`]
+/// says which), the timeout runs out or a stop is requested.
+pub fn retry<T, E: std::error::Error + Transient + 'static>(
+    timeout: Duration,
+    mut f: impl FnMut() -> Result<T, E>,
+) -> Result<T, RetryError<E>> {
     let start = Instant::now();
     // Back off: hundreds of processes retrying every few ms would starve the world
     // that is creating the services.
@@ -174,16 +367,158 @@ pub fn retry<T>(what: &str, timeout: Duration, mut f: impl FnMut() -> Result<T>)
     loop {
         match f() {
             Ok(t) => return Ok(t),
+            Err(e) if !e.is_transient() => return Err(RetryError::Failed(e)),
             Err(e) => {
-                if start.elapsed() > timeout {
-                    return Err(e.context(format!("{what}: gave up after {:.1} s (is the world running with the same --run-id?)", timeout.as_secs_f64())));
+                let waited = start.elapsed();
+                if waited > timeout {
+                    return Err(RetryError::TimedOut { waited, last: e });
                 }
                 if crate::signals::stop_requested() {
-                    return Err(e.context(format!("{what}: stopped by a signal")));
+                    return Err(RetryError::Stopped { last: e });
                 }
                 std::thread::sleep(pause);
                 pause = (pause * 2).min(Duration::from_millis(100));
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::node::create_node;
+    use std::sync::mpsc::channel;
+
+    /// Removes the run's files when the test ends (after its nodes are dropped).
+    struct Cleanup(String);
+
+    impl Drop for Cleanup {
+        fn drop(&mut self) {
+            let _ = crate::clean::clean_run(&self.0);
+        }
+    }
+
+    fn run(tag: &str) -> (Cleanup, String, ServiceNames) {
+        let id = format!("u-{tag}-{}", std::process::id());
+        (Cleanup(id.clone()), id.clone(), ServiceNames::new(&id))
+    }
+
+    const SZ: Sizing = Sizing { agents: 2 };
+
+    #[test]
+    fn opening_a_service_not_yet_created_retries_until_another_thread_creates_it() {
+        let (_clean, id, names) = run("open-later");
+        let (done_tx, done_rx) = channel::<()>();
+        let creator = std::thread::spawn({
+            let id = id.clone();
+            move || {
+                std::thread::sleep(Duration::from_millis(300));
+                let node = create_node(&id, "creator").unwrap();
+                let svc = clock(&node, &ServiceNames::new(&id), SZ, Create).unwrap();
+                // Hold the service until the opener has it.
+                let _ = done_rx.recv_timeout(Duration::from_secs(30));
+                drop(svc);
+            }
+        });
+        let node = create_node(&id, "opener").unwrap();
+        let start = Instant::now();
+        let mut attempts = 0;
+        let opened = retry(Duration::from_secs(20), || {
+            attempts += 1;
+            clock(&node, &names, SZ, Open)
+        });
+        let took = start.elapsed();
+        done_tx.send(()).unwrap();
+        creator.join().unwrap();
+        let svc = opened.expect("the service is opened once it exists");
+        assert_eq!(svc.name().as_str(), names.clock());
+        assert!(
+            attempts >= 2,
+            "opened at attempt {attempts}, before it was created"
+        );
+        assert!(took >= Duration::from_millis(300), "opened after {took:?}");
+        assert!(took < Duration::from_secs(10), "opened only after {took:?}");
+    }
+
+    #[test]
+    fn a_service_that_never_appears_times_out_with_the_last_failure() {
+        let (_clean, id, names) = run("never");
+        let node = create_node(&id, "opener").unwrap();
+        let start = Instant::now();
+        let r = retry(Duration::from_millis(200), || {
+            reference(&node, &names, SZ, Open)
+        });
+        let took = start.elapsed();
+        match r {
+            Err(RetryError::TimedOut {
+                last: OpenError::NotYetCreated { service, .. },
+                ..
+            }) => assert_eq!(service, names.reference()),
+            other => panic!("expected a time-out on a missing service, got {other:?}"),
+        }
+        assert!(took >= Duration::from_millis(200), "gave up after {took:?}");
+    }
+
+    #[test]
+    fn opening_with_another_payload_type_fails_at_once_naming_the_service() {
+        let (_clean, id, names) = run("types");
+        let owner = create_node(&id, "owner").unwrap();
+        let _svc = clock(&owner, &names, SZ, Create).unwrap();
+        let other = create_node(&id, "other-build").unwrap();
+        let limits = PubSubLimits {
+            publishers: 1,
+            subscribers: 1,
+            nodes: 1,
+            buffer: 1,
+            history: 0,
+        };
+        let start = Instant::now();
+        let r = retry(Duration::from_secs(20), || {
+            pubsub::<u64, _>(&other, &names.clock(), &limits, Open)
+        });
+        let took = start.elapsed();
+        let e = match r {
+            Err(RetryError::Failed(e @ OpenError::IncompatibleTypes { .. })) => e,
+            other => panic!("expected IncompatibleTypes at once, got {other:?}"),
+        };
+        assert!(took < Duration::from_secs(2), "failed only after {took:?}");
+        assert_eq!(e.service(), names.clock());
+        let text = format!("{:#}", anyhow::Error::from(e));
+        assert!(text.contains(&names.clock()), "{text}");
+        assert!(text.contains("another payload type"), "{text}");
+        assert!(
+            text.contains("IncompatibleTypes"),
+            "iceoryx2's cause is kept: {text}"
+        );
+    }
+
+    #[test]
+    fn creating_a_service_twice_fails_with_the_run_id_in_use() {
+        let (_clean, id, names) = run("twice");
+        let first = create_node(&id, "world").unwrap();
+        let _svc = clock(&first, &names, SZ, Create).unwrap();
+        let _wake = event(&first, &names.world_wake(), SZ, true, Create).unwrap();
+        let second = create_node(&id, "second-world").unwrap();
+        match clock(&second, &names, SZ, Create) {
+            Err(CreateError::RunIdInUse {
+                service,
+                live_nodes,
+                ..
+            }) => {
+                assert_eq!(service, names.clock());
+                assert_eq!(
+                    live_nodes, 1,
+                    "the first world's node is the other live one"
+                );
+            }
+            other => panic!("expected RunIdInUse, got {other:?}"),
+        }
+        match event(&second, &names.world_wake(), SZ, true, Create) {
+            Err(e @ CreateError::RunIdInUse { .. }) => {
+                assert_eq!(e.service(), names.world_wake());
+                assert!(e.to_string().contains("run id is in use"), "{e}");
+            }
+            other => panic!("expected RunIdInUse for the event, got {other:?}"),
         }
     }
 }

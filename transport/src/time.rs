@@ -51,7 +51,9 @@ pub fn parse_cpus(s: &str) -> Result<Vec<usize>> {
     Ok(out)
 }
 
-/// Pin the calling process to `cpus`.
+/// Pin the calling thread to `cpus` (`sched_setaffinity(0)` sets the mask of the caller
+/// only). Threads it starts afterwards inherit the mask, so called at start-up, before
+/// any other thread exists, it places the whole process.
 pub fn pin(cpus: &[usize]) -> Result<()> {
     let mut set = nix::sched::CpuSet::new();
     for &c in cpus {

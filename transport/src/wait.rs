@@ -1,9 +1,10 @@
 //! Wait strategies: block on an iceoryx2 event, spin (poll + yield), or spin for a
 //! bounded window and then block. What they cost is measured by `swarm bench`.
 
-use crate::Ipc;
+use crate::error::WaitError;
+use crate::port::Listener;
 use anyhow::{anyhow, Result};
-use iceoryx2::port::listener::{Listener, ListenerWaitError};
+use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::prelude::FileDescriptorBased;
 use std::str::FromStr;
 use std::time::Duration;
@@ -78,7 +79,7 @@ pub enum Waited<T> {
 /// Waits with one strategy on one listener.
 pub struct Waiter {
     pub strategy: Wait,
-    listener: Listener<Ipc>,
+    listener: Listener,
 }
 
 /// The longest single block, so stop requests are seen promptly.
@@ -88,7 +89,7 @@ const SLICE: Duration = Duration::from_millis(50);
 const MIN_SLICE: Duration = Duration::from_micros(1);
 
 impl Waiter {
-    pub fn new(strategy: Wait, listener: Listener<Ipc>) -> Self {
+    pub fn new(strategy: Wait, listener: Listener) -> Self {
         Self { strategy, listener }
     }
 
@@ -98,9 +99,9 @@ impl Waiter {
     /// kernel rounds up to whole jiffies (measured here: any timeout from 1 us to 1 ms
     /// sleeps 8 ms), so a realtime world overslept every deadline with a late agent.
     /// `ppoll` on the same descriptor honours the timeout to the microsecond.
-    fn block(&self, slice: Duration) -> Result<()> {
+    fn block(&self, slice: Duration) -> Result<(), WaitError> {
         // SAFETY: the descriptor stays open while `self.listener` lives; it is only polled.
-        let fd = unsafe { self.listener.file_descriptor().native_handle() };
+        let fd = unsafe { self.listener.inner.file_descriptor().native_handle() };
         let mut pfd = libc::pollfd {
             fd,
             events: libc::POLLIN,
@@ -113,20 +114,27 @@ impl Waiter {
         // SAFETY: one valid pollfd, a valid timespec, no signal mask change.
         let r = unsafe { libc::ppoll(&mut pfd, 1, &ts, std::ptr::null()) };
         if r < 0 {
-            let e = std::io::Error::last_os_error();
-            if e.kind() != std::io::ErrorKind::Interrupted {
-                return Err(anyhow!("waiting on event: {e}"));
+            let cause = std::io::Error::last_os_error();
+            if cause.kind() != std::io::ErrorKind::Interrupted {
+                return Err(WaitError::Poll {
+                    service: self.listener.service().to_string(),
+                    cause,
+                });
             }
         }
-        match self.listener.try_wait(|_| {}) {
+        match self.listener.inner.try_wait(|_| {}) {
             // A signal (a soak's SIGUSR1/SIGUSR2, SIGCONT after a stall) cut the call
             // short: the caller polls again; SIGINT/SIGTERM are seen by its stop check.
             Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(()),
-            Err(e) => Err(anyhow!("draining event: {e:?}")),
+            Err(cause) => Err(WaitError::Drain {
+                service: self.listener.service().to_string(),
+                cause,
+            }),
         }
     }
 
     /// Wait until `poll` yields a value, `deadline_ns` (monotonic) passes, or a stop.
+    /// An error of `poll` is returned as it is; a failing sleep is a [`WaitError`].
     pub fn wait<T>(
         &self,
         deadline_ns: Option<u64>,
@@ -178,10 +186,16 @@ mod tests {
         std::thread::spawn(move || {
             let timeouts = {
                 let node = crate::node::create_node(&id, "wait-test").unwrap();
-                let name =
-                    iceoryx2::prelude::ServiceName::new(&format!("swarm/{id}/wake")).unwrap();
-                let svc = node.service_builder(&name).event().create().unwrap();
-                let waiter = Waiter::new(Wait::Block, svc.listener_builder().create().unwrap());
+                let name = contract::names::ServiceNames::new(&id).world_wake();
+                let limits = crate::services::EventLimits {
+                    notifiers: 1,
+                    listeners: 1,
+                    nodes: 1,
+                };
+                let svc =
+                    crate::services::event_named(&node, &name, &limits, crate::services::Create)
+                        .unwrap();
+                let waiter = Waiter::new(Wait::Block, crate::port::listener(&svc).unwrap());
                 let mut timeouts = 0;
                 // Deadlines 100..1000 ns ahead: some land under 1 us when the block starts.
                 for k in 0..400u64 {

@@ -1,63 +1,56 @@
 //! The world's iceoryx2 ports: it creates every service of the run (it owns them)
 //! and waits until every peer has connected before tick 0.
 
-use anyhow::{bail, Result};
-use iceoryx2::port::listener::Listener;
-use iceoryx2::port::notifier::Notifier;
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::prelude::{Node, PortFactory};
+use anyhow::{bail, Context, Result};
 use contract::names::ServiceNames;
 use contract::wire::{Clock, Command, NeighbourSample, PerceptionHeader, Reference};
+use iceoryx2::prelude::{Node, PortFactory};
 use std::time::{Duration, Instant};
+use transport::port::{self, Listener, Notifier, Publisher, Subscriber};
 use transport::services::{
-    self, Access, ClockService, CommandService, EventService, PerceptionService, ReferenceService,
+    self, ClockService, CommandService, Create, EventService, PerceptionService, ReferenceService,
     Sizing,
 };
 use transport::Ipc;
 
 pub struct AgentPorts {
     pub service: PerceptionService,
-    pub publisher: Publisher<Ipc, [NeighbourSample], PerceptionHeader>,
+    pub publisher: Publisher<[NeighbourSample], PerceptionHeader>,
     pub wake_service: EventService,
-    pub wake: Notifier<Ipc>,
+    pub wake: Notifier,
 }
 
 pub struct WorldPorts {
     pub agents: Vec<AgentPorts>,
     pub commands_service: CommandService,
-    pub commands: Subscriber<Ipc, Command, ()>,
+    pub commands: Subscriber<Command>,
     pub wake_service: EventService,
-    pub wake: Option<Listener<Ipc>>,
+    pub wake: Option<Listener>,
     pub reference_service: ReferenceService,
-    pub reference: Subscriber<Ipc, Reference, ()>,
+    pub reference: Subscriber<Reference>,
     pub clock_service: ClockService,
-    pub clock: Publisher<Ipc, Clock, ()>,
+    pub clock: Publisher<Clock>,
     pub navigator_wake_service: EventService,
-    pub navigator_wake: Notifier<Ipc>,
+    pub navigator_wake: Notifier,
     // Dropped last: the ports above hold the node's resources.
     pub node: Node<Ipc>,
 }
 
 impl WorldPorts {
+    /// Create every service of the run and the world's ports on them. Fails at once if
+    /// the run's services exist already (the run id is in use).
     pub fn create(run_id: &str, names: &ServiceNames, n: usize) -> Result<Self> {
-        let node = transport::node::create_node(run_id, "world")?;
+        let node = transport::node::create_node(run_id, "world").context("world: its node")?;
         let sz = Sizing { agents: n };
-        let e = |x: anyhow::Error| x;
+        let creating = |what: &str| format!("world: creating the {what} service");
         let mut agents = Vec::with_capacity(n);
         for id in 0..n as u32 {
-            let service = services::perception(&node, names, id, Access::Create)?;
-            let publisher = service
-                .publisher_builder()
-                .initial_max_slice_len(sz.max_neighbours())
-                .create()
-                .map_err(|x| anyhow::anyhow!("perception publisher of agent {id}: {x:?}"))?;
-            let wake_service =
-                services::event(&node, &names.agent_wake(id), sz, false, Access::Create)?;
-            let wake = wake_service
-                .notifier_builder()
-                .create()
-                .map_err(|x| anyhow::anyhow!("agent {id} wake notifier: {x:?}"))?;
+            let service = services::perception(&node, names, id, Create)
+                .with_context(|| creating(&format!("perception of agent {id}")))?;
+            let publisher = port::slice_publisher(&service, sz.max_neighbours())?;
+            let wake_service = services::event(&node, &names.agent_wake(id), sz, false, Create)
+                .with_context(|| creating(&format!("wake-up of agent {id}")))?;
+            let wake = port::notifier(&wake_service)?;
             agents.push(AgentPorts {
                 service,
                 publisher,
@@ -65,34 +58,22 @@ impl WorldPorts {
                 wake,
             });
         }
-        let commands_service = services::commands(&node, names, sz, Access::Create).map_err(e)?;
-        let commands = commands_service
-            .subscriber_builder()
-            .create()
-            .map_err(|x| anyhow::anyhow!("commands subscriber: {x:?}"))?;
-        let wake_service = services::event(&node, &names.world_wake(), sz, true, Access::Create)?;
-        let wake = Some(
-            wake_service
-                .listener_builder()
-                .create()
-                .map_err(|x| anyhow::anyhow!("world wake listener: {x:?}"))?,
-        );
-        let reference_service = services::reference(&node, names, sz, Access::Create)?;
-        let reference = reference_service
-            .subscriber_builder()
-            .create()
-            .map_err(|x| anyhow::anyhow!("reference subscriber: {x:?}"))?;
-        let clock_service = services::clock(&node, names, sz, Access::Create)?;
-        let clock = clock_service
-            .publisher_builder()
-            .create()
-            .map_err(|x| anyhow::anyhow!("clock publisher: {x:?}"))?;
+        let commands_service =
+            services::commands(&node, names, sz, Create).with_context(|| creating("commands"))?;
+        let commands = port::subscriber(&commands_service)?;
+        let wake_service = services::event(&node, &names.world_wake(), sz, true, Create)
+            .with_context(|| creating("world wake-up"))?;
+        let wake = Some(port::listener(&wake_service)?);
+        let reference_service =
+            services::reference(&node, names, sz, Create).with_context(|| creating("reference"))?;
+        let reference = port::subscriber(&reference_service)?;
+        let clock_service =
+            services::clock(&node, names, sz, Create).with_context(|| creating("clock"))?;
+        let clock = port::publisher(&clock_service)?;
         let navigator_wake_service =
-            services::event(&node, &names.navigator_wake(), sz, false, Access::Create)?;
-        let navigator_wake = navigator_wake_service
-            .notifier_builder()
-            .create()
-            .map_err(|x| anyhow::anyhow!("navigator wake notifier: {x:?}"))?;
+            services::event(&node, &names.navigator_wake(), sz, false, Create)
+                .with_context(|| creating("navigator wake-up"))?;
+        let navigator_wake = port::notifier(&navigator_wake_service)?;
         Ok(Self {
             agents,
             commands_service,
