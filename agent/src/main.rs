@@ -61,7 +61,7 @@ fn run(a: &Args) -> Result<i32> {
     let names = ServiceNames::new(&c.run_id);
     let sz = Sizing { agents: n };
     let node = transport::node::create_node(&c.run_id, &format!("agent-{id}"))
-        .with_context(|| format!("agent {id}: its node"))?;
+        .with_context(|| format!("agent {id}: starting iceoryx2"))?;
     let t = c.start_timeout;
     let opening = |what: &str| format!("agent {id}: opening the {what} service");
     let perception = services::retry(t, || services::perception(&node, &names, id, Open))

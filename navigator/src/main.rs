@@ -29,8 +29,8 @@ fn run(a: &Args) -> Result<i32> {
     let sc = &c.scenario;
     let names = ServiceNames::new(&c.run_id);
     let sz = Sizing { agents: sc.n() };
-    let node =
-        transport::node::create_node(&c.run_id, "navigator").context("navigator: its node")?;
+    let node = transport::node::create_node(&c.run_id, "navigator")
+        .context("navigator: starting iceoryx2")?;
     let t = c.start_timeout;
     let opening = |what: &str| format!("navigator: opening the {what} service");
     let reference = services::retry(t, || services::reference(&node, &names, sz, Open))

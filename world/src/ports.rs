@@ -40,16 +40,17 @@ impl WorldPorts {
     /// Create every service of the run and the world's ports on them. Fails at once if
     /// the run's services exist already (the run id is in use).
     pub fn create(run_id: &str, names: &ServiceNames, n: usize) -> Result<Self> {
-        let node = transport::node::create_node(run_id, "world").context("world: its node")?;
+        let node =
+            transport::node::create_node(run_id, "world").context("world: starting iceoryx2")?;
         let sz = Sizing { agents: n };
-        let creating = |what: &str| format!("world: creating the {what} service");
+        // Every error names its service; a run id in use fails at the first one.
+        let creating = "world: creating the run's services";
         let mut agents = Vec::with_capacity(n);
         for id in 0..n as u32 {
-            let service = services::perception(&node, names, id, Create)
-                .with_context(|| creating(&format!("perception of agent {id}")))?;
+            let service = services::perception(&node, names, id, Create).context(creating)?;
             let publisher = port::slice_publisher(&service, sz.max_neighbours())?;
             let wake_service = services::event(&node, &names.agent_wake(id), sz, false, Create)
-                .with_context(|| creating(&format!("wake-up of agent {id}")))?;
+                .context(creating)?;
             let wake = port::notifier(&wake_service)?;
             agents.push(AgentPorts {
                 service,
@@ -58,21 +59,17 @@ impl WorldPorts {
                 wake,
             });
         }
-        let commands_service =
-            services::commands(&node, names, sz, Create).with_context(|| creating("commands"))?;
+        let commands_service = services::commands(&node, names, sz, Create).context(creating)?;
         let commands = port::subscriber(&commands_service)?;
-        let wake_service = services::event(&node, &names.world_wake(), sz, true, Create)
-            .with_context(|| creating("world wake-up"))?;
+        let wake_service =
+            services::event(&node, &names.world_wake(), sz, true, Create).context(creating)?;
         let wake = Some(port::listener(&wake_service)?);
-        let reference_service =
-            services::reference(&node, names, sz, Create).with_context(|| creating("reference"))?;
+        let reference_service = services::reference(&node, names, sz, Create).context(creating)?;
         let reference = port::subscriber(&reference_service)?;
-        let clock_service =
-            services::clock(&node, names, sz, Create).with_context(|| creating("clock"))?;
+        let clock_service = services::clock(&node, names, sz, Create).context(creating)?;
         let clock = port::publisher(&clock_service)?;
         let navigator_wake_service =
-            services::event(&node, &names.navigator_wake(), sz, false, Create)
-                .with_context(|| creating("navigator wake-up"))?;
+            services::event(&node, &names.navigator_wake(), sz, false, Create).context(creating)?;
         let navigator_wake = port::notifier(&navigator_wake_service)?;
         Ok(Self {
             agents,
