@@ -1,5 +1,6 @@
 //! `swarm-navigator`: the virtual navigator (eq. 2). Follows the world's clock and
-//! publishes the reference a few ticks ahead of it.
+//! publishes the reference a few ticks ahead of it; the world forwards each tick's
+//! reference to the agents in their perceptions.
 
 use anyhow::{Context, Result};
 use clap::Parser;
@@ -41,12 +42,17 @@ fn run(a: &Args) -> Result<i32> {
         services::event(&node, &names.navigator_wake(), sz, false, Open)
     })
     .with_context(|| opening("navigator wake-up"))?;
-    let publisher =
-        port::publisher(&reference).context("navigator: a port on the reference service")?;
-    let clock_sub = port::subscriber_with_history(&clock, 1)
-        .context("navigator: a port on the clock service")?;
-    let listener = port::listener(&wake).context("navigator: a port on its wake-up service")?;
+    let world_wake = services::retry(t, || {
+        services::event(&node, &names.world_wake(), sz, true, Open)
+    })
+    .with_context(|| opening("world wake-up"))?;
+    let port_on = |what: &str| format!("navigator: a port on the {what} service");
+    let publisher = port::publisher(&reference).with_context(|| port_on("reference"))?;
+    let clock_sub = port::subscriber_with_history(&clock, 1).with_context(|| port_on("clock"))?;
+    let listener = port::listener(&wake).with_context(|| port_on("navigator wake-up"))?;
+    let world_wake = port::notifier(&world_wake).with_context(|| port_on("world wake-up"))?;
     let waiter = Waiter::new(c.wait, listener);
+    let notify = c.wait.needs_notify();
     tracing::info!(trajectory = ?sc.trajectory, "connected");
     let mut next: Option<u64> = None;
     loop {
@@ -82,6 +88,10 @@ fn run(a: &Args) -> Result<i32> {
                 v: r.v.into(),
                 f: r.f.into(),
             })?;
+        }
+        if notify && from <= to {
+            // The world waits for a reference only when the navigator fell behind.
+            let _ = world_wake.notify();
         }
         next = Some(to + 1);
     }
