@@ -33,6 +33,24 @@ pub fn sleep_until_ns(ns: u64) {
     }
 }
 
+/// Sleep until `spin` before the monotonic time `ns`, then spin to it: the timer
+/// wake-up's own latency (tens of microseconds here, more under load) lands inside the
+/// spin instead of on the tick start. `spin` zero: [`sleep_until_ns`].
+pub fn sleep_until_ns_then_spin(ns: u64, spin: std::time::Duration) {
+    let spin = spin.as_nanos() as u64;
+    if spin > 0 && ns > spin {
+        sleep_until_ns(ns - spin);
+        while mono_ns() < ns {
+            if crate::signals::stop_requested() {
+                return;
+            }
+            std::hint::spin_loop();
+        }
+    } else {
+        sleep_until_ns(ns);
+    }
+}
+
 /// Parse a CPU list such as `0`, `1`, `0,1` or `0-1`.
 pub fn parse_cpus(s: &str) -> Result<Vec<usize>> {
     let mut out = Vec::new();

@@ -40,9 +40,40 @@ struct Args {
     /// Reject commands with |u| above this.
     #[arg(long, default_value_t = 1e6)]
     max_command: f64,
+    /// Agents that share a process, as id ranges (e.g. 0-47,48-95): each such process is
+    /// woken once a tick, on the wake event of its first agent.
+    #[arg(long, value_name = "A-B,..", value_parser = parse_hosts, default_value = "")]
+    hosts: Hosts,
+    /// Realtime: wake this many microseconds before a tick is due and spin to its start.
+    #[arg(long, default_value_t = 0, value_name = "US")]
+    spin_start_us: u64,
     /// Latency benchmark: fill HdrHistograms and write FILE.json and FILE.hlog at the end.
     #[arg(long, value_name = "FILE")]
     bench: Option<PathBuf>,
+}
+
+/// Agent id ranges that share a process.
+#[derive(Debug, Clone, Default)]
+struct Hosts(Vec<std::ops::RangeInclusive<u32>>);
+
+fn parse_hosts(s: &str) -> Result<Hosts, String> {
+    let mut out: Vec<std::ops::RangeInclusive<u32>> = Vec::new();
+    for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let (a, b) = part.split_once('-').unwrap_or((part, part));
+        let (a, b): (u32, u32) = match (a.parse(), b.parse()) {
+            (Ok(a), Ok(b)) if a <= b => (a, b),
+            _ => {
+                return Err(format!(
+                    "`{part}` is not a range of agent ids A-B with A <= B"
+                ))
+            }
+        };
+        if out.last().is_some_and(|r| *r.end() >= a) {
+            return Err(format!("`{part}`: ranges must ascend and not overlap"));
+        }
+        out.push(a..=b);
+    }
+    Ok(Hosts(out))
 }
 
 fn settings(a: &Args) -> Result<WorldSettings> {
@@ -58,6 +89,14 @@ fn settings(a: &Args) -> Result<WorldSettings> {
         );
     }
     anyhow::ensure!(a.brake_tau > 0.0, "--brake-tau must be > 0");
+    let n = c.scenario.n() as u32;
+    if let Some(r) = a.hosts.0.iter().find(|r| *r.end() >= n) {
+        anyhow::bail!(
+            "--hosts: {}-{} is beyond the scenario's {n} agents",
+            r.start(),
+            r.end()
+        );
+    }
     Ok(WorldSettings {
         run_id: c.run_id,
         scenario: c.scenario,
@@ -73,6 +112,8 @@ fn settings(a: &Args) -> Result<WorldSettings> {
         },
         brake_tau: a.brake_tau,
         max_command: a.max_command,
+        hosts: a.hosts.0.clone(),
+        spin_start: Duration::from_micros(a.spin_start_us),
     })
 }
 

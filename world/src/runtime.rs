@@ -24,6 +24,16 @@ use transport::wait::{Wait, Waited, Waiter};
 
 use crate::record::RunWriter;
 
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn a_host_process_is_woken_once_after_its_last_perception() {
+        let plan = super::wake_plan(7, &[1..=3, 5..=6]);
+        assert_eq!(plan, [Some(0), None, None, Some(1), Some(4), None, Some(5)]);
+        assert_eq!(super::wake_plan(2, &[]), [Some(0), Some(1)]);
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Mode {
     Lockstep,
@@ -65,6 +75,27 @@ pub struct WorldSettings {
     pub brake_tau: f64,
     /// A command with `|u|` above this is rejected as absurd.
     pub max_command: f64,
+    /// Agents that share one process, as contiguous id ranges: such a process listens on
+    /// the wake event of its first agent, so it is woken once a tick, not once an agent.
+    /// Agents in no range run alone.
+    pub hosts: Vec<std::ops::RangeInclusive<u32>>,
+    /// Realtime: sleep until this long before a tick is due, then spin to its start
+    /// (0: sleep to the start).
+    pub spin_start: Duration,
+}
+
+/// For each agent: the wake event to notify after its perception, if any (the agent's
+/// own, or its host process's once the host's last perception is out).
+fn wake_plan(n: usize, hosts: &[std::ops::RangeInclusive<u32>]) -> Vec<Option<usize>> {
+    let mut plan: Vec<Option<usize>> = (0..n).map(Some).collect();
+    for h in hosts {
+        let (first, last) = (*h.start() as usize, *h.end() as usize);
+        for p in plan.iter_mut().take(last + 1).skip(first) {
+            *p = None;
+        }
+        plan[last] = Some(first);
+    }
+    plan
 }
 
 /// Hooks for the latency benchmark; the default does nothing.
@@ -111,6 +142,7 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
         brake_tau: s.brake_tau,
     };
     let mut core = TickCore::new(sc, rules);
+    let wake = wake_plan(n, &s.hosts);
     let mut references = References::default();
     let dt_ns = (sc.dt * 1e9).round() as u64;
     let start_wall = Instant::now();
@@ -144,7 +176,7 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
         let tick_start = match s.mode {
             Mode::Realtime => {
                 let due = start_ns + tick * dt_ns;
-                transport::time::sleep_until_ns(due);
+                transport::time::sleep_until_ns_then_spin(due, s.spin_start);
                 due
             }
             Mode::Lockstep => mono_ns(),
@@ -170,8 +202,14 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
             }),
         };
         core.perceive(tick, t);
-        let published_ns =
-            publish_perceptions(&ports, &core, tick, tick_start, &reference, notify)?;
+        let published_ns = publish_perceptions(
+            &ports,
+            &core,
+            tick,
+            tick_start,
+            &reference,
+            notify.then_some(&wake[..]),
+        )?;
 
         // Collect the commands of this tick.
         let mut complete_ns = None;
@@ -290,15 +328,16 @@ fn send_clock(
 }
 
 /// One perception per agent, written straight into loaned shared memory: the agent's
-/// own state, the tick's reference, every neighbour within R. Returns the time the
-/// last one went out.
+/// own state, the tick's reference, every neighbour within R; each process is woken
+/// once its perceptions are out (`wake`: see [`wake_plan`]; `None`: peers spin).
+/// Returns the time the last one went out.
 fn publish_perceptions(
     ports: &WorldPorts,
     core: &TickCore,
     tick: u64,
     tick_start: u64,
     reference: &Reference,
-    notify: bool,
+    wake: Option<&[Option<usize>]>,
 ) -> Result<u64> {
     let mut published_ns = 0;
     for (i, a) in ports.agents.iter().enumerate() {
@@ -330,8 +369,8 @@ fn publish_perceptions(
         sample
             .send()
             .map_err(|e| anyhow!("sending perception of agent {i}: {e:?}"))?;
-        if notify {
-            let _ = a.wake.notify();
+        if let Some(w) = wake.and_then(|w| w[i]) {
+            let _ = ports.agents[w].wake.notify();
         }
     }
     Ok(published_ns)
