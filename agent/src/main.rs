@@ -3,7 +3,7 @@
 
 mod faults;
 
-use anyhow::{anyhow, Context, Result};
+use anyhow::{Context, Result};
 use clap::Parser;
 use contract::names::ServiceNames;
 use contract::wire::Command;
@@ -98,13 +98,13 @@ fn run(a: &Args) -> Result<i32> {
     loop {
         // Wait for the newest perception (it carries the tick's reference) or the stop.
         let got = waiter.wait(Some(mono_ns() + 1_000_000_000), || {
-            while let Some(c) = clock_sub.receive().map_err(|x| anyhow!("clock: {x:?}"))? {
+            while let Some(c) = clock_sub.receive()? {
                 if c.payload().stop != 0 {
                     stop = true;
                 }
             }
             let mut newest = None;
-            while let Some(s) = perception_sub.receive().map_err(|x| anyhow!("perception: {x:?}"))? {
+            while let Some(s) = perception_sub.receive()? {
                 let h = *s.user_header();
                 if h.agent != id {
                     stats.rejected += 1;
@@ -176,7 +176,7 @@ fn run(a: &Args) -> Result<i32> {
                 received_ns: received,
                 sent_ns,
             })
-            .map_err(|x| anyhow!("agent {id}: sending command: {x:?}"))?;
+            .with_context(|| format!("agent {id}: sending its command"))?;
         if notify {
             let _ = world_wake.notify();
         }

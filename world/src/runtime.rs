@@ -218,11 +218,7 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
             Mode::Lockstep => None,
         };
         let outcome = waiter.wait(deadline, || {
-            while let Some(sample) = ports
-                .commands
-                .receive()
-                .map_err(|e| anyhow!("receiving commands: {e:?}"))?
-            {
+            while let Some(sample) = ports.commands.receive()? {
                 let c = *sample.payload();
                 let recv = mono_ns();
                 if matches!(
@@ -312,15 +308,12 @@ fn send_clock(
     stop: bool,
     notify: bool,
 ) -> Result<()> {
-    ports
-        .clock
-        .send_copy(Clock {
-            tick,
-            last_tick,
-            stop: u32::from(stop),
-            _reserved: 0,
-        })
-        .map_err(|e| anyhow!("clock: {e:?}"))?;
+    ports.clock.send_copy(Clock {
+        tick,
+        last_tick,
+        stop: u32::from(stop),
+        _reserved: 0,
+    })?;
     if notify {
         let _ = ports.navigator_wake.notify();
     }
@@ -342,10 +335,7 @@ fn publish_perceptions(
     let mut published_ns = 0;
     for (i, a) in ports.agents.iter().enumerate() {
         let list = &core.perception().lists[i];
-        let mut sample = a
-            .publisher
-            .loan_slice_uninit(list.len())
-            .map_err(|e| anyhow!("loaning perception of agent {i}: {e:?}"))?;
+        let mut sample = a.publisher.loan_slice_uninit(list.len())?;
         published_ns = mono_ns();
         *sample.user_header_mut() = PerceptionHeader {
             tick,
@@ -366,9 +356,7 @@ fn publish_perceptions(
                 rel_v: nb.rel_v.into(),
             }
         });
-        sample
-            .send()
-            .map_err(|e| anyhow!("sending perception of agent {i}: {e:?}"))?;
+        a.publisher.send(sample)?;
         if let Some(w) = wake.and_then(|w| w[i]) {
             let _ = ports.agents[w].wake.notify();
         }
@@ -387,11 +375,7 @@ struct References {
 
 impl References {
     fn drain(&mut self, ports: &WorldPorts, tick: u64) -> Result<()> {
-        while let Some(sample) = ports
-            .reference
-            .receive()
-            .map_err(|e| anyhow!("receiving reference: {e:?}"))?
-        {
+        while let Some(sample) = ports.reference.receive()? {
             let r = *sample.payload();
             if r.tick >= tick {
                 self.ahead.insert(r.tick, r);
