@@ -8,6 +8,13 @@ use std::collections::HashMap;
 
 type Cell = (i64, i64, i64);
 
+/// The cell of side `cell` holding `p` (the one definition both indexes use, so they
+/// group the agents alike).
+fn cell_of(p: Vec3, cell: f64) -> Cell {
+    let f = |x: f64| (x / cell).floor() as i64;
+    (f(p.x), f(p.y), f(p.z))
+}
+
 /// A uniform grid over agent indices.
 #[derive(Debug, Clone, Default)]
 pub struct Grid {
@@ -34,8 +41,7 @@ impl Grid {
     }
 
     fn key(&self, p: Vec3) -> Cell {
-        let f = |x: f64| (x / self.cell).floor() as i64;
-        (f(p.x), f(p.y), f(p.z))
+        cell_of(p, self.cell)
     }
 
     /// Refill with every position, reusing the cells' buffers (the per-tick path: no
@@ -99,38 +105,136 @@ pub fn for_each_pair_within(positions: &[Vec3], radius: f64, mut f: impl FnMut(u
     }
 }
 
+/// The sensing filter's per-tick index, rebuilt into reused buffers: the agents sorted
+/// by cell with a counting sort over the box of cells they occupy, so that the cells
+/// `(x, y, z - 1..=z + 1)` are one slice and a lookup is 9 slices, no hashing.
+#[derive(Debug, Clone, Default)]
+struct CellIndex {
+    keys: Vec<Cell>,
+    origin: Cell,
+    /// Cells along y and along z.
+    ny: i64,
+    nz: i64,
+    nx: i64,
+    /// `order[start[c]..start[c + 1]]`: the agents of cell `c`, ascending.
+    start: Vec<usize>,
+    fill: Vec<usize>,
+    order: Vec<usize>,
+}
+
+impl CellIndex {
+    /// Rebuild for `positions`; false (and unusable) when their box of cells would hold
+    /// many more cells than agents: a swarm spread far apart, for the hashed [`Grid`].
+    fn rebuild(&mut self, positions: &[Vec3], cell: f64) -> bool {
+        self.keys.clear();
+        self.keys.extend(positions.iter().map(|&p| cell_of(p, cell)));
+        let Some(&first) = self.keys.first() else {
+            return true;
+        };
+        let (mut lo, mut hi) = (first, first);
+        for k in &self.keys {
+            lo = (lo.0.min(k.0), lo.1.min(k.1), lo.2.min(k.2));
+            hi = (hi.0.max(k.0), hi.1.max(k.1), hi.2.max(k.2));
+        }
+        let span = |a: i64, b: i64| i128::from(b) - i128::from(a) + 1;
+        let cells = span(lo.0, hi.0) * span(lo.1, hi.1) * span(lo.2, hi.2);
+        if cells > 4 * positions.len() as i128 + 4096 {
+            return false;
+        }
+        // Every span is now small, so the differences below fit.
+        self.origin = lo;
+        self.nx = (hi.0 - lo.0) + 1;
+        self.ny = (hi.1 - lo.1) + 1;
+        self.nz = (hi.2 - lo.2) + 1;
+        let cells = cells as usize;
+        self.start.clear();
+        self.start.resize(cells + 1, 0);
+        for &k in &self.keys {
+            let c = self.id(k);
+            self.start[c + 1] += 1;
+        }
+        for c in 0..cells {
+            self.start[c + 1] += self.start[c];
+        }
+        self.fill.clear();
+        self.fill.extend_from_slice(&self.start[..cells]);
+        self.order.resize(positions.len(), 0);
+        for (i, &k) in self.keys.iter().enumerate() {
+            let c = self.id(k);
+            self.order[self.fill[c]] = i;
+            self.fill[c] += 1;
+        }
+        true
+    }
+
+    fn id(&self, k: Cell) -> usize {
+        (((k.0 - self.origin.0) * self.ny + (k.1 - self.origin.1)) * self.nz
+            + (k.2 - self.origin.2)) as usize
+    }
+
+    /// Appends the agents after `i` in the 27 cells around agent `i`'s (unordered).
+    fn candidates_after(&self, i: usize, out: &mut Vec<usize>) {
+        let (kx, ky, kz) = self.keys[i];
+        let (ox, oy, oz) = self.origin;
+        let z0 = (kz - 1).max(oz);
+        let z1 = (kz + 1).min(oz + self.nz - 1);
+        for x in (kx - 1).max(ox)..=(kx + 1).min(ox + self.nx - 1) {
+            for y in (ky - 1).max(oy)..=(ky + 1).min(oy + self.ny - 1) {
+                let (a, b) = (self.id((x, y, z0)), self.id((x, y, z1)));
+                let agents = &self.order[self.start[a]..self.start[b + 1]];
+                out.extend(agents.iter().copied().filter(|&j| j > i));
+            }
+        }
+    }
+}
+
 /// Reusable buffers for the per-tick neighbour lists of all agents.
 #[derive(Debug, Default)]
 pub struct Perception {
     /// `lists[i]`: the neighbours of agent i with `d < R`, ascending id.
     pub lists: Vec<Vec<Neighbour>>,
     cand: Vec<usize>,
+    index: CellIndex,
     grid: Grid,
 }
 
 impl Perception {
     /// Recompute every agent's neighbour list from the state (the sensing filter).
+    ///
+    /// Each pair is tested once, for `i < j`, and entered in both lists, `i` before `j`:
+    /// list `j` gets its lower neighbours while `i` counts up to `j`, then its higher
+    /// ones, so every list comes out ascending. The test is symmetric to the bit
+    /// (`x_i - x_j` is exactly `-(x_j - x_i)` in floating point), and each entry holds
+    /// its own `x_j - x_i` and `v_j - v_i`, as a per-agent scan would compute them.
     pub fn update(&mut self, x: &[Vec3], v: &[Vec3], r_sense: f64) {
         let n = x.len();
         self.lists.resize_with(n, Vec::new);
-        self.grid.refill(x, r_sense);
+        self.lists.iter_mut().for_each(Vec::clear);
+        let indexed = self.index.rebuild(x, r_sense);
+        if !indexed {
+            self.grid.refill(x, r_sense);
+        }
         for i in 0..n {
-            self.grid.candidates(x[i], &mut self.cand);
+            self.cand.clear();
+            if indexed {
+                self.index.candidates_after(i, &mut self.cand);
+            } else {
+                self.grid.candidates(x[i], &mut self.cand);
+                self.cand.retain(|&j| j > i);
+            }
+            self.cand.retain(|&j| (x[j] - x[i]).norm() < r_sense);
             self.cand.sort_unstable();
-            let list = &mut self.lists[i];
-            list.clear();
             for &j in &self.cand {
-                if j == i {
-                    continue;
-                }
-                let rel_x = x[j] - x[i];
-                if rel_x.norm() < r_sense {
-                    list.push(Neighbour {
-                        id: j as u32,
-                        rel_x,
-                        rel_v: v[j] - v[i],
-                    });
-                }
+                self.lists[i].push(Neighbour {
+                    id: j as u32,
+                    rel_x: x[j] - x[i],
+                    rel_v: v[j] - v[i],
+                });
+                self.lists[j].push(Neighbour {
+                    id: i as u32,
+                    rel_x: x[i] - x[j],
+                    rel_v: v[i] - v[j],
+                });
             }
         }
     }
@@ -145,6 +249,76 @@ impl Perception {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    /// The sensing filter as it was written first: every agent scans the 27 hashed cells
+    /// around its own, sorts the candidates and keeps those within `r`.
+    fn per_agent_scan(x: &[Vec3], v: &[Vec3], r: f64) -> Vec<Vec<Neighbour>> {
+        let grid = Grid::build(x, r);
+        let mut cand = Vec::new();
+        (0..x.len())
+            .map(|i| {
+                grid.candidates(x[i], &mut cand);
+                cand.sort_unstable();
+                cand.iter()
+                    .filter(|&&j| j != i && (x[j] - x[i]).norm() < r)
+                    .map(|&j| Neighbour {
+                        id: j as u32,
+                        rel_x: x[j] - x[i],
+                        rel_v: v[j] - v[i],
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    fn bits(lists: &[Vec<Neighbour>]) -> Vec<Vec<(u32, [u64; 6])>> {
+        lists
+            .iter()
+            .map(|l| {
+                l.iter()
+                    .map(|nb| {
+                        let (a, b) = (nb.rel_x, nb.rel_v);
+                        (nb.id, [a.x, a.y, a.z, b.x, b.y, b.z].map(f64::to_bits))
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_filter_equals_the_per_agent_scan_to_the_bit() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut p = Perception::default();
+        let r = 10.0;
+        for trial in 0..200 {
+            let n = rng.random_range(0..300);
+            let side = rng.random_range(5.0..400.0);
+            let depth = if trial % 3 == 0 { side } else { 0.0 };
+            let mut x: Vec<Vec3> = (0..n)
+                .map(|_| {
+                    Vec3::new(
+                        rng.random_range(-side..side),
+                        rng.random_range(-side..side),
+                        rng.random_range(-depth..=depth),
+                    )
+                })
+                .collect();
+            match trial % 5 {
+                // Points on cell borders, and some exactly on top of each other.
+                1 => x.iter_mut().step_by(3).for_each(|p| *p = p.map(|c| (c / r).round() * r)),
+                2 if n > 1 => x[n - 1] = x[0],
+                // One agent far away: the box of cells is too large, the hashed grid answers.
+                3 if n > 0 => x[0] = Vec3::new(1e9, -1e9, 0.0),
+                _ => {}
+            }
+            let v: Vec<Vec3> = (0..n)
+                .map(|_| Vec3::new(rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0), 0.1))
+                .collect();
+            p.update(&x, &v, r);
+            assert_eq!(bits(&p.lists), bits(&per_agent_scan(&x, &v, r)), "trial {trial}");
+        }
+    }
 
     proptest! {
         #[test]
