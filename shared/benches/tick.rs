@@ -1,7 +1,8 @@
 //! Micro-benchmarks (divan) of one in-process simulator tick at n = 1000, the case of
 //! `swarm sim lattice-50 --set initial.count=1000 --set initial.box_size=400`: the whole
 //! tick with metrics on every tick, every 10th tick and never, and each of its sections
-//! on the state of tick 100 (the middle of a two-second run, hundreds of small groups).
+//! on the state of tick 100 (the middle of a two-second run, hundreds of small groups),
+//! and the monitor of a swarm with no pair within R.
 //! Formatting the run folder's rows is timed, writing them to files is not.
 //! Run: `cargo bench -p swarm-shared --bench tick`.
 
@@ -173,7 +174,10 @@ fn section_monitor_unrecorded(bencher: Bencher) {
     let r = w.s.trajectory.eval(w.s.time(w.tick));
     bencher.bench_local(|| {
         w.tick += 1;
-        black_box(w.monitor.observe(w.tick, 1.0, &w.x, &w.v, &r, &w.perception));
+        black_box(
+            w.monitor
+                .observe(w.tick, 1.0, &w.x, &w.v, &r, &w.perception),
+        );
         w.monitor.drain_events().for_each(drop);
     });
 }
@@ -184,10 +188,14 @@ fn section_monitor_recorded(bencher: Bencher) {
     let mut w = World::at_tick_100(1);
     let r = w.s.trajectory.eval(w.s.time(w.tick));
     // The first recorded tick also stores every pairwise distance; keep that out.
-    w.monitor.observe(w.tick, 1.0, &w.x, &w.v, &r, &w.perception);
+    w.monitor
+        .observe(w.tick, 1.0, &w.x, &w.v, &r, &w.perception);
     bencher.bench_local(|| {
         w.tick += 1;
-        black_box(w.monitor.observe(w.tick, 1.0, &w.x, &w.v, &r, &w.perception));
+        black_box(
+            w.monitor
+                .observe(w.tick, 1.0, &w.x, &w.v, &r, &w.perception),
+        );
         w.monitor.drain_events().for_each(drop);
     });
 }
@@ -215,19 +223,25 @@ fn section_connectivity(bencher: Bencher) {
     bencher.bench_local(|| metrics::is_connected(black_box(&pairs), N));
 }
 
-/// Every pairwise distance (what the monitor scans when no pair is within R, and stores
-/// on the first and the last recorded tick).
+/// The monitor when no pair is within R (1000 agents 12 m apart): its smallest distance
+/// then comes from a scan of all n (n - 1) / 2 pairs.
 #[divan::bench]
-fn section_all_pairs_scan(bencher: Bencher) {
-    let w = World::at_tick_100(10);
+fn section_monitor_no_pairs(bencher: Bencher) {
+    let s = scenario();
+    let x: Vec<Vec3> = (0..N)
+        .map(|k| Vec3::new(12.0 * (k % 32) as f64, 12.0 * (k / 32) as f64, 0.0))
+        .collect();
+    let v = vec![Vec3::zeros(); N];
+    let mut p = Perception::default();
+    p.update(&x, &v, s.params.r_sense);
+    assert_eq!(p.max_degree(), 0);
+    let mut m = Monitor::new(s.params, s.offsets.clone(), u64::MAX, u64::MAX);
+    let r = s.trajectory.eval(0.0);
+    let mut tick = 0;
     bencher.bench_local(|| {
-        let mut best = f64::INFINITY;
-        for i in 0..N {
-            for j in i + 1..N {
-                best = best.min((w.x[j] - w.x[i]).norm());
-            }
-        }
-        best
+        tick += 1;
+        black_box(m.observe(tick, 1.0, &x, &v, &r, &p));
+        m.drain_events().for_each(drop);
     });
 }
 
@@ -247,7 +261,10 @@ fn section_trajectory_rows(bencher: Bencher) {
     let mut buf = std::mem::take(&mut w.buf);
     bencher.bench_local(|| {
         buf.clear();
-        record::trajectory_rows(&mut buf, &record_of(w.tick, 1.0, (&w.x, &w.v, &w.u), &r, &m));
+        record::trajectory_rows(
+            &mut buf,
+            &record_of(w.tick, 1.0, (&w.x, &w.v, &w.u), &r, &m),
+        );
         buf.len()
     });
 }

@@ -92,11 +92,19 @@ impl Monitor {
             }
         }
         if tick_min.is_none() && n >= 2 {
+            // `norm` is `sqrt(norm_squared)`, and a rounded sqrt never decreases, so only
+            // a smaller square can give a smaller distance: the same first minimum as
+            // comparing every distance, with a root only for the candidates.
+            let mut best_sq = f64::INFINITY;
             for i in 0..n {
                 for j in i + 1..n {
-                    let d = (x[j] - x[i]).norm();
-                    if tick_min.is_none_or(|m| d < m.0) {
-                        tick_min = Some((d, i, j));
+                    let sq = (x[j] - x[i]).norm_squared();
+                    if sq < best_sq || tick_min.is_none() {
+                        let d = sq.sqrt();
+                        if tick_min.is_none_or(|m| d < m.0) {
+                            tick_min = Some((d, i, j));
+                            best_sq = sq;
+                        }
                     }
                 }
             }

@@ -127,7 +127,8 @@ impl CellIndex {
     /// many more cells than agents: a swarm spread far apart, for the hashed [`Grid`].
     fn rebuild(&mut self, positions: &[Vec3], cell: f64) -> bool {
         self.keys.clear();
-        self.keys.extend(positions.iter().map(|&p| cell_of(p, cell)));
+        self.keys
+            .extend(positions.iter().map(|&p| cell_of(p, cell)));
         let Some(&first) = self.keys.first() else {
             return true;
         };
@@ -172,17 +173,30 @@ impl CellIndex {
             + (k.2 - self.origin.2)) as usize
     }
 
-    /// Appends the agents after `i` in the 27 cells around agent `i`'s (unordered).
-    fn candidates_after(&self, i: usize, out: &mut Vec<usize>) {
+    /// Calls `f(j)` for every agent `j > i` in the 27 cells around agent `i`'s (in no
+    /// particular order).
+    fn for_each_after(&self, i: usize, mut f: impl FnMut(usize)) {
         let (kx, ky, kz) = self.keys[i];
         let (ox, oy, oz) = self.origin;
-        let z0 = (kz - 1).max(oz);
-        let z1 = (kz + 1).min(oz + self.nz - 1);
+        let (y0, y1) = ((ky - 1).max(oy), (ky + 1).min(oy + self.ny - 1));
+        let (z0, z1) = ((kz - 1).max(oz), (kz + 1).min(oz + self.nz - 1));
+        // When the z run is the whole box (always for a planar swarm), the y run of
+        // z runs is one slice too.
+        let whole_z = z0 == oz && z1 == oz + self.nz - 1;
+        let mut scan = |a: usize, b: usize| {
+            for &j in &self.order[self.start[a]..self.start[b + 1]] {
+                if j > i {
+                    f(j);
+                }
+            }
+        };
         for x in (kx - 1).max(ox)..=(kx + 1).min(ox + self.nx - 1) {
-            for y in (ky - 1).max(oy)..=(ky + 1).min(oy + self.ny - 1) {
-                let (a, b) = (self.id((x, y, z0)), self.id((x, y, z1)));
-                let agents = &self.order[self.start[a]..self.start[b + 1]];
-                out.extend(agents.iter().copied().filter(|&j| j > i));
+            if whole_z {
+                scan(self.id((x, y0, z0)), self.id((x, y1, z1)));
+            } else {
+                for y in y0..=y1 {
+                    scan(self.id((x, y, z0)), self.id((x, y, z1)));
+                }
             }
         }
     }
@@ -194,6 +208,7 @@ pub struct Perception {
     /// `lists[i]`: the neighbours of agent i with `d < R`, ascending id.
     pub lists: Vec<Vec<Neighbour>>,
     cand: Vec<usize>,
+    spare: Vec<usize>,
     index: CellIndex,
     grid: Grid,
 }
@@ -215,14 +230,19 @@ impl Perception {
             self.grid.refill(x, r_sense);
         }
         for i in 0..n {
-            self.cand.clear();
+            let cand = &mut self.cand;
+            cand.clear();
+            let mut keep = |j: usize| {
+                if (x[j] - x[i]).norm() < r_sense {
+                    cand.push(j);
+                }
+            };
             if indexed {
-                self.index.candidates_after(i, &mut self.cand);
+                self.index.for_each_after(i, keep);
             } else {
-                self.grid.candidates(x[i], &mut self.cand);
-                self.cand.retain(|&j| j > i);
+                self.grid.candidates(x[i], &mut self.spare);
+                self.spare.iter().filter(|&&j| j > i).for_each(|&j| keep(j));
             }
-            self.cand.retain(|&j| (x[j] - x[i]).norm() < r_sense);
             self.cand.sort_unstable();
             for &j in &self.cand {
                 self.lists[i].push(Neighbour {
@@ -306,17 +326,30 @@ mod tests {
                 .collect();
             match trial % 5 {
                 // Points on cell borders, and some exactly on top of each other.
-                1 => x.iter_mut().step_by(3).for_each(|p| *p = p.map(|c| (c / r).round() * r)),
+                1 => x
+                    .iter_mut()
+                    .step_by(3)
+                    .for_each(|p| *p = p.map(|c| (c / r).round() * r)),
                 2 if n > 1 => x[n - 1] = x[0],
                 // One agent far away: the box of cells is too large, the hashed grid answers.
                 3 if n > 0 => x[0] = Vec3::new(1e9, -1e9, 0.0),
                 _ => {}
             }
             let v: Vec<Vec3> = (0..n)
-                .map(|_| Vec3::new(rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0), 0.1))
+                .map(|_| {
+                    Vec3::new(
+                        rng.random_range(-3.0..3.0),
+                        rng.random_range(-3.0..3.0),
+                        0.1,
+                    )
+                })
                 .collect();
             p.update(&x, &v, r);
-            assert_eq!(bits(&p.lists), bits(&per_agent_scan(&x, &v, r)), "trial {trial}");
+            assert_eq!(
+                bits(&p.lists),
+                bits(&per_agent_scan(&x, &v, r)),
+                "trial {trial}"
+            );
         }
     }
 
