@@ -122,16 +122,21 @@ impl Monitor {
             .filter(|p| p.2 <= c)
             .map(|p| (p.0, p.1))
             .collect();
+        // `pairs` ascend by (i, j), as the set does: walk the two together.
+        let mut before = self.in_contact.iter().peekable();
         for &(i, j, d) in &self.pairs {
-            if d <= c && !self.in_contact.contains(&(i, j)) {
-                self.collisions += 1;
-                self.events.push(Event::Contact {
-                    tick,
-                    t,
-                    i: i as u32,
-                    j: j as u32,
-                    distance: d,
-                });
+            if d <= c {
+                while before.next_if(|&&q| q < (i, j)).is_some() {}
+                if before.next_if_eq(&&(i, j)).is_none() {
+                    self.collisions += 1;
+                    self.events.push(Event::Contact {
+                        tick,
+                        t,
+                        i: i as u32,
+                        j: j as u32,
+                        distance: d,
+                    });
+                }
             }
         }
         self.in_contact = now;

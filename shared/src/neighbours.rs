@@ -173,9 +173,9 @@ impl CellIndex {
             + (k.2 - self.origin.2)) as usize
     }
 
-    /// Calls `f(j)` for every agent `j > i` in the 27 cells around agent `i`'s (in no
-    /// particular order).
-    fn for_each_after(&self, i: usize, mut f: impl FnMut(usize)) {
+    /// Calls `f` with slices that hold, between them, every agent in the 27 cells
+    /// around agent `i`'s (`i` too, in no particular order).
+    fn for_each_slice_around(&self, i: usize, mut f: impl FnMut(&[usize])) {
         let (kx, ky, kz) = self.keys[i];
         let (ox, oy, oz) = self.origin;
         let (y0, y1) = ((ky - 1).max(oy), (ky + 1).min(oy + self.ny - 1));
@@ -183,19 +183,13 @@ impl CellIndex {
         // When the z run is the whole box (always for a planar swarm), the y run of
         // z runs is one slice too.
         let whole_z = z0 == oz && z1 == oz + self.nz - 1;
-        let mut scan = |a: usize, b: usize| {
-            for &j in &self.order[self.start[a]..self.start[b + 1]] {
-                if j > i {
-                    f(j);
-                }
-            }
-        };
+        let mut cells = |a: usize, b: usize| f(&self.order[self.start[a]..self.start[b + 1]]);
         for x in (kx - 1).max(ox)..=(kx + 1).min(ox + self.nx - 1) {
             if whole_z {
-                scan(self.id((x, y0, z0)), self.id((x, y1, z1)));
+                cells(self.id((x, y0, z0)), self.id((x, y1, z1)));
             } else {
                 for y in y0..=y1 {
-                    scan(self.id((x, y, z0)), self.id((x, y, z1)));
+                    cells(self.id((x, y, z0)), self.id((x, y, z1)));
                 }
             }
         }
@@ -223,38 +217,56 @@ impl Perception {
     /// its own `x_j - x_i` and `v_j - v_i`, as a per-agent scan would compute them.
     pub fn update(&mut self, x: &[Vec3], v: &[Vec3], r_sense: f64) {
         let n = x.len();
-        self.lists.resize_with(n, Vec::new);
-        self.lists.iter_mut().for_each(Vec::clear);
-        let indexed = self.index.rebuild(x, r_sense);
+        let Self {
+            lists,
+            cand,
+            spare,
+            index,
+            grid,
+        } = self;
+        lists.resize_with(n, Vec::new);
+        lists.iter_mut().for_each(Vec::clear);
+        let indexed = index.rebuild(x, r_sense);
         if !indexed {
-            self.grid.refill(x, r_sense);
+            grid.refill(x, r_sense);
         }
-        for i in 0..n {
-            let cand = &mut self.cand;
-            cand.clear();
-            let mut keep = |j: usize| {
-                if (x[j] - x[i]).norm() < r_sense {
-                    cand.push(j);
+        // `norm` is `sqrt(norm_squared)`, so `norm < R` needs `norm_squared < R^2 (1 + 3
+        // eps)`: a pre-test on the square (with room to spare) that rejects no neighbour.
+        let r2_above = r_sense * r_sense * (1.0 + 1e-12);
+        // At most n - 1 - i candidates pass for agent i.
+        cand.resize(n, 0);
+        for (i, &xi) in x.iter().enumerate() {
+            let mut len = 0;
+            let mut gather = |agents: &[usize]| {
+                for &j in agents {
+                    // Without a branch: whether j passes is a coin toss, and a wrong
+                    // guess costs more than the arithmetic.
+                    cand[len] = j;
+                    let near = (x[j] - xi).norm_squared() < r2_above;
+                    len += usize::from((j > i) & near);
                 }
             };
             if indexed {
-                self.index.for_each_after(i, keep);
+                index.for_each_slice_around(i, gather);
             } else {
-                self.grid.candidates(x[i], &mut self.spare);
-                self.spare.iter().filter(|&&j| j > i).for_each(|&j| keep(j));
+                grid.candidates(xi, spare);
+                gather(spare);
             }
-            self.cand.sort_unstable();
-            for &j in &self.cand {
-                self.lists[i].push(Neighbour {
-                    id: j as u32,
-                    rel_x: x[j] - x[i],
-                    rel_v: v[j] - v[i],
-                });
-                self.lists[j].push(Neighbour {
-                    id: i as u32,
-                    rel_x: x[i] - x[j],
-                    rel_v: v[i] - v[j],
-                });
+            let near = &mut cand[..len];
+            near.sort_unstable();
+            for &j in near.iter() {
+                if (x[j] - xi).norm() < r_sense {
+                    lists[i].push(Neighbour {
+                        id: j as u32,
+                        rel_x: x[j] - xi,
+                        rel_v: v[j] - v[i],
+                    });
+                    lists[j].push(Neighbour {
+                        id: i as u32,
+                        rel_x: xi - x[j],
+                        rel_v: v[i] - v[j],
+                    });
+                }
             }
         }
     }
