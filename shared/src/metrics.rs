@@ -222,8 +222,9 @@ pub mod spectrum {
             self.deg.len()
         }
 
-        /// `y = L x`
-        pub fn apply(&self, x: &[f64], y: &mut [f64]) {
+        /// `y = L x`; returns `x'y`, computed on the way.
+        pub fn apply(&self, x: &[f64], y: &mut [f64]) -> f64 {
+            let mut xy = 0.0;
             for (i, yi) in y.iter_mut().enumerate() {
                 let (lo, hi) = (self.start[i], self.start[i + 1]);
                 let mut s = self.deg[i] * x[i];
@@ -231,7 +232,9 @@ pub mod spectrum {
                     s -= w * x[j];
                 }
                 *yi = s;
+                xy += x[i] * s;
             }
+            xy
         }
 
         /// Gershgorin's bound on the spectral norm: twice the largest weighted degree.
@@ -405,25 +408,34 @@ pub mod spectrum {
         let mut alpha: Vec<f64> = Vec::new();
         let mut beta: Vec<f64> = Vec::new();
         let mut next_check = 8;
+        let mut last_theta = None;
+        let mut sum_v: f64 = v.iter().sum();
+        // Four passes over the vectors per step, each doing what it can on the way.
         for step in 1..=max_steps {
-            l.apply(&v, &mut w);
-            let a = dot(&v, &w);
+            let a = l.apply(&v, &mut w);
             let b_prev = beta.last().copied().unwrap_or(0.0);
+            let (mut sum_w, mut vw) = (0.0, 0.0);
             for ((wi, vi), pi) in w.iter_mut().zip(&v).zip(&v_prev) {
                 *wi -= a * vi + b_prev * pi;
+                sum_w += *wi;
+                vw += vi * *wi;
             }
-            // Rounding brings the constant vector (eigenvalue 0) back; keep it out.
-            deflate(&mut w);
-            // A second pass against v keeps neighbouring Lanczos vectors orthogonal.
-            let c = dot(&v, &w);
+            // Rounding brings the constant vector (eigenvalue 0) back: take out the mean,
+            // and (a second pass against v, which keeps neighbouring Lanczos vectors
+            // orthogonal) `c v` with `c = v'(w - mean)`, in one sweep.
+            let mean = sum_w / n as f64;
+            let c = vw - mean * sum_v;
+            let mut ww = 0.0;
             for (wi, vi) in w.iter_mut().zip(&v) {
-                *wi -= c * vi;
+                *wi -= mean + c * vi;
+                ww += *wi * *wi;
             }
             alpha.push(a + c);
-            let b = dot(&w, &w).sqrt();
+            let b = ww.sqrt();
             if step >= next_check || b <= LAMBDA2_ATOL * norm {
                 // L V = V T + b v' e_k^T: the smallest Ritz pair's residual is b |s_k|.
-                let theta = smallest_eigenvalue(&alpha, &beta);
+                let theta = smallest_eigenvalue(&alpha, &beta, last_theta);
+                last_theta = Some(theta);
                 let residual = b * last_component(&alpha, &beta, theta);
                 if residual <= LAMBDA2_RTOL * theta.abs() + LAMBDA2_ATOL * norm {
                     return (Some(theta.max(0.0)), step);
@@ -432,8 +444,10 @@ pub mod spectrum {
             }
             beta.push(b);
             std::mem::swap(&mut v_prev, &mut v);
+            sum_v = 0.0;
             for (vi, wi) in v.iter_mut().zip(&w) {
                 *vi = wi / b;
+                sum_v += *vi;
             }
         }
         (None, max_steps)
@@ -491,8 +505,11 @@ pub mod spectrum {
         count
     }
 
-    /// The smallest eigenvalue of a symmetric tridiagonal matrix by bisection.
-    fn smallest_eigenvalue(alpha: &[f64], beta: &[f64]) -> f64 {
+    /// The smallest eigenvalue of a symmetric tridiagonal matrix by bisection, to a
+    /// relative 1e-14 (far inside [`LAMBDA2_RTOL`]). `near` (the previous Lanczos step's
+    /// value, which the new one does not exceed and is usually close to) narrows the
+    /// bracket first.
+    fn smallest_eigenvalue(alpha: &[f64], beta: &[f64], near: Option<f64>) -> f64 {
         let k = alpha.len();
         // Gershgorin below; any diagonal entry (a Rayleigh quotient) above.
         let mut lo = f64::INFINITY;
@@ -506,12 +523,25 @@ pub mod spectrum {
             big = big.max(right * right);
         }
         let pivmin = f64::MIN_POSITIVE * big;
-        for _ in 0..200 {
+        let below = |x: f64| count_below(alpha, beta, x, pivmin);
+        if let Some(near) = near {
+            let top = near + 4.0 * f64::EPSILON * near.abs() + pivmin;
+            if top < hi && below(top) >= 1 {
+                hi = top;
+                // Widen downwards until the bracket holds no eigenvalue below it.
+                let mut width = 1e-6 * hi.abs() + pivmin;
+                while hi - width > lo && below(hi - width) >= 1 {
+                    width *= 16.0;
+                }
+                lo = lo.max(hi - width);
+            }
+        }
+        while hi - lo > 1e-14 * hi.abs() + pivmin {
             let mid = 0.5 * (lo + hi);
             if mid <= lo || mid >= hi {
                 break;
             }
-            if count_below(alpha, beta, mid, pivmin) >= 1 {
+            if below(mid) >= 1 {
                 hi = mid;
             } else {
                 lo = mid;
