@@ -2,7 +2,8 @@
 //! `swarm sim lattice-50 --set initial.count=1000 --set initial.box_size=400`: the whole
 //! tick with metrics on every tick, every 10th tick and never, and each of its sections
 //! on the state of tick 100 (the middle of a two-second run, hundreds of small groups),
-//! and the monitor of a swarm with no pair within R.
+//! the monitor of a swarm with no pair within R, and the tick of the formed lattice
+//! (tick 1500, one component).
 //! Formatting the run folder's rows is timed, writing them to files is not.
 //! Run: `cargo bench -p swarm-shared --bench tick`.
 
@@ -95,11 +96,18 @@ impl World {
 
     /// The state of tick 100, its perception filled in.
     fn at_tick_100(record_every: u64) -> Self {
-        let mut w = Self::new(record_every);
-        while w.tick < 100 {
+        Self::at_tick(100, record_every)
+    }
+
+    /// The state of `tick` (run there without metrics), its perception filled in.
+    fn at_tick(tick: u64, record_every: u64) -> Self {
+        let mut w = Self::new(u64::MAX);
+        while w.tick < tick {
             w.tick();
         }
         w.perception.update(&w.x, &w.v, w.s.params.r_sense);
+        let s = &w.s;
+        w.monitor = Monitor::new(s.params, s.offsets.clone(), record_every, u64::MAX);
         w
     }
 
@@ -139,6 +147,23 @@ fn record_of<'a>(
 fn sim_tick(bencher: Bencher, k: u64) {
     let mut w = World::at_tick_100(if k == 0 { u64::MAX } else { k });
     bencher.bench_local(|| w.tick());
+}
+
+/// The whole tick, metrics every 10th tick, once the swarm is one connected lattice
+/// (tick 1500, t = 15 s): `lambda2` by Lanczos on every recorded tick.
+#[divan::bench(sample_count = 300)]
+fn sim_tick_formed(bencher: Bencher) {
+    let mut w = World::at_tick(1500, 10);
+    bencher.bench_local(|| w.tick());
+}
+
+#[divan::bench]
+fn section_laplacian_spectrum_formed(bencher: Bencher) {
+    let w = World::at_tick(1500, 10);
+    let pairs = w.pairs();
+    let (rank, lambda2) = metrics::laplacian_spectrum(&pairs, N, &w.s.params);
+    assert!(rank == N - 1 && lambda2 > 0.0, "{rank} {lambda2}");
+    bencher.bench_local(|| metrics::laplacian_spectrum(black_box(&pairs), N, &w.s.params));
 }
 
 #[divan::bench]
