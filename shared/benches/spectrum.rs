@@ -16,7 +16,7 @@ fn main() {
     divan::main();
 }
 
-const SMALL: [usize; 7] = [16, 32, 48, 64, 96, 128, 384];
+const SMALL: [usize; 7] = [16, 32, 48, 64, 100, 128, 384];
 const LARGE: [usize; 2] = [1000, 2000];
 
 /// A triangular lattice of `n` agents at spacing 8 (about sqrt(n) rows), each moved by up

@@ -25,10 +25,12 @@ pub struct TickMetrics {
 /// Largest swarm whose spectrum is computed densely (every eigenvalue of the n x n
 /// Laplacian, O(n^3)). Above it [`laplacian_spectrum`] works per connected component and
 /// by Lanczos ([`laplacian_spectrum_sparse`]). Measured (`--bench spectrum`, fastest of
-/// 100): on a connected lattice the two cost the same near n = 32 and dense takes 165 us
-/// against 96 us at n = 64, 0.8 ms against 0.19 ms at 128, 1 s against 2 ms at 1000; on a
-/// scattered swarm the sparse method is faster at every n. The cut-off sits above every
-/// built-in scenario (at most 50 agents), so their run folders keep the dense figures.
+/// 100, connected lattice): dense 10 us against sparse 8 us at n = 16, 0.17 ms against
+/// 0.07 ms at 64, 0.83 ms against 0.14 ms at 128, 0.75 s against 1.6 ms at 1000; on a
+/// scattered swarm the sparse method is faster still. So speed alone would put the cut
+/// lower; it sits at 64 because dense costs at most 0.17 ms there, and above every
+/// built-in scenario (at most 50 agents), whose run folders thus keep the dense figures
+/// to the last bit.
 pub const DENSE_MAX_N: usize = 64;
 
 /// Rank and `lambda2` of the weighted Laplacian with `a_ij` of eq. 8: densely up to
