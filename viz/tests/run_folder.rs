@@ -7,6 +7,8 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use common::{write_run, Synth};
+use foxglove::messages::{PoseInFrame, SceneUpdate};
+use prost::Message as _;
 use viz::plot::{FIGURE_FILES, FIGURE_SIZE};
 
 fn synth(dimensions: usize, dt: f64, ticks: usize) -> Synth {
@@ -55,22 +57,60 @@ fn check_figures(dir: &Path) {
     }
 }
 
+/// Schema name, schema encoding and message encoding of each topic.
+fn expected_schema(topic: &str) -> (&'static str, &'static str, &'static str) {
+    match topic {
+        "/swarm/scene" => ("foxglove.SceneUpdate", "protobuf", "protobuf"),
+        "/metrics" => ("swarm.Metrics", "jsonschema", "json"),
+        "/events" => ("swarm.Event", "jsonschema", "json"),
+        t if t.ends_with("/pose") => ("foxglove.PoseInFrame", "protobuf", "protobuf"),
+        t if t.ends_with("/command") => ("swarm.AgentCommand", "jsonschema", "json"),
+        t => panic!("unexpected topic {t}"),
+    }
+}
+
+/// Message counts by topic; checks every channel's schema and that every
+/// message decodes in its encoding.
 fn topic_counts(path: &Path) -> BTreeMap<String, usize> {
     let bytes = std::fs::read(path).unwrap();
     let mut counts = BTreeMap::new();
     for message in mcap::MessageStream::new(&bytes).expect("mcap header") {
         let message = message.expect("mcap message");
-        let schema = message
-            .channel
-            .schema
-            .as_ref()
-            .expect("every channel has a schema");
-        assert_eq!(message.channel.message_encoding, "json");
-        assert_eq!(schema.encoding, "jsonschema");
-        serde_json::from_slice::<serde_json::Value>(&message.data).expect("message is JSON");
-        *counts.entry(message.channel.topic.clone()).or_insert(0) += 1;
+        let channel = &message.channel;
+        let schema = channel.schema.as_ref().expect("every channel has a schema");
+        let (name, schema_encoding, encoding) = expected_schema(&channel.topic);
+        assert_eq!(
+            (schema.name.as_str(), schema.encoding.as_str()),
+            (name, schema_encoding),
+            "{}",
+            channel.topic
+        );
+        assert_eq!(channel.message_encoding, encoding, "{}", channel.topic);
+        match name {
+            "foxglove.SceneUpdate" => {
+                SceneUpdate::decode(&message.data[..]).expect("a SceneUpdate");
+            }
+            "foxglove.PoseInFrame" => {
+                PoseInFrame::decode(&message.data[..]).expect("a PoseInFrame");
+            }
+            _ => {
+                serde_json::from_slice::<serde_json::Value>(&message.data).expect("JSON");
+            }
+        }
+        *counts.entry(channel.topic.clone()).or_insert(0) += 1;
     }
     counts
+}
+
+/// The decoded messages of one protobuf topic, with their log times.
+fn decoded<M: prost::Message + Default>(path: &Path, topic: &str) -> Vec<(u64, M)> {
+    let bytes = std::fs::read(path).unwrap();
+    mcap::MessageStream::new(&bytes)
+        .expect("mcap header")
+        .map(|m| m.expect("mcap message"))
+        .filter(|m| m.channel.topic == topic)
+        .map(|m| (m.log_time, M::decode(&m.data[..]).expect(topic)))
+        .collect()
 }
 
 fn check_mcap(dir: &Path, ticks: usize, scene_messages: usize, agents: usize) {
@@ -95,6 +135,42 @@ fn check_mcap(dir: &Path, ticks: usize, scene_messages: usize, agents: usize) {
         );
     }
     assert_eq!(counts.len(), 4 + 2 * agents, "{counts:?}");
+    check_values(dir, &path);
+}
+
+/// The last pose of every agent and the last scene match the last recorded
+/// tick, and log times are simulation times.
+fn check_values(dir: &Path, mcap: &Path) {
+    let run = viz::read_run(dir).unwrap();
+    let traj = &run.trajectory;
+    let k = traj.len() - 1;
+    let t_ns = (traj.t[k] * 1e9).round() as u64;
+    for i in 0..traj.agents {
+        let poses: Vec<(u64, PoseInFrame)> = decoded(mcap, &format!("/agents/{i}/pose"));
+        let (log_time, last) = poses.last().unwrap();
+        assert_eq!(*log_time, t_ns);
+        assert_eq!(last.frame_id, "world");
+        let p = last.pose.unwrap().position.unwrap();
+        assert_eq!([p.x, p.y, p.z], traj.pos(k, i), "agent {i}");
+        let ts = last.timestamp.unwrap();
+        assert_eq!(u64::from(ts.sec()) * 1_000_000_000 + u64::from(ts.nsec()), t_ns);
+    }
+    let scenes: Vec<(u64, SceneUpdate)> = decoded(mcap, "/swarm/scene");
+    assert!(scenes.windows(2).all(|w| w[0].0 < w[1].0), "scene times ascend");
+    let (log_time, scene) = scenes.last().unwrap();
+    assert_eq!(*log_time, t_ns);
+    let agents = &scene.entities[0];
+    assert_eq!(agents.id, "agents");
+    assert_eq!(agents.spheres.len(), traj.agents);
+    assert_eq!(agents.texts.len(), traj.agents);
+    let size = agents.spheres[0].size.unwrap();
+    assert_eq!([size.x, size.y, size.z], [2.0 * run.scenario.body_radius; 3]);
+    let centre = agents.spheres[3].pose.unwrap().position.unwrap();
+    assert_eq!([centre.x, centre.y, centre.z], traj.pos(k, 3));
+    let navigator = &scene.entities[1];
+    assert_eq!(navigator.id, "navigator");
+    let x = navigator.spheres[0].pose.unwrap().position.unwrap();
+    assert_eq!([x.x, x.y, x.z], *run.reference.x.last().unwrap());
 }
 
 #[test]
@@ -234,6 +310,43 @@ fn missing_optional_files_skip_their_figures() {
     let counts = topic_counts(&viz::write_mcap(tmp.path()).unwrap());
     assert_eq!(counts.get("/agents/0/pose"), Some(&60));
     assert_eq!(counts.get("/navigator/pose"), None);
+}
+
+#[test]
+fn logs_written_at_once_in_one_process_do_not_mix() {
+    // Two runs of different sizes written by parallel threads: each file holds
+    // its own agents only, with its own counts (the SDK's channels and sinks
+    // are per file, not in its process-wide default context).
+    let dirs: Vec<tempfile::TempDir> = (0..2).map(|_| tempfile::tempdir().unwrap()).collect();
+    let sizes = [(4, 1500), (7, 1200)];
+    for (dir, &(agents, ticks)) in dirs.iter().zip(&sizes) {
+        let s = Synth {
+            agents,
+            ..synth(2, 0.05, ticks)
+        };
+        write_run(dir.path(), &s);
+    }
+    // Both threads start together and write several times, so the writes overlap.
+    let start = std::sync::Barrier::new(dirs.len());
+    std::thread::scope(|scope| {
+        for dir in &dirs {
+            let start = &start;
+            scope.spawn(move || {
+                start.wait();
+                for _ in 0..3 {
+                    viz::write_mcap(dir.path()).unwrap();
+                }
+            });
+        }
+    });
+    for (dir, &(agents, ticks)) in dirs.iter().zip(&sizes) {
+        let counts = topic_counts(&dir.path().join("run.mcap"));
+        assert_eq!(counts.len(), 4 + 2 * agents, "{counts:?}");
+        assert_eq!(counts["/swarm/scene"], ticks);
+        assert_eq!(counts["/metrics"], ticks);
+        assert_eq!(counts[&format!("/agents/{}/pose", agents - 1)], ticks);
+        check_values(dir.path(), &dir.path().join("run.mcap"));
+    }
 }
 
 #[test]
