@@ -58,7 +58,9 @@ fn assert_figure(path: &Path, width: u32, height: u32) {
     );
 }
 
-/// Every message of a log, by topic, with the schema name and encodings of each channel.
+/// Every message of a log, by topic, with the schema name and encodings of
+/// each channel. JSON messages are parsed; protobuf messages are decoded into
+/// the same JSON shape (field names from the schema) by [`Protobuf`].
 struct Log {
     messages: BTreeMap<String, Vec<serde_json::Value>>,
     schemas: BTreeMap<String, (String, String, String)>,
@@ -72,6 +74,7 @@ fn read_log(path: &Path) -> Log {
         schemas: BTreeMap::new(),
         log_times: Vec::new(),
     };
+    let mut decoders: BTreeMap<String, Protobuf> = BTreeMap::new();
     for message in mcap::MessageStream::new(&bytes).expect("an MCAP file") {
         let message = message.unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let ch = &message.channel;
@@ -81,8 +84,17 @@ fn read_log(path: &Path) -> Log {
             schema.encoding.clone(),
             ch.message_encoding.clone(),
         ));
-        let value: serde_json::Value =
-            serde_json::from_slice(&message.data).expect("JSON messages");
+        let value = match ch.message_encoding.as_str() {
+            "json" => serde_json::from_slice(&message.data).expect("JSON messages"),
+            "protobuf" => {
+                assert_eq!(schema.encoding, "protobuf", "{}", ch.topic);
+                decoders
+                    .entry(schema.name.clone())
+                    .or_insert_with(|| Protobuf::new(&schema.data))
+                    .decode(&format!(".{}", schema.name), &message.data)
+            }
+            other => panic!("{}: unexpected message encoding {other}", ch.topic),
+        };
         log.messages
             .entry(ch.topic.clone())
             .or_default()
@@ -90,6 +102,221 @@ fn read_log(path: &Path) -> Log {
         log.log_times.push(message.log_time);
     }
     log
+}
+
+/// One value as read off the protobuf wire.
+enum Wire<'a> {
+    Varint(u64),
+    Fixed64(u64),
+    Fixed32(u32),
+    Bytes(&'a [u8]),
+}
+
+fn varint(b: &mut &[u8]) -> u64 {
+    let mut value = 0u64;
+    for shift in (0..64).step_by(7) {
+        let (&byte, rest) = b.split_first().expect("truncated varint");
+        *b = rest;
+        value |= u64::from(byte & 0x7f) << shift;
+        if byte & 0x80 == 0 {
+            return value;
+        }
+    }
+    panic!("varint longer than 10 bytes")
+}
+
+/// The (field number, value) pairs of one protobuf message, in wire order.
+fn wire_fields(mut b: &[u8]) -> Vec<(u64, Wire<'_>)> {
+    let mut out = Vec::new();
+    while !b.is_empty() {
+        let key = varint(&mut b);
+        let value = match key & 7 {
+            0 => Wire::Varint(varint(&mut b)),
+            1 => Wire::Fixed64(fixed_le(&mut b, 8)),
+            2 => {
+                let n = varint(&mut b) as usize;
+                assert!(b.len() >= n, "truncated field");
+                let (head, rest) = b.split_at(n);
+                b = rest;
+                Wire::Bytes(head)
+            }
+            5 => Wire::Fixed32(fixed_le(&mut b, 4) as u32),
+            t => panic!("unsupported wire type {t}"),
+        };
+        out.push((key >> 3, value));
+    }
+    out
+}
+
+/// A field of a message type, from the schema's descriptor.
+struct Field {
+    name: String,
+    number: u64,
+    repeated: bool,
+    /// `FieldDescriptorProto.Type`: 1 double, 2 float, 8 bool, 9 string, 11 message, ...
+    kind: u64,
+    /// For messages and enums: the full type name, `.package.Name`.
+    type_name: String,
+}
+
+/// A protobuf decoder driven by the `FileDescriptorSet` an MCAP schema
+/// record holds: written from the protobuf wire format and descriptor.proto's
+/// field numbers only, so it shares no code with the writer.
+struct Protobuf {
+    types: BTreeMap<String, Vec<Field>>,
+}
+
+fn text(w: &Wire) -> String {
+    match w {
+        Wire::Bytes(b) => String::from_utf8(b.to_vec()).expect("UTF-8"),
+        _ => panic!("expected a length-delimited string"),
+    }
+}
+
+impl Protobuf {
+    fn new(descriptor_set: &[u8]) -> Self {
+        let mut types = BTreeMap::new();
+        // FileDescriptorSet.file = 1
+        for (_, file) in wire_fields(descriptor_set) {
+            let Wire::Bytes(file) = file else { continue };
+            let file = wire_fields(file);
+            // FileDescriptorProto.package = 2, .message_type = 4
+            let package = file
+                .iter()
+                .find(|(n, _)| *n == 2)
+                .map_or(String::new(), |(_, w)| text(w));
+            let scope = if package.is_empty() {
+                String::new()
+            } else {
+                format!(".{package}")
+            };
+            for (n, message) in &file {
+                if let (4, Wire::Bytes(message)) = (n, message) {
+                    Self::add_type(&mut types, &scope, message);
+                }
+            }
+        }
+        assert!(!types.is_empty(), "an empty descriptor set");
+        Self { types }
+    }
+
+    fn add_type(types: &mut BTreeMap<String, Vec<Field>>, scope: &str, message: &[u8]) {
+        let parts = wire_fields(message);
+        // DescriptorProto.name = 1, .field = 2, .nested_type = 3
+        let name = parts.iter().find(|(n, _)| *n == 1).map(|(_, w)| text(w));
+        let full = format!("{scope}.{}", name.expect("a message type has a name"));
+        let mut fields = Vec::new();
+        for (n, part) in &parts {
+            match (n, part) {
+                (2, Wire::Bytes(field)) => {
+                    // FieldDescriptorProto: name 1, number 3, label 4, type 5, type_name 6
+                    let mut f = Field {
+                        name: String::new(),
+                        number: 0,
+                        repeated: false,
+                        kind: 0,
+                        type_name: String::new(),
+                    };
+                    for (k, w) in wire_fields(field) {
+                        match (k, &w) {
+                            (1, _) => f.name = text(&w),
+                            (3, Wire::Varint(v)) => f.number = *v,
+                            (4, Wire::Varint(v)) => f.repeated = *v == 3,
+                            (5, Wire::Varint(v)) => f.kind = *v,
+                            (6, _) => f.type_name = text(&w),
+                            _ => {}
+                        }
+                    }
+                    fields.push(f);
+                }
+                (3, Wire::Bytes(nested)) => Self::add_type(types, &full, nested),
+                _ => {}
+            }
+        }
+        types.insert(full, fields);
+    }
+
+    /// Decodes `bytes` as the message type `type_name` (`.package.Name`) into
+    /// a JSON object: every scalar field present (proto3 defaults filled in),
+    /// repeated fields as arrays, absent sub-messages absent.
+    fn decode(&self, type_name: &str, bytes: &[u8]) -> serde_json::Value {
+        use serde_json::{json, Value};
+        let fields = self
+            .types
+            .get(type_name)
+            .unwrap_or_else(|| panic!("{type_name} is not in the descriptor"));
+        let mut out = serde_json::Map::new();
+        for f in fields {
+            let default = match f.kind {
+                _ if f.repeated => json!([]),
+                8 => json!(false),
+                9 | 12 => json!(""),
+                11 => continue,
+                _ => json!(0),
+            };
+            out.insert(f.name.clone(), default);
+        }
+        for (number, wire) in wire_fields(bytes) {
+            let Some(f) = fields.iter().find(|f| f.number == number) else {
+                continue;
+            };
+            let scalar = |w: &Wire| -> Value {
+                match (f.kind, w) {
+                    (1, Wire::Fixed64(v)) => json!(f64::from_bits(*v)),
+                    (2, Wire::Fixed32(v)) => json!(f32::from_bits(*v)),
+                    (6, Wire::Fixed64(v)) => json!(v),
+                    (16, Wire::Fixed64(v)) => json!(*v as i64),
+                    (7, Wire::Fixed32(v)) => json!(v),
+                    (15, Wire::Fixed32(v)) => json!(*v as i32),
+                    (8, Wire::Varint(v)) => json!(*v != 0),
+                    (3 | 5 | 14, Wire::Varint(v)) => json!(*v as i64),
+                    (4 | 13, Wire::Varint(v)) => json!(v),
+                    (17 | 18, Wire::Varint(v)) => json!((*v >> 1) as i64 ^ -((*v & 1) as i64)),
+                    (9, w) => json!(text(w)),
+                    (11, Wire::Bytes(b)) => self.decode(&f.type_name, b),
+                    (12, Wire::Bytes(b)) => json!(b.to_vec()),
+                    (kind, _) => panic!("field {} of type {kind}: unexpected wire type", f.name),
+                }
+            };
+            let packed = matches!(wire, Wire::Bytes(_)) && !matches!(f.kind, 9 | 11 | 12);
+            let values: Vec<Value> = match (&wire, packed) {
+                (Wire::Bytes(mut b), true) => {
+                    let width = match f.kind {
+                        1 | 6 | 16 => 8,
+                        2 | 7 | 15 => 4,
+                        _ => 0,
+                    };
+                    let mut items = Vec::new();
+                    while !b.is_empty() {
+                        let w = match width {
+                            8 => Wire::Fixed64(fixed_le(&mut b, 8)),
+                            4 => Wire::Fixed32(fixed_le(&mut b, 4) as u32),
+                            _ => Wire::Varint(varint(&mut b)),
+                        };
+                        items.push(scalar(&w));
+                    }
+                    items
+                }
+                _ => vec![scalar(&wire)],
+            };
+            if f.repeated {
+                let list = out.get_mut(&f.name).unwrap().as_array_mut().unwrap();
+                list.extend(values);
+            } else {
+                // The last value of a non-repeated field wins.
+                out.insert(f.name.clone(), values.into_iter().last().unwrap());
+            }
+        }
+        Value::Object(out)
+    }
+}
+
+/// Reads an `n`-byte little-endian number.
+fn fixed_le(b: &mut &[u8], n: usize) -> u64 {
+    assert!(b.len() >= n, "truncated fixed-width field");
+    let (head, rest) = b.split_at(n);
+    *b = rest;
+    head.iter().rev().fold(0, |acc, &byte| (acc << 8) | u64::from(byte))
 }
 
 /// Lines of a file after its header (CSV) or all of them (JSONL).
@@ -148,9 +375,10 @@ fn planar_sim_gets_six_figures_and_a_log_with_every_recorded_tick() {
     assert_eq!(topics, expected);
     let schema = |topic: &str| log.schemas[topic].clone();
     let json = |name: &str| (name.to_string(), "jsonschema".into(), "json".into());
-    assert_eq!(schema("/swarm/scene"), json("foxglove.SceneUpdate"));
-    assert_eq!(schema("/navigator/pose"), json("foxglove.PoseInFrame"));
-    assert_eq!(schema("/agents/3/pose"), json("foxglove.PoseInFrame"));
+    let protobuf = |name: &str| (name.to_string(), "protobuf".into(), "protobuf".into());
+    assert_eq!(schema("/swarm/scene"), protobuf("foxglove.SceneUpdate"));
+    assert_eq!(schema("/navigator/pose"), protobuf("foxglove.PoseInFrame"));
+    assert_eq!(schema("/agents/3/pose"), protobuf("foxglove.PoseInFrame"));
     assert_eq!(schema("/agents/3/command"), json("swarm.AgentCommand"));
     assert_eq!(schema("/metrics"), json("swarm.Metrics"));
     assert_eq!(schema("/events"), json("swarm.Event"));
@@ -189,6 +417,29 @@ fn planar_sim_gets_six_figures_and_a_log_with_every_recorded_tick() {
     assert_eq!(
         [p["x"].as_f64(), p["y"].as_f64(), p["z"].as_f64()],
         [Some(last[3]), Some(last[4]), Some(last[5])]
+    );
+    assert_eq!(pose["timestamp"]["seconds"], 4);
+    assert_eq!(pose["timestamp"]["nanos"], 0);
+    // A planar pose turns +x about z onto the velocity: (cos, sin) of the
+    // heading angle theta = 2 atan2(q_z, q_w) is v / |v|.
+    let q = &pose["pose"]["orientation"];
+    let (qz, qw) = (q["z"].as_f64().unwrap(), q["w"].as_f64().unwrap());
+    let theta = 2.0 * qz.atan2(qw);
+    let speed = last[6].hypot(last[7]);
+    assert!(speed > 0.1, "the triangle still moves at t = 4 s");
+    assert!((theta.cos() - last[6] / speed).abs() < 1e-9);
+    assert!((theta.sin() - last[7] / speed).abs() < 1e-9);
+    // The navigator's last pose is reference.csv's last row.
+    let reference: Vec<f64> = data_lines(&out.join("reference.csv"), true)
+        .last()
+        .unwrap()
+        .split(',')
+        .map(|f| f.parse().unwrap())
+        .collect();
+    let x = &log.messages["/navigator/pose"].last().unwrap()["pose"]["position"];
+    assert_eq!(
+        [x["x"].as_f64(), x["y"].as_f64(), x["z"].as_f64()],
+        [Some(reference[2]), Some(reference[3]), Some(reference[4])]
     );
     let scene = log.messages["/swarm/scene"].last().unwrap();
     let agents = &scene["entities"][0];
