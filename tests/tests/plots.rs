@@ -316,7 +316,9 @@ fn fixed_le(b: &mut &[u8], n: usize) -> u64 {
     assert!(b.len() >= n, "truncated fixed-width field");
     let (head, rest) = b.split_at(n);
     *b = rest;
-    head.iter().rev().fold(0, |acc, &byte| (acc << 8) | u64::from(byte))
+    head.iter()
+        .rev()
+        .fold(0, |acc, &byte| (acc << 8) | u64::from(byte))
 }
 
 /// Lines of a file after its header (CSV) or all of them (JSONL).

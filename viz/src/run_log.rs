@@ -420,7 +420,9 @@ fn nullable(description: &str) -> Value {
 }
 
 fn object(title: &str, description: &str, properties: Value) -> Value {
-    let required: Vec<&String> = properties.as_object().map_or(Vec::new(), |p| p.keys().collect());
+    let required: Vec<&String> = properties
+        .as_object()
+        .map_or(Vec::new(), |p| p.keys().collect());
     json!({
         "title": title,
         "description": description,

@@ -304,7 +304,10 @@ mod tests {
         let scene = scene_update(&m);
         assert_eq!(scene.entities.len(), 2);
         let agents = &scene.entities[0];
-        assert_eq!((agents.id.as_str(), agents.frame_id.as_str()), ("agents", "world"));
+        assert_eq!(
+            (agents.id.as_str(), agents.frame_id.as_str()),
+            ("agents", "world")
+        );
         assert_eq!(agents.metadata[0].value, "7");
         let colors: Vec<Color> = agents.spheres.iter().map(|s| s.color.unwrap()).collect();
         assert_eq!(&colors[..2], &[CONTACT, CONTACT]);

@@ -153,10 +153,16 @@ fn check_values(dir: &Path, mcap: &Path) {
         let p = last.pose.unwrap().position.unwrap();
         assert_eq!([p.x, p.y, p.z], traj.pos(k, i), "agent {i}");
         let ts = last.timestamp.unwrap();
-        assert_eq!(u64::from(ts.sec()) * 1_000_000_000 + u64::from(ts.nsec()), t_ns);
+        assert_eq!(
+            u64::from(ts.sec()) * 1_000_000_000 + u64::from(ts.nsec()),
+            t_ns
+        );
     }
     let scenes: Vec<(u64, SceneUpdate)> = decoded(mcap, "/swarm/scene");
-    assert!(scenes.windows(2).all(|w| w[0].0 < w[1].0), "scene times ascend");
+    assert!(
+        scenes.windows(2).all(|w| w[0].0 < w[1].0),
+        "scene times ascend"
+    );
     let (log_time, scene) = scenes.last().unwrap();
     assert_eq!(*log_time, t_ns);
     let agents = &scene.entities[0];
@@ -164,7 +170,10 @@ fn check_values(dir: &Path, mcap: &Path) {
     assert_eq!(agents.spheres.len(), traj.agents);
     assert_eq!(agents.texts.len(), traj.agents);
     let size = agents.spheres[0].size.unwrap();
-    assert_eq!([size.x, size.y, size.z], [2.0 * run.scenario.body_radius; 3]);
+    assert_eq!(
+        [size.x, size.y, size.z],
+        [2.0 * run.scenario.body_radius; 3]
+    );
     let centre = agents.spheres[3].pose.unwrap().position.unwrap();
     assert_eq!([centre.x, centre.y, centre.z], traj.pos(k, 3));
     let navigator = &scene.entities[1];
