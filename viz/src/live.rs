@@ -240,10 +240,17 @@ impl LiveServer {
         let handover = Arc::new(Handover::default());
         let period = Duration::from_secs_f64(1.0 / options.scene_hz);
         let shared = Arc::clone(&handover);
-        let worker = std::thread::Builder::new()
+        let worker = match std::thread::Builder::new()
             .name("foxglove-live".into())
             .spawn(move || serve(&shared, &mut publisher, period))
-            .context("starting the live server thread")?;
+        {
+            Ok(worker) => worker,
+            Err(e) => {
+                // The SDK's server outlives its handle unless stopped.
+                server.stop().wait_blocking();
+                return Err(anyhow::Error::from(e).context("starting the live server thread"));
+            }
+        };
         Ok(Self {
             handover,
             worker: Some(worker),

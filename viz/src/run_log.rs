@@ -158,10 +158,10 @@ impl Checked {
         result.inspect_err(|e| self.error = Some(io::Error::new(e.kind(), e.to_string())))
     }
 
-    fn finish(mut self) -> io::Result<()> {
-        match self.error.take() {
+    fn finish(self) -> io::Result<()> {
+        match self.error {
             Some(e) => Err(e),
-            None => self.file.sync_data(),
+            None => Ok(()),
         }
     }
 }
