@@ -1,5 +1,6 @@
-//! The world's progress report to the launcher: one JSON object a line on the world's
-//! stdout, about twice a second. Typed on both ends, never parsed as free text.
+//! The world's reports to the launcher, one JSON object a line on the world's stdout:
+//! [`Ready`] once its services exist, then [`Progress`] about twice a second. Typed on
+//! both ends, never parsed as free text.
 
 use serde::{Deserialize, Serialize};
 
@@ -29,6 +30,26 @@ impl Progress {
     }
 
     /// A line of the world's stdout, if it is a progress report.
+    pub fn from_line(line: &str) -> Option<Self> {
+        serde_json::from_str(line).ok()
+    }
+}
+
+/// The world has created every service of the run: the other processes can open them
+/// now, without retrying.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Ready {
+    /// How many services the world created.
+    pub ready_services: u64,
+}
+
+impl Ready {
+    /// The line the world prints (without newline).
+    pub fn to_line(&self) -> String {
+        serde_json::to_string(self).expect("ready always serialises")
+    }
+
+    /// A line of the world's stdout, if it is the ready report.
     pub fn from_line(line: &str) -> Option<Self> {
         serde_json::from_str(line).ok()
     }

@@ -87,6 +87,12 @@ impl WorldPorts {
         })
     }
 
+    /// How many services the world created: a perception and a wake-up per agent, the
+    /// commands, the world's wake-up, the reference, the clock, the navigator's wake-up.
+    pub fn services(&self) -> usize {
+        2 * self.agents.len() + 5
+    }
+
     /// What is still missing before tick 0 can go out.
     pub fn missing_peers(&self) -> Vec<String> {
         let mut missing = Vec::new();

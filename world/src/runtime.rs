@@ -9,7 +9,7 @@ use crate::record::RunSink;
 use anyhow::{anyhow, bail, Context, Result};
 use contract::events::Event;
 use contract::names::ServiceNames;
-use contract::progress::Progress;
+use contract::progress::{Progress, Ready};
 use contract::summary::Summary;
 use contract::wire::{Clock, Command, NeighbourSample, PerceptionHeader, Reference};
 use shared::control::RefState;
@@ -128,6 +128,14 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
     let names = ServiceNames::new(&s.run_id);
     let mut ports = WorldPorts::create(&s.run_id, &names, n)?;
     tracing::info!(agents = n, mode = s.mode.name(), wait = %s.wait, "services created; waiting for peers");
+    if s.progress {
+        let ready = Ready {
+            ready_services: ports.services() as u64,
+        };
+        let mut o = std::io::stdout().lock();
+        let _ = writeln!(o, "{}", ready.to_line());
+        let _ = o.flush();
+    }
     let mut writer = RunWriter::create(&s.out, sc)?;
     ports.wait_for_peers(s.start_timeout)?;
     tracing::info!("all peers connected");
