@@ -9,7 +9,7 @@ use crate::record::RunSink;
 use anyhow::{anyhow, bail, Context, Result};
 use contract::events::Event;
 use contract::names::ServiceNames;
-use contract::progress::Progress;
+use contract::progress::{Progress, Ready};
 use contract::summary::Summary;
 use contract::wire::{Clock, Command, NeighbourSample, PerceptionHeader, Reference};
 use iceoryx2::prelude::{CallbackProgression, PortFactory};
@@ -25,6 +25,16 @@ use transport::time::mono_ns;
 use transport::wait::{Wait, Waited, Waiter};
 
 use crate::record::RunWriter;
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn a_host_process_is_woken_once_after_its_last_perception() {
+        let plan = super::wake_plan(7, &[1..=3, 5..=6]);
+        assert_eq!(plan, [Some(0), None, None, Some(1), Some(4), None, Some(5)]);
+        assert_eq!(super::wake_plan(2, &[]), [Some(0), Some(1)]);
+    }
+}
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Mode {
@@ -67,6 +77,27 @@ pub struct WorldSettings {
     pub brake_tau: f64,
     /// A command with `|u|` above this is rejected as absurd.
     pub max_command: f64,
+    /// Agents that share one process, as contiguous id ranges: such a process listens on
+    /// the wake event of its first agent, so it is woken once a tick, not once an agent.
+    /// Agents in no range run alone.
+    pub hosts: Vec<std::ops::RangeInclusive<u32>>,
+    /// Realtime: sleep until this long before a tick is due, then spin to its start
+    /// (0: sleep to the start).
+    pub spin_start: Duration,
+}
+
+/// For each agent: the wake event to notify after its perception, if any (the agent's
+/// own, or its host process's once the host's last perception is out).
+fn wake_plan(n: usize, hosts: &[std::ops::RangeInclusive<u32>]) -> Vec<Option<usize>> {
+    let mut plan: Vec<Option<usize>> = (0..n).map(Some).collect();
+    for h in hosts {
+        let (first, last) = (*h.start() as usize, *h.end() as usize);
+        for p in plan.iter_mut().take(last + 1).skip(first) {
+            *p = None;
+        }
+        plan[last] = Some(first);
+    }
+    plan
 }
 
 /// Hooks for the latency benchmark; the default does nothing.
@@ -99,6 +130,14 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
     let names = ServiceNames::new(&s.run_id);
     let mut ports = WorldPorts::create(&s.run_id, &names, n)?;
     tracing::info!(agents = n, mode = s.mode.name(), wait = %s.wait, "services created; waiting for peers");
+    if s.progress {
+        let ready = Ready {
+            ready_services: ports.services() as u64,
+        };
+        let mut o = std::io::stdout().lock();
+        let _ = writeln!(o, "{}", ready.to_line());
+        let _ = o.flush();
+    }
     let mut writer = RunWriter::create(&s.out, sc)?;
     ports.wait_for_peers(s.start_timeout)?;
     tracing::info!("all peers connected");
@@ -113,6 +152,7 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
         brake_tau: s.brake_tau,
     };
     let mut core = TickCore::new(sc, rules);
+    let wake = wake_plan(n, &s.hosts);
     let mut references = References::default();
     let dt_ns = (sc.dt * 1e9).round() as u64;
     let start_wall = Instant::now();
@@ -146,7 +186,7 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
         let tick_start = match s.mode {
             Mode::Realtime => {
                 let due = start_ns + tick * dt_ns;
-                transport::time::sleep_until_ns(due);
+                transport::time::sleep_until_ns_then_spin(due, s.spin_start);
                 due
             }
             Mode::Lockstep => mono_ns(),
@@ -172,8 +212,14 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
             }),
         };
         core.perceive(tick, t);
-        let published_ns =
-            publish_perceptions(&ports, &core, tick, tick_start, &reference, notify)?;
+        let published_ns = publish_perceptions(
+            &ports,
+            &core,
+            tick,
+            tick_start,
+            &reference,
+            notify.then_some(&wake[..]),
+        )?;
 
         // Collect the commands of this tick.
         let mut complete_ns = None;
@@ -182,11 +228,7 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
             Mode::Lockstep => None,
         };
         let outcome = waiter.wait(deadline, || {
-            while let Some(sample) = ports
-                .commands
-                .receive()
-                .map_err(|e| anyhow!("receiving commands: {e:?}"))?
-            {
+            while let Some(sample) = ports.commands.receive()? {
                 let c = *sample.payload();
                 let speaker = sample.header().publisher_id().value();
                 let recv = mono_ns();
@@ -298,15 +340,12 @@ fn send_clock(
     stop: bool,
     notify: bool,
 ) -> Result<()> {
-    ports
-        .clock
-        .send_copy(Clock {
-            tick,
-            last_tick,
-            stop: u32::from(stop),
-            _reserved: 0,
-        })
-        .map_err(|e| anyhow!("clock: {e:?}"))?;
+    ports.clock.send_copy(Clock {
+        tick,
+        last_tick,
+        stop: u32::from(stop),
+        _reserved: 0,
+    })?;
     if notify {
         let _ = ports.navigator_wake.notify();
     }
@@ -314,23 +353,21 @@ fn send_clock(
 }
 
 /// One perception per agent, written straight into loaned shared memory: the agent's
-/// own state, the tick's reference, every neighbour within R. Returns the time the
-/// last one went out.
+/// own state, the tick's reference, every neighbour within R; each process is woken
+/// once its perceptions are out (`wake`: see [`wake_plan`]; `None`: peers spin).
+/// Returns the time the last one went out.
 fn publish_perceptions(
     ports: &WorldPorts,
     core: &TickCore,
     tick: u64,
     tick_start: u64,
     reference: &Reference,
-    notify: bool,
+    wake: Option<&[Option<usize>]>,
 ) -> Result<u64> {
     let mut published_ns = 0;
     for (i, a) in ports.agents.iter().enumerate() {
         let list = &core.perception().lists[i];
-        let mut sample = a
-            .publisher
-            .loan_slice_uninit(list.len())
-            .map_err(|e| anyhow!("loaning perception of agent {i}: {e:?}"))?;
+        let mut sample = a.publisher.loan_slice_uninit(list.len())?;
         published_ns = mono_ns();
         *sample.user_header_mut() = PerceptionHeader {
             tick,
@@ -351,11 +388,9 @@ fn publish_perceptions(
                 rel_v: nb.rel_v.into(),
             }
         });
-        sample
-            .send()
-            .map_err(|e| anyhow!("sending perception of agent {i}: {e:?}"))?;
-        if notify {
-            let _ = a.wake.notify();
+        a.publisher.send(sample)?;
+        if let Some(w) = wake.and_then(|w| w[i]) {
+            let _ = ports.agents[w].wake.notify();
         }
     }
     Ok(published_ns)
@@ -372,11 +407,7 @@ struct References {
 
 impl References {
     fn drain(&mut self, ports: &WorldPorts, tick: u64) -> Result<()> {
-        while let Some(sample) = ports
-            .reference
-            .receive()
-            .map_err(|e| anyhow!("receiving reference: {e:?}"))?
-        {
+        while let Some(sample) = ports.reference.receive()? {
             let r = *sample.payload();
             if r.tick >= tick {
                 self.ahead.insert(r.tick, r);
