@@ -377,8 +377,17 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
             let mut o = std::io::stdout().lock();
             let _ = writeln!(
                 o,
-                "progress tick={tick} ticks={} misses={total} min_distance={md:.4} contacts={} rejected={rejected} start_ns={start_ns}",
-                sc.ticks, monitor.collisions
+                "{}",
+                contract::progress::Progress {
+                    tick,
+                    ticks: sc.ticks,
+                    misses: total,
+                    min_distance: Some(md).filter(|d| d.is_finite()),
+                    contacts: monitor.collisions,
+                    rejected,
+                    start_ns,
+                }
+                .to_line()
             );
             let _ = o.flush();
         }
