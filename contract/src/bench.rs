@@ -1,0 +1,351 @@
+//! The latency benchmark's files: `bench.json` (written by `swarm bench`, read back as
+//! `--baseline`) and the world's `<FILE>.json` (`swarm-world --bench FILE`: percentiles
+//! of its histograms). The keys and values are those the files have always had, so an
+//! older `bench.json` still loads.
+
+use serde::{Deserialize, Deserializer, Serialize};
+use std::collections::BTreeMap;
+
+/// JSON has no NaN: a non-finite number is written as `null` and read back as NaN.
+pub(crate) fn nan_if_null<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// Pretty JSON with every object's keys in sorted order: the layout bench files have.
+pub fn to_sorted_json<T: Serialize>(v: &T) -> serde_json::Result<String> {
+    serde_json::to_string_pretty(&serde_json::to_value(v)?)
+}
+
+/// Percentiles (us) and the distribution curve of one world histogram.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HistogramStats {
+    pub count: u64,
+    pub min_us: f64,
+    pub mean_us: f64,
+    pub p50_us: f64,
+    pub p90_us: f64,
+    pub p99_us: f64,
+    pub p999_us: f64,
+    pub max_us: f64,
+    /// `[quantile, latency_us]`, ascending quantile.
+    pub curve: Vec<[f64; 2]>,
+}
+
+/// The world's five histograms.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WorldHistograms {
+    /// Tick latency: lockstep from the first perception, realtime from the scheduled start.
+    pub tick: HistogramStats,
+    /// Perception published -> received by the agent.
+    pub deliver: HistogramStats,
+    /// Received -> command sent (the agent's compute).
+    pub compute: HistogramStats,
+    /// Command sent -> received by the world.
+    #[serde(rename = "return")]
+    pub ret: HistogramStats,
+    /// Realtime: first perception published after the scheduled tick start.
+    pub jitter: HistogramStats,
+}
+
+/// `<FILE>.json` of `swarm-world --bench FILE`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WorldBench {
+    pub mode: String,
+    pub warmup_ticks: u64,
+    /// Ticks recorded (after warm-up).
+    pub ticks: u64,
+    pub ticks_per_s: f64,
+    pub deadline_misses: u64,
+    pub period_us: f64,
+    pub histograms: WorldHistograms,
+}
+
+/// One hop's percentiles in `bench.json` (a histogram without its curve).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Hop {
+    pub p50_us: f64,
+    pub p90_us: f64,
+    pub p99_us: f64,
+    pub p999_us: f64,
+    pub max_us: f64,
+    pub count: u64,
+}
+
+impl From<&HistogramStats> for Hop {
+    fn from(h: &HistogramStats) -> Self {
+        Hop {
+            p50_us: h.p50_us,
+            p90_us: h.p90_us,
+            p99_us: h.p99_us,
+            p999_us: h.p999_us,
+            max_us: h.max_us,
+            count: h.count,
+        }
+    }
+}
+
+/// The three hops of a command.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Hops {
+    pub deliver: Hop,
+    pub compute: Hop,
+    #[serde(rename = "return")]
+    pub ret: Hop,
+}
+
+/// CPU seconds (user + system) per role of one configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CpuSeconds {
+    pub world: f64,
+    pub navigator: f64,
+    pub agents_total: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub agent_mean: f64,
+}
+
+/// The floors of one configuration: compute (in-process) and one-way IPC, and the bound
+/// `compute + 1.5 n one-way IPC`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Floor {
+    #[serde(deserialize_with = "nan_if_null")]
+    pub compute_tick_us: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub ipc_one_way_p50_us: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub bound_us: f64,
+}
+
+/// The tick p50 divided by each floor.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Ratio {
+    #[serde(deserialize_with = "nan_if_null")]
+    pub to_compute: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub to_ipc_one_way: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub to_bound: f64,
+}
+
+/// A stated performance target and whether this configuration met it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Target {
+    pub target: String,
+    pub met: bool,
+    pub detail: String,
+}
+
+/// One measured configuration (agents x mode x wait x placement).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BenchResult {
+    /// `n<agents>-<mode>-<wait>-<placement>`: the run folder and hlog name.
+    pub label: String,
+    pub agents: usize,
+    pub mode: String,
+    pub wait: String,
+    pub placement: String,
+    pub rate_hz: f64,
+    /// Ticks recorded (after warm-up).
+    pub ticks: u64,
+    pub warmup_ticks: u64,
+    pub ticks_per_s: f64,
+    pub tick_p50_us: f64,
+    pub tick_p90_us: f64,
+    pub tick_p99_us: f64,
+    pub tick_p999_us: f64,
+    pub tick_max_us: f64,
+    pub tick_mean_us: f64,
+    pub deadline_misses: u64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub deadline_miss_rate: f64,
+    /// The world's per-agent miss total from `summary.json`, if it wrote one.
+    pub agent_deadline_misses: Option<u64>,
+    /// Realtime only.
+    pub jitter: Option<Hop>,
+    pub hops: Hops,
+    pub cpu_s: CpuSeconds,
+    pub wall_s: f64,
+    pub floor: Floor,
+    pub ratio: Ratio,
+    /// The HdrHistogram log, relative to the bench folder.
+    pub hlog: String,
+    /// The tick latency's `[quantile, latency_us]` curve.
+    pub distribution: Vec<[f64; 2]>,
+    pub targets: Vec<Target>,
+}
+
+/// A configuration that did not complete.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FailedConfig {
+    pub label: String,
+    pub agents: usize,
+    pub mode: String,
+    pub wait: String,
+    pub placement: String,
+    pub error: String,
+}
+
+/// The machine the benchmark ran on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Machine {
+    pub cpu_model: String,
+    pub cores: usize,
+    pub kernel: String,
+    /// `/proc/loadavg`'s three figures at the start and at the end.
+    pub loadavg_start: String,
+    pub loadavg_end: String,
+}
+
+/// What was asked for.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BenchConfig {
+    pub agents: Vec<usize>,
+    pub modes: Vec<String>,
+    pub waits: Vec<String>,
+    pub placements: Vec<String>,
+    pub rate_hz: f64,
+    /// Ticks per configuration.
+    pub ticks: u64,
+    pub quick: bool,
+    pub scenario: String,
+    pub ipc_round_trips: u64,
+    pub wall_s: f64,
+}
+
+/// One IPC round-trip floor (a raw iceoryx2 ping-pong).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct IpcRoundTrip {
+    pub wait: String,
+    pub placement: String,
+    pub round_trips: u64,
+    pub rtt_p50_us: f64,
+    pub rtt_p90_us: f64,
+    pub rtt_p99_us: f64,
+    pub rtt_p999_us: f64,
+    pub rtt_max_us: f64,
+    pub one_way_p50_us: f64,
+}
+
+/// The floors measured in the same run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Floors {
+    /// The in-process simulator's time per tick, by agent count.
+    pub compute_tick_us: BTreeMap<usize, f64>,
+    /// The first placement's block and spin round trips (p50).
+    pub ipc_rtt_block_p50_us: Option<f64>,
+    pub ipc_rtt_spin_p50_us: Option<f64>,
+    pub ipc_placement: String,
+    pub ipc: Vec<IpcRoundTrip>,
+}
+
+/// `bench.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Bench {
+    pub machine: Machine,
+    pub config: BenchConfig,
+    pub floors: Floors,
+    pub results: Vec<BenchResult>,
+    pub failed: Vec<FailedConfig>,
+}
+
+impl BenchResult {
+    /// What a baseline's result is matched by: the same configuration at the same rate.
+    pub fn same_config(&self, o: &BenchResult) -> bool {
+        self.agents == o.agents
+            && self.mode == o.mode
+            && self.wait == o.wait
+            && self.placement == o.placement
+            && self.rate_hz == o.rate_hz
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn stats(p50: f64) -> HistogramStats {
+        HistogramStats {
+            count: 3,
+            min_us: 1.0,
+            mean_us: p50,
+            p50_us: p50,
+            p90_us: p50 * 2.0,
+            p99_us: p50 * 3.0,
+            p999_us: p50 * 4.0,
+            max_us: p50 * 5.0,
+            curve: vec![[0.0, 1.0], [1.0, p50 * 5.0]],
+        }
+    }
+
+    #[test]
+    fn the_world_file_keeps_its_keys_and_reads_back() {
+        let w = WorldBench {
+            mode: "lockstep".into(),
+            warmup_ticks: 10,
+            ticks: 191,
+            ticks_per_s: 900.0,
+            deadline_misses: 0,
+            period_us: 1000.0,
+            histograms: WorldHistograms {
+                tick: stats(10.0),
+                deliver: stats(2.0),
+                compute: stats(3.0),
+                ret: stats(4.0),
+                jitter: stats(0.0),
+            },
+        };
+        let text = to_sorted_json(&w).unwrap();
+        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(v["histograms"]["return"]["p50_us"], 4.0);
+        assert_eq!(v["histograms"]["tick"]["curve"][1][1], 50.0);
+        let keys: Vec<&String> = v.as_object().unwrap().keys().collect();
+        assert_eq!(
+            keys,
+            [
+                "deadline_misses",
+                "histograms",
+                "mode",
+                "period_us",
+                "ticks",
+                "ticks_per_s",
+                "warmup_ticks"
+            ]
+        );
+        assert_eq!(serde_json::from_str::<WorldBench>(&text).unwrap(), w);
+    }
+
+    #[test]
+    fn every_bench_json_in_docs_loads_and_writes_back_the_same_keys_and_values() {
+        let docs = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/bench");
+        let mut files = vec![docs.join("bench.json"), docs.join("quiet/bench.json")];
+        for f in ["realtime-60s.json", "realtime-384-100hz.json", "quiet/realtime-60s.json"] {
+            files.push(docs.join(f));
+        }
+        for f in files {
+            let text = std::fs::read_to_string(&f).unwrap();
+            let old: serde_json::Value = serde_json::from_str(&text).unwrap();
+            let b: Bench = serde_json::from_str(&text).unwrap_or_else(|e| panic!("{f:?}: {e}"));
+            assert!(!b.results.is_empty(), "{f:?}");
+            assert_eq!(serde_json::to_value(&b).unwrap(), old, "{f:?}");
+            let again: serde_json::Value =
+                serde_json::from_str(&to_sorted_json(&b).unwrap()).unwrap();
+            assert_eq!(again, old, "{f:?}");
+        }
+    }
+
+    #[test]
+    fn non_finite_figures_are_written_null_and_read_back_as_nan() {
+        let r = Ratio {
+            to_compute: 2.0,
+            to_ipc_one_way: f64::NAN,
+            to_bound: f64::INFINITY,
+        };
+        let text = serde_json::to_string(&r).unwrap();
+        assert_eq!(
+            text,
+            r#"{"to_compute":2.0,"to_ipc_one_way":null,"to_bound":null}"#
+        );
+        let back: Ratio = serde_json::from_str(&text).unwrap();
+        assert_eq!(back.to_compute, 2.0);
+        assert!(back.to_ipc_one_way.is_nan() && back.to_bound.is_nan());
+    }
+}
