@@ -317,7 +317,11 @@ mod tests {
     fn every_bench_json_in_docs_loads_and_writes_back_the_same_keys_and_values() {
         let docs = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/bench");
         let mut files = vec![docs.join("bench.json"), docs.join("quiet/bench.json")];
-        for f in ["realtime-60s.json", "realtime-384-100hz.json", "quiet/realtime-60s.json"] {
+        for f in [
+            "realtime-60s.json",
+            "realtime-384-100hz.json",
+            "quiet/realtime-60s.json",
+        ] {
             files.push(docs.join(f));
         }
         for f in files {

@@ -1,7 +1,7 @@
 //! The command line every child process of a run takes (world, navigator, agents),
 //! and their start-up (signals, logging, CPU placement, the scenario).
 
-use anyhow::{anyhow, Context, Result};
+use anyhow::{anyhow, Result};
 use clap::Args;
 use shared::scenario::Scenario;
 use std::path::PathBuf;
@@ -48,8 +48,7 @@ impl CommonArgs {
         transport::signals::install();
         transport::node::quiet_iceoryx();
         transport::node::check_run_id(&self.run_id)?;
-        let text = std::fs::read_to_string(&self.scenario)
-            .with_context(|| format!("reading scenario {}", self.scenario.display()))?;
+        let text = crate::scenario_file::read(&self.scenario).map_err(|e| anyhow!(e))?;
         let scenario = Scenario::parse(&text, &[])
             .map_err(|e| anyhow!("scenario {}: {e}", self.scenario.display()))?;
         let wait: Wait = self.wait.parse()?;

@@ -1,15 +1,12 @@
 //! `swarm clean`: remove the iceoryx2 resources of runs that are over (crashed or killed).
 
 use crate::cli::CleanArgs;
-use crate::{exit, CmdResult, Failure};
+use crate::{exit, CmdResult};
 use std::time::Duration;
 
 pub fn clean(a: &CleanArgs) -> CmdResult {
     if !a.runs.is_empty() {
-        for id in &a.runs {
-            transport::node::check_run_id(id).map_err(Failure::bad_input)?;
-        }
-        for id in &a.runs {
+        for id in a.runs.iter().map(|r| r.as_str()) {
             if transport::clean::files_with_prefix(&transport::node::run_prefix(id)).is_empty() {
                 println!("run {id}: nothing to remove");
                 continue;

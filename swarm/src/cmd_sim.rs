@@ -80,6 +80,7 @@ pub fn sim(a: &SimArgs) -> CmdResult {
         s.record_every = k;
     }
     let out = a
+        .output
         .out
         .clone()
         .unwrap_or_else(|| load::default_out("sim", &s.name));
@@ -107,7 +108,7 @@ pub fn sim(a: &SimArgs) -> CmdResult {
         });
     }
     sink.writer.finish(&summary)?;
-    if a.json {
+    if a.output.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
         println!("{}", summary.human());
@@ -118,5 +119,10 @@ pub fn sim(a: &SimArgs) -> CmdResult {
     } else {
         exit::OK
     };
-    Ok(crate::cmd_plot::after_run(&out, a.figures, code, a.json))
+    Ok(crate::cmd_plot::after_run(
+        &out,
+        a.figures,
+        code,
+        a.output.json,
+    ))
 }

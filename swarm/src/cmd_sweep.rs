@@ -96,7 +96,7 @@ pub fn sweep(a: &SweepArgs) -> CmdResult {
         )));
     }
     let mut sets = a.scenario.set.clone();
-    if let Some(d) = a.scenario.duration {
+    if let Some(crate::cli::values::Seconds(d)) = a.scenario.duration {
         sets.push(format!("run.duration={d:?}"));
     }
     // Validate every seed's scenario before starting work.

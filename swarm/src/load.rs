@@ -13,8 +13,7 @@ pub fn scenario_text(arg: &str) -> Result<(String, String), Failure> {
     }
     let p = Path::new(arg);
     if p.exists() {
-        let text = std::fs::read_to_string(p)
-            .map_err(|e| Failure::bad_input(anyhow!("reading scenario {}: {e}", p.display())))?;
+        let text = launch::scenario_file::read(p).map_err(|e| Failure::bad_input(anyhow!(e)))?;
         return Ok((text, format!("scenario {}", p.display())));
     }
     let names: Vec<&str> = BUILTINS.iter().map(|b| b.0).collect();
@@ -32,11 +31,7 @@ pub fn parse(arg: &str, sets: &[String]) -> Result<Scenario, Failure> {
 
 /// Load from the common scenario arguments.
 pub fn load(a: &ScenarioArgs) -> Result<Scenario, Failure> {
-    let mut sets = a.set.clone();
-    if let Some(d) = a.duration {
-        sets.push(format!("run.duration={d:?}"));
-    }
-    parse(&a.scenario, &sets)
+    parse(&a.scenario, &a.sets())
 }
 
 /// `runs/<name>-<utc time>[-k]`, a folder that does not exist yet.

@@ -1,8 +1,6 @@
 //! `swarm`: the launcher and the user's front door (sim, sweep, run, bench, soak, ...).
 
-mod bench_floor;
-mod bench_report;
-mod chaos;
+mod bench;
 mod cli;
 mod cmd_bench;
 mod cmd_clean;
@@ -12,9 +10,12 @@ mod cmd_run;
 mod cmd_sim;
 mod cmd_soak;
 mod cmd_sweep;
+mod duration;
+mod finish;
+mod launching;
 mod load;
 mod progress;
-mod soak_check;
+mod soak;
 
 use clap::Parser;
 use std::process::ExitCode;
@@ -74,7 +75,7 @@ fn main() -> ExitCode {
         cli::Command::Run(a) => cmd_run::run(&a),
         cli::Command::Clean(a) => cmd_clean::clean(&a),
         cli::Command::Bench(a) => cmd_bench::bench(&a),
-        cli::Command::IpcPong(a) => bench_floor::pong(&a),
+        cli::Command::IpcPong(a) => bench::floor::pong(&a),
         cli::Command::Plot(a) => cmd_plot::plot(&a),
         cli::Command::Report(a) => cmd_report::report(&a),
         cli::Command::Soak(a) => cmd_soak::soak(&a),

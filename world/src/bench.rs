@@ -10,11 +10,11 @@
 
 use crate::runtime::{Mode, TickObserver};
 use anyhow::{anyhow, Context, Result};
+use contract::bench::{to_sorted_json, HistogramStats, WorldBench, WorldHistograms};
+use contract::wire::Command;
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
 use hdrhistogram::serialization::V2Serializer;
 use hdrhistogram::Histogram;
-use serde_json::{json, Value};
-use contract::wire::Command;
 use std::path::Path;
 use std::time::Duration;
 
@@ -81,8 +81,8 @@ impl BenchObserver {
         self.ticks
     }
 
-    /// The summary as JSON: microseconds, percentiles of every histogram.
-    pub fn summary(&self) -> Value {
+    /// The summary: microseconds, percentiles of every histogram.
+    pub fn summary(&self) -> WorldBench {
         let span_ns = self
             .first_start
             .map_or(0, |s| self.last_end.saturating_sub(s));
@@ -91,25 +91,27 @@ impl BenchObserver {
         } else {
             0.0
         };
-        let mut m = serde_json::Map::new();
-        for (name, h) in METRICS.iter().zip(self.hists()) {
-            m.insert(name.to_string(), stats(h));
+        WorldBench {
+            mode: self.mode.name().into(),
+            warmup_ticks: self.warmup,
+            ticks: self.ticks,
+            ticks_per_s,
+            deadline_misses: self.missed_ticks,
+            period_us: self.dt_ns as f64 / 1e3,
+            histograms: WorldHistograms {
+                tick: stats(&self.tick),
+                deliver: stats(&self.deliver),
+                compute: stats(&self.compute),
+                ret: stats(&self.ret),
+                jitter: stats(&self.jitter),
+            },
         }
-        json!({
-            "mode": self.mode.name(),
-            "warmup_ticks": self.warmup,
-            "ticks": self.ticks,
-            "ticks_per_s": ticks_per_s,
-            "deadline_misses": self.missed_ticks,
-            "period_us": self.dt_ns as f64 / 1e3,
-            "histograms": m,
-        })
     }
 
     /// Write `<base>.json` and `<base>.hlog`.
     pub fn write(&self, base: &Path) -> Result<()> {
         let json_path = base.with_extension("json");
-        let text = serde_json::to_string_pretty(&self.summary())?;
+        let text = to_sorted_json(&self.summary())?;
         std::fs::write(&json_path, text)
             .with_context(|| format!("writing {}", json_path.display()))?;
         let hlog_path = base.with_extension("hlog");
@@ -138,23 +140,22 @@ impl BenchObserver {
 }
 
 /// Percentiles (us) and the distribution curve of one histogram.
-pub fn stats(h: &Histogram<u64>) -> Value {
+pub fn stats(h: &Histogram<u64>) -> HistogramStats {
     let us = |ns: u64| ns as f64 / 1e3;
-    let curve: Vec<[f64; 2]> = h
-        .iter_quantiles(2)
-        .map(|v| [v.quantile_iterated_to(), us(v.value_iterated_to())])
-        .collect();
-    json!({
-        "count": h.len(),
-        "min_us": us(if h.is_empty() { 0 } else { h.min() }),
-        "mean_us": h.mean() / 1e3,
-        "p50_us": us(h.value_at_quantile(0.5)),
-        "p90_us": us(h.value_at_quantile(0.9)),
-        "p99_us": us(h.value_at_quantile(0.99)),
-        "p999_us": us(h.value_at_quantile(0.999)),
-        "max_us": us(h.max()),
-        "curve": curve,
-    })
+    HistogramStats {
+        count: h.len(),
+        min_us: us(if h.is_empty() { 0 } else { h.min() }),
+        mean_us: h.mean() / 1e3,
+        p50_us: us(h.value_at_quantile(0.5)),
+        p90_us: us(h.value_at_quantile(0.9)),
+        p99_us: us(h.value_at_quantile(0.99)),
+        p999_us: us(h.value_at_quantile(0.999)),
+        max_us: us(h.max()),
+        curve: h
+            .iter_quantiles(2)
+            .map(|v| [v.quantile_iterated_to(), us(v.value_iterated_to())])
+            .collect(),
+    }
 }
 
 impl TickObserver for BenchObserver {
@@ -229,14 +230,14 @@ mod tests {
         o.on_command(&cmd(1, 1500, 3500, 6000), 12_000);
         o.on_tick(1, 500, 1500, Some(12_000));
         let s = o.summary();
-        assert_eq!(s["ticks"], 1);
-        let h = &s["histograms"];
-        assert_eq!(h["tick"]["count"], 1);
-        assert!((h["tick"]["p50_us"].as_f64().unwrap() - 11.0).abs() < 0.02);
-        assert_eq!(h["deliver"]["count"], 2);
-        assert!((h["deliver"]["max_us"].as_f64().unwrap() - 2.0).abs() < 0.01);
-        assert!((h["return"]["max_us"].as_f64().unwrap() - 6.0).abs() < 0.01);
-        assert_eq!(s["deadline_misses"], 0);
+        assert_eq!(s.ticks, 1);
+        let h = &s.histograms;
+        assert_eq!(h.tick.count, 1);
+        assert!((h.tick.p50_us - 11.0).abs() < 0.02);
+        assert_eq!(h.deliver.count, 2);
+        assert!((h.deliver.max_us - 2.0).abs() < 0.01);
+        assert!((h.ret.max_us - 6.0).abs() < 0.01);
+        assert_eq!(s.deadline_misses, 0);
     }
 
     #[test]
@@ -248,10 +249,10 @@ mod tests {
         o.on_tick(1, 1_000_000, 1_030_000, Some(1_080_000));
         o.on_tick(2, 2_000_000, 2_010_000, None);
         let s = o.summary();
-        assert_eq!(s["deadline_misses"], 1);
-        let h = &s["histograms"];
-        assert!((h["tick"]["p50_us"].as_f64().unwrap() - 80.0).abs() < 0.1);
-        assert!((h["tick"]["max_us"].as_f64().unwrap() - 1000.0).abs() < 1.0);
-        assert!((h["jitter"]["max_us"].as_f64().unwrap() - 30.0).abs() < 0.05);
+        assert_eq!(s.deadline_misses, 1);
+        let h = &s.histograms;
+        assert!((h.tick.p50_us - 80.0).abs() < 0.1);
+        assert!((h.tick.max_us - 1000.0).abs() < 1.0);
+        assert!((h.jitter.max_us - 30.0).abs() < 0.05);
     }
 }

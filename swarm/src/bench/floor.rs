@@ -3,15 +3,15 @@
 //! IPC floor (a raw iceoryx2 round trip between this process and a `swarm ipc-pong`
 //! child, with the same wait strategy and placement as the swarm).
 
-use launch::Placement;
 use anyhow::{anyhow, Context, Result};
+use contract::bench::IpcRoundTrip;
 use hdrhistogram::Histogram;
-use serde_json::{json, Value};
-use world::record::NullSink;
+use launch::{Placement, RunId};
 use shared::scenario::Scenario;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 use transport::wait::Wait;
+use world::record::NullSink;
 
 /// The in-process simulator's mean time per tick (us) for `s` (at most `max_ticks` ticks).
 pub fn compute_floor_us(s: &Scenario, max_ticks: u64) -> f64 {
@@ -28,7 +28,7 @@ pub fn compute_floor_us(s: &Scenario, max_ticks: u64) -> f64 {
 
 /// One measured round-trip distribution.
 pub struct IpcFloor {
-    pub wait: String,
+    pub wait: Wait,
     pub placement: String,
     pub rtt: Histogram<u64>,
 }
@@ -41,19 +41,20 @@ impl IpcFloor {
     pub fn one_way_us(&self) -> f64 {
         self.p50_us() / 2.0
     }
-    pub fn to_json(&self) -> Value {
+    /// Its row in `bench.json`.
+    pub fn row(&self) -> IpcRoundTrip {
         let us = |q: f64| self.rtt.value_at_quantile(q) as f64 / 1e3;
-        json!({
-            "wait": self.wait,
-            "placement": self.placement,
-            "round_trips": self.rtt.len(),
-            "rtt_p50_us": us(0.5),
-            "rtt_p90_us": us(0.9),
-            "rtt_p99_us": us(0.99),
-            "rtt_p999_us": us(0.999),
-            "rtt_max_us": self.rtt.max() as f64 / 1e3,
-            "one_way_p50_us": self.one_way_us(),
-        })
+        IpcRoundTrip {
+            wait: self.wait.to_string(),
+            placement: self.placement.clone(),
+            round_trips: self.rtt.len(),
+            rtt_p50_us: us(0.5),
+            rtt_p90_us: us(0.9),
+            rtt_p99_us: us(0.99),
+            rtt_p999_us: us(0.999),
+            rtt_max_us: self.rtt.max() as f64 / 1e3,
+            one_way_p50_us: self.one_way_us(),
+        }
     }
 }
 
@@ -72,15 +73,15 @@ fn pin_self(cpus: Option<&str>) -> Result<()> {
 /// Measure the round trip with `wait` under `placement` (ping where the world goes,
 /// pong where the agents go). `run_id` must be unused; its files are removed after.
 pub fn ipc_floor(
-    run_id: &str,
-    wait: &str,
+    run_id: &RunId,
+    wait: Wait,
     placement: &Placement,
     round_trips: u64,
 ) -> Result<IpcFloor> {
-    let strategy: Wait = wait.parse()?;
     let exe = std::env::current_exe().context("locating the swarm executable")?;
     let mut cmd = Command::new(exe);
-    cmd.args(["ipc-pong", "--run-id", run_id, "--wait", wait])
+    let wait_arg = wait.to_string();
+    cmd.args(["ipc-pong", "--run-id", run_id.as_str(), "--wait", &wait_arg])
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(Stdio::inherit());
@@ -92,8 +93,8 @@ pub fn ipc_floor(
         .context("starting the IPC floor's pong process")?;
     pin_self(placement.world.as_deref())?;
     let result = transport::floor::ping(
-        run_id,
-        strategy,
+        run_id.as_str(),
+        wait,
         round_trips / 10 + 10,
         round_trips,
         Duration::from_secs(20),
@@ -113,7 +114,7 @@ pub fn ipc_floor(
         let _ = child.kill();
         let _ = child.wait();
     }
-    let _ = transport::clean::clean_run(run_id);
+    let _ = transport::clean::clean_run(run_id.as_str());
     let rtt_ns = result?;
     let mut rtt = Histogram::<u64>::new_with_bounds(1, 60_000_000_000, 3)
         .map_err(|e| anyhow!("histogram: {e}"))?;
@@ -121,7 +122,7 @@ pub fn ipc_floor(
         rtt.saturating_record(v);
     }
     Ok(IpcFloor {
-        wait: wait.to_string(),
+        wait,
         placement: placement.name.clone(),
         rtt,
     })
@@ -131,11 +132,9 @@ pub fn ipc_floor(
 pub fn pong(a: &crate::cli::IpcPongArgs) -> crate::CmdResult {
     transport::signals::install();
     transport::node::quiet_iceoryx();
-    let wait: Wait = a.wait.parse().map_err(crate::Failure::bad_input)?;
-    transport::node::check_run_id(&a.run_id).map_err(crate::Failure::bad_input)?;
     if let Some(c) = &a.cpus {
         transport::time::pin(&transport::time::parse_cpus(c).map_err(crate::Failure::bad_input)?)?;
     }
-    transport::floor::pong(&a.run_id, wait, Duration::from_secs(20))?;
+    transport::floor::pong(a.run_id.as_str(), a.wait, Duration::from_secs(20))?;
     Ok(crate::exit::OK)
 }

@@ -1,7 +1,17 @@
-//! Raw command-line arguments (clap). Validation into settings happens in each command.
+//! The command line (clap): the commands and their arguments. Every value is typed and
+//! checked as it is parsed (see [`values`]); what depends on several options is checked
+//! by each command before it starts anything.
+
+pub mod groups;
+pub mod values;
+
+pub use groups::{FailsafeArgs, FigureArgs, OutputArgs, ProcessArgs, ScenarioArgs};
 
 use clap::{Args, Parser, Subcommand};
+use launch::{Mode, PlacementKind, RunId};
 use std::path::PathBuf;
+use transport::wait::Wait;
+use values::Seconds;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -12,7 +22,7 @@ use std::path::PathBuf;
 and a multi-process runtime (world, navigator and one process per agent over iceoryx2 shared memory).\n\n\
 SCENARIO is the name of a built-in scenario (see `swarm scenarios`) or the path of a TOML file.",
     after_help = "Exit codes: 0 success; 1 the run failed (a process died, a write failed, an invariant broke); \
-2 bad input (usage, a broken scenario file); 130 interrupted by SIGINT/SIGTERM."
+2 bad input (usage, an invalid option, a broken scenario file); 130 interrupted by SIGINT/SIGTERM."
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -54,26 +64,33 @@ Targets are printed as met / not met; see docs/performance.md."
 )]
 pub struct BenchArgs {
     /// Agent counts, comma-separated (default 6,24,96; --quick 6,24).
-    #[arg(long, value_name = "N,N,..")]
-    pub agents: Option<String>,
-    /// Modes: lockstep, realtime (comma-separated).
-    #[arg(long, default_value = "lockstep,realtime")]
-    pub modes: String,
+    #[arg(long, value_name = "N,N,..", value_delimiter = ',',
+          value_parser = clap::value_parser!(u64).range(2..=2000))]
+    pub agents: Option<Vec<u64>>,
+    /// Modes, comma-separated.
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "lockstep,realtime"
+    )]
+    pub modes: Vec<Mode>,
     /// Tick rate (Hz): dt = 1/rate for both modes; realtime ticks on the wall clock at it.
     #[arg(long, default_value_t = 1000.0, value_name = "HZ")]
     pub rate: f64,
     /// Wait strategies: block, spin, hybrid, hybrid:<us> (default block,spin,hybrid; --quick block,spin).
-    #[arg(long, value_name = "W,W,..")]
-    pub wait: Option<String>,
-    /// Placements: default, split, one-core (comma-separated).
-    #[arg(long, default_value = "default")]
-    pub placement: String,
+    #[arg(long, value_name = "W,W,..", value_delimiter = ',', value_parser = values::wait)]
+    pub wait: Option<Vec<Wait>>,
+    /// Placements, comma-separated.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "default")]
+    pub placement: Vec<PlacementKind>,
     /// Ticks per configuration (default 3 s worth at --rate; --quick 1000).
-    #[arg(long, conflicts_with = "duration")]
+    #[arg(long, conflicts_with = "duration",
+          value_parser = clap::value_parser!(u64).range(20..=100_000_000))]
     pub ticks: Option<u64>,
-    /// Seconds per configuration (ticks = duration x rate).
-    #[arg(long)]
-    pub duration: Option<f64>,
+    /// Time per configuration (ticks = duration x rate): 90s, 30m, 1h30m or seconds.
+    #[arg(long, value_parser = values::duration)]
+    pub duration: Option<Seconds>,
     /// Output folder (default: a new folder under runs/).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -84,29 +101,18 @@ pub struct BenchArgs {
     #[arg(long, value_name = "OLD/bench.json")]
     pub baseline: Option<PathBuf>,
     /// Run id prefix (1-34 characters of a-z, 0-9, -); configurations append -cK, floors -fK.
-    #[arg(long, value_name = "ID")]
-    pub run_id: Option<String>,
+    #[arg(long, value_name = "ID", value_parser = values::run_id_prefix)]
+    pub run_id: Option<RunId>,
 }
 
 #[derive(Args, Debug)]
 pub struct IpcPongArgs {
-    #[arg(long)]
-    pub run_id: String,
-    #[arg(long, default_value = "block")]
-    pub wait: String,
+    #[arg(long, value_parser = values::run_id)]
+    pub run_id: RunId,
+    #[arg(long, default_value = "block", value_parser = values::wait)]
+    pub wait: Wait,
     #[arg(long)]
     pub cpus: Option<String>,
-}
-
-/// What `sim` and `run` write after the run besides the data.
-#[derive(Args, Debug, Clone, Copy)]
-pub struct FigureArgs {
-    /// Write neither the PNG figures nor run.mcap (`swarm plot` makes them later).
-    #[arg(long)]
-    pub no_plots: bool,
-    /// Write the PNG figures but not run.mcap.
-    #[arg(long)]
-    pub no_mcap: bool,
 }
 
 #[derive(Args, Debug)]
@@ -140,8 +146,8 @@ pub struct SoakArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
     /// How long: 2h, 30m, 90s, 1h30m or seconds.
-    #[arg(long, default_value = "10m")]
-    pub duration: String,
+    #[arg(long, default_value = "10m", value_parser = values::duration)]
+    pub duration: Seconds,
     /// Tick rate in Hz (default: the scenario's 1/dt).
     #[arg(long, value_name = "HZ")]
     pub rate: Option<f64>,
@@ -152,88 +158,54 @@ pub struct SoakArgs {
     /// Seed of the fault schedule (same seed, same faults: a failing soak can be replayed).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Output folder (default: a new folder under runs/).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Seconds without a valid command before an agent gets the braking failsafe.
-    #[arg(long, default_value_t = 1.0)]
-    pub watchdog: f64,
-    /// Failsafe braking time constant tau in u = -v / tau (seconds).
-    #[arg(long, default_value_t = 1.0)]
-    pub brake_tau: f64,
     /// How long a stall-agent fault keeps the agent stopped.
-    #[arg(long, default_value = "2s")]
-    pub stall_for: String,
+    #[arg(long, default_value = "2s", value_parser = values::seconds_or_zero)]
+    pub stall_for: f64,
     /// How long a slow-agent fault keeps the compute delay on.
-    #[arg(long, default_value = "3s")]
-    pub slow_for: String,
+    #[arg(long, default_value = "3s", value_parser = values::seconds_or_zero)]
+    pub slow_for: f64,
     /// Record every K-th tick (default: the scenario's run.record_every).
     #[arg(long, value_name = "K")]
     pub record_every: Option<u64>,
-    /// How processes wait for samples: block, spin, hybrid or hybrid:<us>.
-    #[arg(long, default_value = "block")]
-    pub wait: String,
-    /// CPU placement: default, split or one-core.
-    #[arg(long, default_value = "default")]
-    pub placement: String,
-    /// Seconds the processes wait for each other at start (and a restarted one to rejoin).
-    #[arg(long, default_value_t = 60.0)]
-    pub start_timeout: f64,
-    /// Log level of every process (else RUST_LOG, else info); logs go to <out>/logs/.
-    #[arg(long)]
-    pub log_level: Option<String>,
-    /// Print the report as JSON.
-    #[arg(long)]
-    pub json: bool,
+    #[command(flatten)]
+    pub processes: ProcessArgs,
+    // The soak needs the watchdog on (> 0): a stalled agent must be braked.
+    #[command(flatten)]
+    pub failsafe: FailsafeArgs,
+    #[command(flatten)]
+    pub output: OutputArgs,
     #[command(flatten)]
     pub figures: FigureArgs,
-    /// Run id (1-40 characters of a-z, 0-9, -; default: fresh).
-    #[arg(long, value_name = "ID")]
-    pub run_id: Option<String>,
+}
+
+/// When an agent process dies during `swarm run`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum OnAgentExit {
+    /// Stop the run (exit 1).
+    Stop,
+    /// Start a new agent process, which rejoins from the world's state.
+    Restart,
 }
 
 #[derive(Args, Debug)]
 pub struct RunArgs {
     #[command(flatten)]
     pub scenario: ScenarioArgs,
-    /// lockstep: the world waits for every command (deterministic, equals `swarm sim`);
-    /// realtime: the world ticks on the wall clock at 1/dt and holds missed commands.
-    #[arg(long, default_value = "lockstep")]
-    pub mode: String,
-    /// Output folder (default: a new folder under runs/).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// How processes wait for samples: block (sleep on an event), spin (poll and yield),
-    /// hybrid (spin 50 us, then block), hybrid:<us>, or auto: hybrid in lockstep, block in
-    /// realtime (the fastest and the cheapest measured on 2 cores; README, Performance).
-    #[arg(long, default_value = "auto")]
-    pub wait: String,
-    /// CPU placement: default (the kernel decides), split (world and navigator on CPU 0,
-    /// agents on the others), one-core (everything on CPU 0).
-    #[arg(long, default_value = "default")]
-    pub placement: String,
-    /// When an agent process dies during the run: stop (the run ends, exit 1) or restart it.
-    #[arg(long, default_value = "stop")]
-    pub on_agent_exit: String,
-    /// Realtime: seconds without a valid command before an agent gets the braking failsafe (0: off).
-    #[arg(long, default_value_t = 1.0)]
-    pub watchdog: f64,
-    /// Seconds the processes wait for each other at start.
-    #[arg(long, default_value_t = 60.0)]
-    pub start_timeout: f64,
-    /// Log level of every process (else RUST_LOG, else info); logs go to <out>/logs/.
-    #[arg(long)]
-    pub log_level: Option<String>,
-    /// Print the summary as JSON.
-    #[arg(long)]
-    pub json: bool,
-    /// Run id: every shared-memory file of the run starts with `iox2_swarm_<ID>_`
-    /// (1-40 characters of a-z, 0-9, -; default: fresh from the pid and the clock).
-    #[arg(long, value_name = "ID")]
-    pub run_id: Option<String>,
+    /// How the world paces the ticks.
+    #[arg(long, value_enum, default_value_t = Mode::Lockstep)]
+    pub mode: Mode,
+    /// When an agent process dies during the run.
+    #[arg(long, value_enum, default_value_t = OnAgentExit::Stop)]
+    pub on_agent_exit: OnAgentExit,
     /// Test only: make agent ID sleep US microseconds before each command (ID:US, repeatable).
     #[arg(long, value_name = "ID:US", hide = true)]
     pub agent_delay: Vec<String>,
+    #[command(flatten)]
+    pub processes: ProcessArgs,
+    #[command(flatten)]
+    pub failsafe: FailsafeArgs,
+    #[command(flatten)]
+    pub output: OutputArgs,
     #[command(flatten)]
     pub figures: FigureArgs,
 }
@@ -241,25 +213,11 @@ pub struct RunArgs {
 #[derive(Args, Debug)]
 pub struct CleanArgs {
     /// Only these runs (their ids, as in `iox2_swarm_<ID>_...`); default: every run that is over.
-    #[arg(value_name = "RUN_ID")]
-    pub runs: Vec<String>,
+    #[arg(value_name = "RUN_ID", value_parser = values::run_id)]
+    pub runs: Vec<RunId>,
     /// Also remove resources of runs with no live process that are younger than 30 s.
     #[arg(long)]
     pub now: bool,
-}
-
-/// Which scenario, and changes to it.
-#[derive(Args, Debug, Clone)]
-pub struct ScenarioArgs {
-    /// Built-in scenario name or path to a TOML file.
-    #[arg(default_value = "paper-triangle")]
-    pub scenario: String,
-    /// Override a scenario key, e.g. `--set control.bump_h=0.8` (repeatable).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
-    /// Override `run.duration` (seconds).
-    #[arg(long)]
-    pub duration: Option<f64>,
 }
 
 #[derive(Args, Debug)]
@@ -277,15 +235,11 @@ pub struct CheckArgs {
 pub struct SimArgs {
     #[command(flatten)]
     pub scenario: ScenarioArgs,
-    /// Output folder (default: a new folder under runs/).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
     /// Record every K-th tick (overrides `run.record_every`; the first and last tick always).
     #[arg(long, value_name = "K")]
     pub record_every: Option<u64>,
-    /// Print the summary as JSON instead of text.
-    #[arg(long)]
-    pub json: bool,
+    #[command(flatten)]
+    pub output: OutputArgs,
     #[command(flatten)]
     pub figures: FigureArgs,
 }

@@ -3,8 +3,9 @@
 //! that every recorded tick is there exactly once, that no non-finite value reached the
 //! state, and works out from the events when each injected fault was recovered.
 
-use crate::chaos::FaultKind;
+use super::plan::FaultKind;
 use contract::events::Event;
+use contract::run_folder::{METRICS_HEADER, TRAJECTORY_HEADER};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
@@ -92,9 +93,21 @@ pub fn analyse(dir: &Path, n: usize, ticks: u64, record_every: u64, window: u64)
         min_distance: f64::INFINITY,
         ..Analysis::default()
     };
-    let record_every = record_every.max(1);
+    read_metrics(dir, ticks, record_every.max(1), &mut a);
+    read_trajectory(dir, n, &mut a);
+    let (bad, raw_faults) = read_events(dir, n, &mut a);
+    pair_faults(&mut a, raw_faults);
+    let end_of_log = a
+        .last_tick
+        .unwrap_or(0)
+        .max(if a.interrupted.is_none() { ticks } else { 0 });
+    find_recoveries(&mut a, &bad, window, end_of_log);
+    a
+}
 
-    // metrics.csv: one line per recorded tick.
+/// metrics.csv: one line per recorded tick.
+fn read_metrics(dir: &Path, ticks: u64, record_every: u64, a: &mut Analysis) {
+    let columns = METRICS_HEADER.split(',').count();
     let mut seen = BTreeSet::new();
     let mut header = true;
     let r = each_line(&dir.join("metrics.csv"), |line| {
@@ -104,7 +117,7 @@ pub fn analyse(dir: &Path, n: usize, ticks: u64, record_every: u64, window: u64)
         let cols: Vec<&str> = line.split(',').collect();
         let tick = cols.first().and_then(|c| c.parse::<u64>().ok());
         match (tick, cols.len()) {
-            (Some(t), 8) => {
+            (Some(t), c) if c == columns => {
                 if !seen.insert(t) {
                     a.duplicated_ticks.push(t);
                 }
@@ -125,8 +138,11 @@ pub fn analyse(dir: &Path, n: usize, ticks: u64, record_every: u64, window: u64)
             .filter(|k| !seen.contains(k))
             .collect();
     }
+}
 
-    // trajectory.csv: n lines per recorded tick, every value finite.
+/// trajectory.csv: n lines per recorded tick, every value finite.
+fn read_trajectory(dir: &Path, n: usize, a: &mut Analysis) {
+    let columns = TRAJECTORY_HEADER.split(',').count();
     // Rows per tick, streamed: (tick, rows) of the tick being read.
     let mut current: Option<(u64, usize)> = None;
     let mut bad_ticks = Vec::new();
@@ -137,7 +153,7 @@ pub fn analyse(dir: &Path, n: usize, ticks: u64, record_every: u64, window: u64)
         }
         let cols: Vec<&str> = line.split(',').collect();
         let tick = cols.first().and_then(|c| c.parse::<u64>().ok());
-        let (Some(t), 12) = (tick, cols.len()) else {
+        let (Some(t), true) = (tick, cols.len() == columns) else {
             a.unreadable_lines.push(format!("trajectory.csv: {line}"));
             return;
         };
@@ -161,12 +177,18 @@ pub fn analyse(dir: &Path, n: usize, ticks: u64, record_every: u64, window: u64)
     // The last tick may be cut short by a SIGKILL between two flushes: not counted.
     a.trajectory_bad_ticks = bad_ticks;
     a.note("trajectory.csv", r);
+}
 
-    // events.jsonl: the world's events and the launcher's faults, in any order.
+/// A `fault` event of the launcher: (tick, fault, target, detail).
+type RawFault = (u64, String, String, String);
+
+/// events.jsonl: the world's events and the launcher's faults, in any order. Returns the
+/// ticks each agent was late or rejected (its bad ticks) and the fault events.
+fn read_events(dir: &Path, n: usize, a: &mut Analysis) -> (Vec<BTreeSet<u64>>, Vec<RawFault>) {
     let mut bad: Vec<BTreeSet<u64>> = vec![BTreeSet::new(); n];
     let mut lost_state: Vec<(u64, bool)> = vec![(0, false); n];
     let mut lost_changes: Vec<(u64, u32, bool)> = Vec::new();
-    let mut raw_faults: Vec<(u64, String, String, String)> = Vec::new();
+    let mut raw_faults: Vec<RawFault> = Vec::new();
     let r = each_line(&dir.join("events.jsonl"), |line| {
         let e: Event = match serde_json::from_str(line) {
             Ok(e) => e,
@@ -231,14 +253,12 @@ pub fn analyse(dir: &Path, n: usize, ticks: u64, record_every: u64, window: u64)
         .filter(|(_, s)| s.1)
         .map(|(i, _)| i as u32)
         .collect();
+    (bad, raw_faults)
+}
 
-    // Faults: pair each `begin:` of a stall or slow phase with its `end:`.
+/// Pair each `begin:` of a stall or slow phase with its `end:`.
+fn pair_faults(a: &mut Analysis, mut raw_faults: Vec<RawFault>) {
     raw_faults.sort_by_key(|f| f.0);
-    let end_of_log = a
-        .last_tick
-        .unwrap_or(0)
-        .max(if a.interrupted.is_none() { ticks } else { 0 });
-    let any_bad: BTreeSet<u64> = bad.iter().flatten().copied().collect();
     let mut open: BTreeMap<(FaultKind, Option<u32>), usize> = BTreeMap::new();
     for (tick, fault, target, detail) in raw_faults {
         let Some(kind) = FaultKind::parse(&fault) else {
@@ -263,6 +283,12 @@ pub fn analyse(dir: &Path, n: usize, ticks: u64, record_every: u64, window: u64)
             recovered_tick: None,
         });
     }
+}
+
+/// When the swarm was whole again after each fault (`bad`: each agent's bad ticks).
+fn find_recoveries(a: &mut Analysis, bad: &[BTreeSet<u64>], window: u64, end_of_log: u64) {
+    let n = bad.len();
+    let any_bad: BTreeSet<u64> = bad.iter().flatten().copied().collect();
     for f in &mut a.faults {
         let Some(from) = f.end_tick else { continue };
         f.recovered_tick = match f.kind {
@@ -281,7 +307,6 @@ pub fn analyse(dir: &Path, n: usize, ticks: u64, record_every: u64, window: u64)
             }
         };
     }
-    a
 }
 
 /// The first tick after the run of bad ticks that starts within `window` ticks of

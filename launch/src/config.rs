@@ -1,0 +1,136 @@
+//! What a run is started with: the run id, the scenario file, the mode, the wait
+//! strategy, the placement, and the options of the world and of the agents.
+
+use crate::placement::Placement;
+use crate::run_id::RunId;
+use std::path::PathBuf;
+use std::str::FromStr;
+use std::time::Duration;
+use transport::wait::Wait;
+
+/// How the world paces the ticks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Mode {
+    /// The world waits for every command (deterministic, equals `swarm sim`).
+    Lockstep,
+    /// The world ticks on the wall clock at 1/dt and holds missed commands.
+    Realtime,
+}
+
+impl Mode {
+    /// `lockstep` or `realtime`, as the world's `--mode` takes it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Lockstep => "lockstep",
+            Mode::Realtime => "realtime",
+        }
+    }
+}
+
+impl std::fmt::Display for Mode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A wait strategy, or `auto`: the one measured best for the mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WaitChoice {
+    Auto,
+    Fixed(Wait),
+}
+
+impl WaitChoice {
+    /// `auto`: hybrid in lockstep (fastest on 2 cores), block in realtime (least CPU,
+    /// fewest misses).
+    pub fn resolve(self, mode: Mode) -> Wait {
+        match (self, mode) {
+            (WaitChoice::Fixed(w), _) => w,
+            (WaitChoice::Auto, Mode::Lockstep) => Wait::Hybrid {
+                spin: transport::wait::HYBRID_SPIN,
+            },
+            (WaitChoice::Auto, Mode::Realtime) => Wait::Block,
+        }
+    }
+}
+
+impl FromStr for WaitChoice {
+    type Err = anyhow::Error;
+    /// `auto`, or a wait strategy: block, spin, hybrid, hybrid:<us>.
+    fn from_str(s: &str) -> anyhow::Result<Self> {
+        if s == "auto" {
+            return Ok(WaitChoice::Auto);
+        }
+        s.parse()
+            .map(WaitChoice::Fixed)
+            .map_err(|e| anyhow::anyhow!("{e}, or auto"))
+    }
+}
+
+/// The world's options beyond the common ones.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WorldOptions {
+    /// Realtime: seconds without a valid command before an agent is braked (0: off).
+    pub watchdog_s: f64,
+    /// The failsafe's braking time constant (seconds).
+    pub brake_tau_s: f64,
+    /// Latency benchmark: the world writes `<file>.json` and `<file>.hlog`.
+    pub bench: Option<PathBuf>,
+}
+
+impl Default for WorldOptions {
+    fn default() -> Self {
+        WorldOptions {
+            watchdog_s: 1.0,
+            brake_tau_s: 1.0,
+            bench: None,
+        }
+    }
+}
+
+/// The agents' options beyond the common ones.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct AgentOptions {
+    /// Test only: agent id sleeps this many microseconds before each command.
+    pub delay_us: Vec<(u32, u64)>,
+    /// Soak: the compute delay a SIGUSR2 switches on (microseconds).
+    pub slow_us: Option<u64>,
+}
+
+/// How to start the processes of a run.
+#[derive(Debug, Clone)]
+pub struct LaunchConfig {
+    pub run_id: RunId,
+    /// The resolved scenario every process reads.
+    pub scenario_file: PathBuf,
+    /// The run folder.
+    pub out: PathBuf,
+    /// Agents.
+    pub n: usize,
+    pub mode: Mode,
+    pub wait: Wait,
+    pub placement: Placement,
+    pub log_level: Option<String>,
+    /// How long the processes wait for each other at start (and a restarted one to rejoin).
+    pub start_timeout: Duration,
+    pub world: WorldOptions,
+    pub agents: AgentOptions,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn auto_waits_by_mode_and_a_fixed_wait_stays() {
+        let auto: WaitChoice = "auto".parse().unwrap();
+        assert_eq!(auto.resolve(Mode::Lockstep).to_string(), "hybrid");
+        assert_eq!(auto.resolve(Mode::Realtime), Wait::Block);
+        let spin: WaitChoice = "spin".parse().unwrap();
+        assert_eq!(spin.resolve(Mode::Lockstep), Wait::Spin);
+        let h: WaitChoice = "hybrid:20".parse().unwrap();
+        assert_eq!(h.resolve(Mode::Realtime).to_string(), "hybrid:20");
+        let e = "sleepy".parse::<WaitChoice>().unwrap_err().to_string();
+        assert!(e.contains("sleepy") && e.contains("auto"), "{e}");
+    }
+}

@@ -1,0 +1,66 @@
+//! The processes of a run (world, navigator, one per agent) and how a process's end is
+//! described in messages.
+
+use std::os::unix::process::ExitStatusExt;
+use std::process::ExitStatus;
+
+/// Which process of the run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    World,
+    Navigator,
+    Agent(u32),
+}
+
+impl Role {
+    /// `world`, `navigator` or `agent` (as in `processes.json` and the events).
+    pub fn name(self) -> &'static str {
+        match self {
+            Role::World => "world",
+            Role::Navigator => "navigator",
+            Role::Agent(_) => "agent",
+        }
+    }
+
+    /// The agent id, for an agent.
+    pub fn id(self) -> Option<u32> {
+        match self {
+            Role::Agent(i) => Some(i),
+            _ => None,
+        }
+    }
+
+    /// `world`, `navigator` or `agent 3`.
+    pub fn label(self) -> String {
+        match self {
+            Role::Agent(i) => format!("agent {i}"),
+            r => r.name().to_string(),
+        }
+    }
+}
+
+/// "exited with code 3" / "killed by SIGKILL".
+pub fn describe(status: ExitStatus) -> String {
+    if let Some(c) = status.code() {
+        format!("exited with code {c}")
+    } else if let Some(s) = status.signal() {
+        format!("killed by {}", transport::signals::name(s))
+    } else {
+        "ended".into()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn roles_and_ends_read_as_in_messages() {
+        assert_eq!(Role::Agent(3).label(), "agent 3");
+        assert_eq!(Role::Navigator.label(), "navigator");
+        assert_eq!(Role::Agent(3).id(), Some(3));
+        assert_eq!(Role::World.id(), None);
+        assert_eq!(describe(ExitStatus::from_raw(3 << 8)), "exited with code 3");
+        assert_eq!(describe(ExitStatus::from_raw(9)), "killed by SIGKILL");
+    }
+}

@@ -1,0 +1,196 @@
+//! Starting one process of a run: its binary (next to the launcher), its command line
+//! (the options every child takes, then its role's own), its log file, and a parent-death
+//! signal so that no child outlives a killed launcher.
+
+use crate::config::LaunchConfig;
+use crate::role::Role;
+use anyhow::{anyhow, bail, Context, Result};
+use nix::sys::signal::Signal;
+use std::os::unix::process::CommandExt;
+use std::path::PathBuf;
+use std::process::{ChildStdout, Command, Stdio};
+
+/// Where the process binaries are: next to this executable.
+pub fn binary(name: &str) -> Result<PathBuf> {
+    let exe = std::env::current_exe().context("locating the swarm executable")?;
+    let dir = exe
+        .parent()
+        .ok_or_else(|| anyhow!("swarm executable has no folder"))?;
+    let p = dir.join(name);
+    if !p.exists() {
+        bail!(
+            "{} not found next to {} (build the whole workspace: cargo build --release)",
+            name,
+            exe.display()
+        );
+    }
+    Ok(p)
+}
+
+/// What starts the process of one role.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CommandLine {
+    pub binary: &'static str,
+    pub args: Vec<String>,
+    /// Where its log (and its stderr) goes.
+    pub log: PathBuf,
+}
+
+fn push(a: &mut Vec<String>, flag: &str, value: impl ToString) {
+    a.push(flag.into());
+    a.push(value.to_string());
+}
+
+/// The command line of `role`'s process (see `launch::child::CommonArgs` for the
+/// options every child takes).
+pub fn command_line(cfg: &LaunchConfig, role: Role) -> CommandLine {
+    let logs = cfg.out.join("logs");
+    let p = &cfg.placement;
+    let (binary, cpus, log) = match role {
+        Role::World => ("swarm-world", &p.world, logs.join("world.log")),
+        Role::Navigator => ("swarm-navigator", &p.navigator, logs.join("navigator.log")),
+        Role::Agent(i) => (
+            "swarm-agent",
+            &p.agents,
+            logs.join(format!("agent-{i}.log")),
+        ),
+    };
+    let mut a = Vec::new();
+    push(&mut a, "--scenario", cfg.scenario_file.display());
+    push(&mut a, "--run-id", &cfg.run_id);
+    push(&mut a, "--wait", cfg.wait);
+    push(&mut a, "--start-timeout", cfg.start_timeout.as_secs_f64());
+    if let Some(c) = cpus {
+        push(&mut a, "--cpus", c);
+    }
+    if let Some(l) = &cfg.log_level {
+        push(&mut a, "--log-level", l);
+    }
+    match role {
+        Role::World => {
+            let w = &cfg.world;
+            push(&mut a, "--out", cfg.out.display());
+            push(&mut a, "--mode", cfg.mode);
+            a.push("--progress".into());
+            push(&mut a, "--watchdog", w.watchdog_s);
+            push(&mut a, "--brake-tau", w.brake_tau_s);
+            if let Some(b) = &w.bench {
+                push(&mut a, "--bench", b.display());
+            }
+        }
+        Role::Navigator => {}
+        Role::Agent(i) => {
+            push(&mut a, "--id", i);
+            for &(_, us) in cfg.agents.delay_us.iter().filter(|d| d.0 == i) {
+                push(&mut a, "--delay-us", us);
+            }
+            if let Some(us) = cfg.agents.slow_us {
+                push(&mut a, "--slow-us", us);
+            }
+        }
+    }
+    // The world writes its own log in the run folder (it knows --out).
+    if role != Role::World {
+        push(&mut a, "--log-file", log.display());
+    }
+    CommandLine {
+        binary,
+        args: a,
+        log,
+    }
+}
+
+/// A started process.
+pub struct Spawned {
+    pub pid: u32,
+    /// The world's stdout (its progress reports); `None` for the others.
+    pub stdout: Option<ChildStdout>,
+}
+
+/// Start the process of `role`; its stderr is appended to its log file.
+pub fn spawn(cfg: &LaunchConfig, role: Role) -> Result<Spawned> {
+    let cl = command_line(cfg, role);
+    let logs = cfg.out.join("logs");
+    std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
+    let bin = binary(cl.binary)?;
+    let errlog = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&cl.log)
+        .with_context(|| format!("opening {}", cl.log.display()))?;
+    let mut cmd = Command::new(&bin);
+    cmd.args(&cl.args).stdin(Stdio::null()).stderr(errlog);
+    cmd.stdout(if role == Role::World {
+        Stdio::piped()
+    } else {
+        Stdio::null()
+    });
+    // SAFETY: pre_exec runs in the forked child before exec; prctl is async-signal-safe.
+    unsafe {
+        cmd.pre_exec(|| {
+            // If the launcher dies (even by SIGKILL), its children are told to stop.
+            let _ = nix::sys::prctl::set_pdeathsig(Signal::SIGTERM);
+            Ok(())
+        });
+    }
+    let mut child = cmd
+        .spawn()
+        .with_context(|| format!("starting {} ({})", role.label(), bin.display()))?;
+    // The child is reaped by pid (`crate::reap`), not through `Child`.
+    Ok(Spawned {
+        pid: child.id(),
+        stdout: child.stdout.take(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{AgentOptions, Mode, WorldOptions};
+    use crate::placement::{Placement, PlacementKind};
+    use crate::run_id::RunId;
+    use std::time::Duration;
+
+    fn cfg() -> LaunchConfig {
+        LaunchConfig {
+            run_id: RunId::parse("t-1").unwrap(),
+            scenario_file: "/r/scenario.toml".into(),
+            out: "/r".into(),
+            n: 3,
+            mode: Mode::Realtime,
+            wait: transport::wait::Wait::Block,
+            placement: Placement::for_cores(PlacementKind::Split, 4).unwrap(),
+            log_level: None,
+            start_timeout: Duration::from_secs(60),
+            world: WorldOptions {
+                bench: Some("/r/b".into()),
+                ..WorldOptions::default()
+            },
+            agents: AgentOptions {
+                delay_us: vec![(1, 500)],
+                slow_us: Some(3000),
+            },
+        }
+    }
+
+    #[test]
+    fn each_role_gets_the_common_options_and_its_own() {
+        let c = cfg();
+        let w = command_line(&c, Role::World);
+        assert_eq!(w.binary, "swarm-world");
+        assert_eq!(
+            w.args.join(" "),
+            "--scenario /r/scenario.toml --run-id t-1 --wait block --start-timeout 60 \
+             --cpus 0 --out /r --mode realtime --progress --watchdog 1 --brake-tau 1 --bench /r/b"
+        );
+        assert_eq!(w.log, PathBuf::from("/r/logs/world.log"));
+        let a1 = command_line(&c, Role::Agent(1)).args.join(" ");
+        assert!(a1.contains("--cpus 1-3 ") && a1.contains("--id 1 --delay-us 500 --slow-us 3000"));
+        assert!(a1.ends_with("--log-file /r/logs/agent-1.log"), "{a1}");
+        let a2 = command_line(&c, Role::Agent(2)).args.join(" ");
+        assert!(!a2.contains("--delay-us"), "{a2}");
+        let nav = command_line(&c, Role::Navigator);
+        assert_eq!(nav.binary, "swarm-navigator");
+        assert!(!nav.args.contains(&"--id".to_string()));
+    }
+}

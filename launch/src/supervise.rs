@@ -1,0 +1,196 @@
+//! The supervision loop of a run: start the processes, watch them until the world ends
+//! (or a process dies, a signal arrives, a time limit passes, or the supervisor asks to
+//! stop), run the stop sequence, remove the run's shared-memory files. A [`Supervisor`]
+//! adds what a command needs on top: progress display, restarts, fault injection.
+
+use crate::config::LaunchConfig;
+use crate::reap::Cpu;
+use crate::role::{describe, Role};
+use crate::swarm::{Ended, Swarm};
+use anyhow::{Context, Result};
+use contract::progress::Progress;
+use contract::summary::ProcessInfo;
+use std::process::ExitStatus;
+use std::time::{Duration, Instant};
+
+/// How often the loop looks at the processes.
+const ROUND: Duration = Duration::from_millis(10);
+
+/// What a command adds to the supervision of its run. Every method has a default that
+/// does nothing.
+pub trait Supervisor {
+    /// Called every round while the world runs; `Some(reason)` stops the run as failed.
+    fn round(&mut self, _swarm: &mut Swarm) -> Option<String> {
+        None
+    }
+    /// A process other than the world ended unexpectedly (`what` says how); return true
+    /// if the supervisor handled it (restarted it), false to stop the run as failed.
+    fn on_exit(&mut self, _swarm: &mut Swarm, _ended: &Ended, _what: &str) -> bool {
+        false
+    }
+    /// The world's newest progress report.
+    fn on_progress(&mut self, _p: &Progress) {}
+    /// The run is ending (any reason), before the processes are stopped.
+    fn on_stop(&mut self, _swarm: &mut Swarm) {}
+}
+
+/// A supervisor that adds nothing.
+pub struct Unsupervised;
+
+impl Supervisor for Unsupervised {}
+
+/// How a supervised run ended.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Ending {
+    /// The world completed the run.
+    Complete,
+    /// A process died, a time limit passed or the supervisor stopped it: why.
+    Failed(String),
+    /// The launcher received this signal (SIGINT or SIGTERM).
+    Signalled(i32),
+}
+
+impl Ending {
+    /// Why the run stopped early, if it did.
+    pub fn reason(&self) -> Option<String> {
+        match self {
+            Ending::Complete => None,
+            Ending::Failed(f) => Some(f.clone()),
+            Ending::Signalled(s) => Some(format!("stopped by {}", transport::signals::name(*s))),
+        }
+    }
+}
+
+/// The outcome of one supervised run.
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    pub ending: Ending,
+    /// How the world ended.
+    pub world: Option<ExitStatus>,
+    /// Every process that took part.
+    pub processes: Vec<ProcessInfo>,
+    /// CPU seconds per role.
+    pub cpu: Cpu,
+    /// The world's last progress report.
+    pub last_progress: Option<Progress>,
+    pub started: Instant,
+    /// When the last process of the run was reaped.
+    pub all_stopped: Instant,
+}
+
+/// Start the run of `cfg`, supervise it to the end, stop everything and clean up.
+/// `limit`: the run fails if it is still going after this long.
+pub fn supervise(
+    cfg: LaunchConfig,
+    sup: &mut dyn Supervisor,
+    limit: Option<Duration>,
+) -> Result<Outcome> {
+    transport::signals::install();
+    let run_id = cfg.run_id.clone();
+    for r in transport::clean::clean_stale(Some(run_id.as_str()), Duration::from_secs(30)) {
+        eprintln!("swarm: cleaned stale {r}");
+    }
+    let started = Instant::now();
+    let mut swarm = Swarm::start(cfg)?;
+    let mut w = Watch::default();
+    loop {
+        if let Some(p) = swarm.poll_progress() {
+            sup.on_progress(&p);
+            w.last_progress = Some(p);
+        }
+        for e in swarm.reap() {
+            w.ended(&mut swarm, sup, &e);
+        }
+        if w.world.is_none() {
+            if let Some(reason) = sup.round(&mut swarm) {
+                w.fail(reason);
+            }
+            if let Some(l) = limit.filter(|l| started.elapsed() > *l) {
+                w.fail(format!(
+                    "still running after {:.0} s (world's last progress: {})",
+                    l.as_secs_f64(),
+                    w.last_progress
+                        .map_or("none".into(), |p| format!("tick {} of {}", p.tick, p.ticks))
+                ));
+            }
+            if let Some(sig) = transport::signals::received() {
+                w.signalled.get_or_insert(sig);
+            }
+        }
+        if w.world.is_some() || w.failure.is_some() || w.signalled.is_some() {
+            sup.on_stop(&mut swarm);
+            break;
+        }
+        std::thread::sleep(ROUND);
+    }
+    let early = w.failure.is_some() || w.signalled.is_some();
+    swarm.stop(early);
+    // Whatever ended during the stop sequence is the run's end, not a failure.
+    let all_stopped = Instant::now();
+    let processes = swarm.history().to_vec();
+    let cpu = swarm.cpu();
+    drop(swarm);
+    let cleaned = transport::clean::clean_run(run_id.as_str())
+        .with_context(|| format!("cleaning run {run_id}"))?;
+    tracing::info!(files = cleaned.files_removed, "cleaned");
+    let left = transport::clean::shm_files_of_run(run_id.as_str());
+    if !left.is_empty() {
+        eprintln!(
+            "swarm: warning: {} shared-memory file(s) of run {run_id} remain in /dev/shm",
+            left.len()
+        );
+    }
+    let ending = match (w.signalled, w.failure) {
+        (Some(sig), _) => Ending::Signalled(sig),
+        (None, Some(f)) => Ending::Failed(f),
+        (None, None) => Ending::Complete,
+    };
+    Ok(Outcome {
+        ending,
+        world: w.world,
+        processes,
+        cpu,
+        last_progress: w.last_progress,
+        started,
+        all_stopped,
+    })
+}
+
+/// What the loop has seen so far.
+#[derive(Default)]
+struct Watch {
+    world: Option<ExitStatus>,
+    failure: Option<String>,
+    signalled: Option<i32>,
+    last_progress: Option<Progress>,
+}
+
+impl Watch {
+    fn fail(&mut self, reason: String) {
+        self.failure.get_or_insert(reason);
+    }
+
+    fn stopping(&self) -> bool {
+        self.world.is_some() || self.failure.is_some() || self.signalled.is_some()
+    }
+
+    /// A process ended: the world ends the run; another one is the supervisor's to
+    /// handle unless the run is ending anyway.
+    fn ended(&mut self, swarm: &mut Swarm, sup: &mut dyn Supervisor, e: &Ended) {
+        let what = describe(e.status);
+        if e.role == Role::World {
+            if !e.status.success() && self.failure.is_none() && self.signalled.is_none() {
+                self.failure = Some(format!("world (pid {}) {what}", e.pid));
+            }
+            self.world = Some(e.status);
+            return;
+        }
+        if e.status.success() || self.stopping() {
+            return; // ended with the run
+        }
+        tracing::warn!(role = e.role.label(), pid = e.pid, status = %what, "process ended during the run");
+        if !sup.on_exit(swarm, e, &what) {
+            self.fail(format!("{} (pid {}) {what}", e.role.label(), e.pid));
+        }
+    }
+}

@@ -1,0 +1,193 @@
+//! The running processes of one run: starting them all, restarting one whose process
+//! ended, signalling, reaping (with CPU accounting), and `processes.json`.
+
+use crate::config::LaunchConfig;
+use crate::progress::ProgressFeed;
+use crate::reap::{try_reap, Cpu};
+use crate::role::Role;
+use crate::spawn::spawn;
+use anyhow::{anyhow, Context, Result};
+use contract::progress::Progress;
+use contract::summary::ProcessInfo;
+use nix::sys::signal::{kill, Signal};
+use nix::unistd::Pid;
+use std::process::ExitStatus;
+use std::time::{Duration, Instant};
+
+/// One process of the run.
+#[derive(Debug, Clone)]
+pub struct Proc {
+    pub role: Role,
+    pub pid: u32,
+    /// Set once it has been reaped.
+    pub status: Option<ExitStatus>,
+}
+
+/// A process that ended.
+#[derive(Debug, Clone, Copy)]
+pub struct Ended {
+    pub role: Role,
+    pub pid: u32,
+    pub status: ExitStatus,
+}
+
+/// The processes of one run.
+pub struct Swarm {
+    pub cfg: LaunchConfig,
+    procs: Vec<Proc>,
+    history: Vec<ProcessInfo>,
+    progress: Option<ProgressFeed>,
+    cpu: Cpu,
+}
+
+impl Swarm {
+    /// Start world, navigator and every agent; on an error, stop what started.
+    pub fn start(cfg: LaunchConfig) -> Result<Self> {
+        let mut s = Swarm {
+            cfg,
+            procs: Vec::new(),
+            history: Vec::new(),
+            progress: None,
+            cpu: Cpu::default(),
+        };
+        let roles = [Role::World, Role::Navigator]
+            .into_iter()
+            .chain((0..s.cfg.n as u32).map(Role::Agent));
+        for role in roles {
+            if let Err(e) = s.spawn_one(role) {
+                s.stop(true);
+                return Err(e);
+            }
+        }
+        s.write_processes()?;
+        Ok(s)
+    }
+
+    fn spawn_one(&mut self, role: Role) -> Result<u32> {
+        let sp = spawn(&self.cfg, role)?;
+        if let Some(out) = sp.stdout {
+            self.progress = Some(ProgressFeed::new(out));
+        }
+        tracing::info!(role = role.label(), pid = sp.pid, "started");
+        self.history.push(ProcessInfo {
+            role: role.name().into(),
+            id: role.id(),
+            pid: sp.pid,
+        });
+        self.procs.push(Proc {
+            role,
+            pid: sp.pid,
+            status: None,
+        });
+        Ok(sp.pid)
+    }
+
+    /// Start a new process for a role whose process has ended; returns its pid.
+    pub fn restart(&mut self, role: Role) -> Result<u32> {
+        self.procs
+            .retain(|p| !(p.role == role && p.status.is_some()));
+        let pid = self.spawn_one(role)?;
+        self.write_processes()?;
+        Ok(pid)
+    }
+
+    /// `processes.json`: every process that took part, written as soon as it is known.
+    pub fn write_processes(&self) -> Result<()> {
+        let p = self.cfg.out.join("processes.json");
+        let tmp = self.cfg.out.join(".processes.json.tmp");
+        std::fs::write(&tmp, serde_json::to_string_pretty(&self.history)?)
+            .context("writing processes.json")?;
+        std::fs::rename(&tmp, &p).context("writing processes.json")?;
+        Ok(())
+    }
+
+    /// Every process that took part, in start order.
+    pub fn history(&self) -> &[ProcessInfo] {
+        &self.history
+    }
+
+    /// CPU seconds of the processes reaped so far.
+    pub fn cpu(&self) -> Cpu {
+        self.cpu
+    }
+
+    /// The pid of `role`'s running process.
+    pub fn pid_of(&self, role: Role) -> Option<u32> {
+        self.running().find(|p| p.role == role).map(|p| p.pid)
+    }
+
+    fn running(&self) -> impl Iterator<Item = &Proc> {
+        self.procs.iter().filter(|p| p.status.is_none())
+    }
+
+    /// How many processes are still running.
+    pub fn alive(&self) -> usize {
+        self.running().count()
+    }
+
+    /// Reap what has ended; returns the processes that ended since the last call.
+    pub fn reap(&mut self) -> Vec<Ended> {
+        let mut ended = Vec::new();
+        for p in self.procs.iter_mut().filter(|p| p.status.is_none()) {
+            if let Some((status, cpu)) = try_reap(p.pid) {
+                p.status = Some(status);
+                self.cpu.add(p.role, cpu);
+                ended.push(Ended {
+                    role: p.role,
+                    pid: p.pid,
+                    status,
+                });
+            }
+        }
+        ended
+    }
+
+    /// Send `sig` to `role`'s running process.
+    pub fn signal(&self, role: Role, sig: Signal) -> Result<()> {
+        let pid = self
+            .pid_of(role)
+            .ok_or_else(|| anyhow!("{} is not running", role.label()))?;
+        kill(Pid::from_raw(pid as i32), sig)
+            .with_context(|| format!("sending {} to {}", sig.as_str(), role.label()))
+    }
+
+    /// Send `sig` to every running process.
+    pub fn signal_all(&self, sig: Signal) {
+        for p in self.running() {
+            let _ = kill(Pid::from_raw(p.pid as i32), sig);
+        }
+    }
+
+    /// The running processes, for messages.
+    pub fn running_labels(&self) -> Vec<(String, u32)> {
+        self.running().map(|p| (p.role.label(), p.pid)).collect()
+    }
+
+    /// Wait up to `limit` for `done` to hold, reaping meanwhile; returns whether it did.
+    pub fn wait_until(&mut self, limit: Duration, done: impl Fn(&Swarm) -> bool) -> bool {
+        let start = Instant::now();
+        loop {
+            self.reap();
+            if done(self) {
+                return true;
+            }
+            if start.elapsed() >= limit {
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    /// The world's newest progress report since the last call, if any.
+    pub fn poll_progress(&self) -> Option<Progress> {
+        self.progress.as_ref()?.newest()
+    }
+}
+
+impl Drop for Swarm {
+    fn drop(&mut self) {
+        if self.alive() > 0 {
+            self.stop(true);
+        }
+    }
+}

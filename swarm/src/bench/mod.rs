@@ -1,0 +1,215 @@
+//! `swarm bench`'s measurement: the floors first, then every configuration (agents x
+//! mode x wait x placement) run as the real multi-process swarm, gathered into the
+//! [`Bench`] document that is `bench.json`.
+
+pub mod floor;
+pub mod measure;
+pub mod report;
+pub mod targets;
+
+use anyhow::{Context, Result};
+use contract::bench::{Bench, BenchConfig, FailedConfig, Floors, Machine};
+use floor::{compute_floor_us, ipc_floor, IpcFloor};
+use launch::{Mode, Placement, RunId};
+use shared::scenario::Scenario;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::Instant;
+use transport::wait::Wait;
+
+/// Validated settings of one benchmark.
+pub struct Settings {
+    pub agents: Vec<usize>,
+    /// The scenario of each agent count.
+    pub scenarios: BTreeMap<usize, Scenario>,
+    pub modes: Vec<Mode>,
+    pub waits: Vec<Wait>,
+    pub placements: Vec<Placement>,
+    pub rate_hz: f64,
+    pub ticks: u64,
+    pub quick: bool,
+    pub out: PathBuf,
+    /// Configurations append `-c<k>`, floors `-f<k>`.
+    pub run_id: RunId,
+    pub round_trips: u64,
+}
+
+impl Settings {
+    pub fn configurations(&self) -> usize {
+        self.agents.len() * self.modes.len() * self.waits.len() * self.placements.len()
+    }
+}
+
+/// `n<agents>-<mode>-<wait>-<placement>`: a configuration's folder and hlog name.
+fn label(n: usize, mode: Mode, wait: Wait, placement: &str) -> String {
+    format!(
+        "n{n}-{mode}-{}-{placement}",
+        wait.to_string().replace(':', "_")
+    )
+}
+
+fn machine() -> Machine {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown".into());
+    let kernel = std::fs::read_to_string("/proc/sys/kernel/osrelease")
+        .map(|s| s.trim().to_string())
+        .unwrap_or_else(|_| "unknown".into());
+    Machine {
+        cpu_model: cpu,
+        cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
+        kernel,
+        loadavg_start: loadavg(),
+        loadavg_end: String::new(),
+    }
+}
+
+fn loadavg() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_default()
+}
+
+/// The IPC floors: per placement, block and spin (the bound's reference) and every
+/// wait of the benchmark. `None`: interrupted.
+fn ipc_floors(st: &Settings) -> Result<Option<Vec<IpcFloor>>> {
+    let mut ipc = Vec::new();
+    let mut k = 0;
+    for p in &st.placements {
+        let mut ws = vec![Wait::Block, Wait::Spin];
+        for w in &st.waits {
+            if !ws.contains(w) {
+                ws.push(*w);
+            }
+        }
+        for w in ws {
+            if transport::signals::stop_requested() {
+                return Ok(None);
+            }
+            let id = st.run_id.with_suffix('f', k)?;
+            k += 1;
+            let fl = ipc_floor(&id, w, p, st.round_trips)
+                .with_context(|| format!("IPC floor ({w}, {})", p.name))?;
+            eprintln!(
+                "  floor: IPC round trip {:>6} {:<9} p50 {:.1} us",
+                w.to_string(),
+                p.name,
+                fl.p50_us()
+            );
+            ipc.push(fl);
+        }
+    }
+    Ok(Some(ipc))
+}
+
+/// Run the benchmark. `None`: interrupted by a signal.
+pub fn run(st: &Settings) -> Result<Option<Bench>> {
+    std::fs::create_dir_all(st.out.join("hlog"))
+        .with_context(|| format!("creating {}", st.out.join("hlog").display()))?;
+    let mut machine = machine();
+    let started = Instant::now();
+
+    // Floors first: compute per n, IPC per (wait, placement) plus block and spin.
+    let mut compute = BTreeMap::new();
+    for (&n, s) in &st.scenarios {
+        let us = compute_floor_us(s, if st.quick { 1000 } else { 5000 });
+        eprintln!("  floor: compute n={n}: {us:.2} us/tick");
+        compute.insert(n, us);
+    }
+    let Some(ipc) = ipc_floors(st)? else {
+        return Ok(None);
+    };
+    let one_way = |w: Wait, p: &str| {
+        ipc.iter()
+            .find(|f| f.wait == w && f.placement == p)
+            .map_or(f64::NAN, IpcFloor::one_way_us)
+    };
+
+    let total = st.configurations();
+    let mut results = Vec::new();
+    let mut failed = Vec::new();
+    let mut k = 0;
+    for &n in &st.agents {
+        for &mode in &st.modes {
+            for &w in &st.waits {
+                for p in &st.placements {
+                    if transport::signals::stop_requested() {
+                        return Ok(None);
+                    }
+                    k += 1;
+                    let lab = label(n, mode, w, &p.name);
+                    eprintln!("  [{k}/{total}] {lab} ...");
+                    let c = measure::Config {
+                        run_id: st.run_id.with_suffix('c', k)?,
+                        scenario: &st.scenarios[&n],
+                        mode,
+                        wait: w,
+                        placement: p,
+                        dir: st.out.join("runs").join(&lab),
+                        bench_base: st.out.join("hlog").join(&lab),
+                    };
+                    match measure::run_config(&c) {
+                        Ok(m) => {
+                            let floor = (compute[&n], one_way(w, &p.name));
+                            let mut r = measure::result(&lab, &c, &m, st.rate_hz, floor);
+                            r.targets = targets::targets(&r, st.rate_hz, st.ticks);
+                            results.push(r);
+                        }
+                        Err(e) => {
+                            if transport::signals::stop_requested() {
+                                return Ok(None);
+                            }
+                            eprintln!("swarm bench: configuration {lab} failed: {e:#}");
+                            failed.push(FailedConfig {
+                                label: lab,
+                                agents: n,
+                                mode: mode.to_string(),
+                                wait: w.to_string(),
+                                placement: p.name.clone(),
+                                error: format!("{e:#}"),
+                            });
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    machine.loadavg_end = loadavg();
+    let first = &st.placements[0].name;
+    let rtt = |w: Wait| {
+        ipc.iter()
+            .find(|f| f.wait == w && &f.placement == first)
+            .map(IpcFloor::p50_us)
+    };
+    Ok(Some(Bench {
+        machine,
+        config: BenchConfig {
+            agents: st.agents.clone(),
+            modes: st.modes.iter().map(|m| m.to_string()).collect(),
+            waits: st.waits.iter().map(|w| w.to_string()).collect(),
+            placements: st.placements.iter().map(|p| p.name.clone()).collect(),
+            rate_hz: st.rate_hz,
+            ticks: st.ticks,
+            quick: st.quick,
+            scenario: "lattice-50 with initial.count=n, box 13 sqrt(n) m".into(),
+            ipc_round_trips: st.round_trips,
+            wall_s: started.elapsed().as_secs_f64(),
+        },
+        floors: Floors {
+            compute_tick_us: compute,
+            ipc_rtt_block_p50_us: rtt(Wait::Block),
+            ipc_rtt_spin_p50_us: rtt(Wait::Spin),
+            ipc_placement: first.clone(),
+            ipc: ipc.iter().map(IpcFloor::row).collect(),
+        },
+        results,
+        failed,
+    }))
+}

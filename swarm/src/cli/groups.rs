@@ -1,0 +1,93 @@
+//! The option groups several commands share, each defined once and flattened into its
+//! commands: the scenario, the processes of a run, the failsafe, the output, the figures.
+
+use super::values::{self, Seconds};
+use clap::Args;
+use launch::{PlacementKind, RunId, WaitChoice};
+use std::path::PathBuf;
+
+/// Which scenario, and changes to it.
+#[derive(Args, Debug, Clone)]
+pub struct ScenarioArgs {
+    /// Built-in scenario name or path to a TOML file.
+    #[arg(default_value = "paper-triangle")]
+    pub scenario: String,
+    /// Override a scenario key, e.g. `--set control.bump_h=0.8` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Override `run.duration`: 90s, 30m, 1h30m or seconds.
+    #[arg(long, value_parser = values::duration)]
+    pub duration: Option<Seconds>,
+}
+
+impl ScenarioArgs {
+    /// The `--set` overrides, `--duration` last.
+    pub fn sets(&self) -> Vec<String> {
+        let mut sets = self.set.clone();
+        if let Some(Seconds(d)) = self.duration {
+            sets.push(format!("run.duration={d:?}"));
+        }
+        sets
+    }
+}
+
+/// How the processes of a multi-process run are started.
+#[derive(Args, Debug, Clone)]
+#[command(next_help_heading = "Processes")]
+pub struct ProcessArgs {
+    /// How processes wait for samples: block (sleep on an event), spin (poll and yield),
+    /// hybrid (spin 50 us, then block), hybrid:<us>, or auto: hybrid in lockstep, block in
+    /// realtime (the fastest and the cheapest measured on 2 cores; README, Performance).
+    #[arg(long, default_value = "auto", value_name = "WAIT", value_parser = values::wait_choice)]
+    pub wait: WaitChoice,
+    /// CPU placement of the processes.
+    #[arg(long, value_enum, default_value_t = PlacementKind::Default)]
+    pub placement: PlacementKind,
+    /// Seconds the processes wait for each other at start (and a restarted one to rejoin).
+    #[arg(long, default_value = "60", value_name = "SECONDS", value_parser = values::seconds)]
+    pub start_timeout: f64,
+    /// Log level of every process (else RUST_LOG, else info); logs go to <out>/logs/.
+    #[arg(long, value_name = "LEVEL", value_parser = values::log_level)]
+    pub log_level: Option<String>,
+    /// Run id: every shared-memory file of the run starts with `iox2_swarm_<ID>_`
+    /// (1-40 characters of a-z, 0-9, -; default: fresh from the pid and the clock).
+    #[arg(long, value_name = "ID", value_parser = values::run_id)]
+    pub run_id: Option<RunId>,
+}
+
+/// The world's braking failsafe for an agent that stopped sending valid commands.
+#[derive(Args, Debug, Clone, Copy)]
+#[command(next_help_heading = "Failsafe")]
+pub struct FailsafeArgs {
+    /// Realtime: seconds without a valid command before an agent gets the braking
+    /// failsafe (0: off).
+    #[arg(long, default_value = "1", value_name = "SECONDS", value_parser = values::seconds_or_zero)]
+    pub watchdog: f64,
+    /// Failsafe braking time constant tau in u = -v / tau (seconds).
+    #[arg(long, default_value = "1", value_name = "SECONDS", value_parser = values::seconds)]
+    pub brake_tau: f64,
+}
+
+/// Where a run goes and how its summary is printed.
+#[derive(Args, Debug, Clone)]
+#[command(next_help_heading = "Output")]
+pub struct OutputArgs {
+    /// Output folder (default: a new folder under runs/).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print the summary (soak: the report) as JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// What `sim`, `run` and `soak` write after the run besides the data.
+#[derive(Args, Debug, Clone, Copy)]
+#[command(next_help_heading = "Output")]
+pub struct FigureArgs {
+    /// Write neither the PNG figures nor run.mcap (`swarm plot` makes them later).
+    #[arg(long)]
+    pub no_plots: bool,
+    /// Write the PNG figures but not run.mcap.
+    #[arg(long)]
+    pub no_mcap: bool,
+}

@@ -1,0 +1,51 @@
+//! From the option groups `swarm run` and `swarm soak` share to a [`LaunchConfig`]
+//! (checked before anything starts), and the run folder the processes read their
+//! scenario from.
+
+use crate::cli::{FailsafeArgs, ProcessArgs};
+use crate::Failure;
+use anyhow::{anyhow, Context, Result};
+use launch::{AgentOptions, LaunchConfig, Mode, Placement, RunId, WorldOptions};
+use shared::scenario::Scenario;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// The launch of `s` in `mode` into `out`: checks what the parsers could not (the
+/// placement on this machine), then writes `out/scenario.toml`.
+pub fn launch_config(
+    p: &ProcessArgs,
+    f: &FailsafeArgs,
+    mode: Mode,
+    s: &Scenario,
+    out: &Path,
+) -> Result<LaunchConfig, Failure> {
+    let placement =
+        Placement::new(p.placement).map_err(|e| Failure::bad_input(anyhow!("--placement: {e}")))?;
+    let scenario_file = prepare_out(out, s)?;
+    Ok(LaunchConfig {
+        run_id: p.run_id.clone().unwrap_or_else(RunId::fresh),
+        scenario_file,
+        out: out.to_path_buf(),
+        n: s.n(),
+        mode,
+        wait: p.wait.resolve(mode),
+        placement,
+        log_level: p.log_level.clone(),
+        start_timeout: Duration::from_secs_f64(p.start_timeout),
+        world: WorldOptions {
+            watchdog_s: f.watchdog,
+            brake_tau_s: f.brake_tau,
+            bench: None,
+        },
+        agents: AgentOptions::default(),
+    })
+}
+
+/// Write the resolved scenario where every process reads it; returns its path.
+pub fn prepare_out(out: &Path, s: &Scenario) -> Result<PathBuf> {
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("creating run folder {}", out.display()))?;
+    let p = out.join("scenario.toml");
+    std::fs::write(&p, s.resolved_toml()).with_context(|| format!("writing {}", p.display()))?;
+    Ok(p)
+}
