@@ -69,13 +69,14 @@ pub fn run(a: &RunArgs) -> CmdResult {
     let s = load::load(&a.scenario)?;
     let delays = agent_delays(&a.agent_delay, s.n())?;
     let out = a
+        .common
         .output
         .out
         .clone()
         .unwrap_or_else(|| load::default_out("run", &s.name));
-    let mut cfg = launching::launch_config(&a.processes, &a.failsafe, a.mode, &s, &out)?;
+    let mut cfg = launching::launch_config(&a.common, a.mode, &s, &out)?;
     cfg.agents.delay_us = delays;
-    let json = a.output.json;
+    let json = a.common.output.json;
     let mut view = RunView {
         on_agent_exit: a.on_agent_exit,
         progress: (!json).then(|| Progress::new(&format!("run [{}]", a.mode))),
@@ -97,5 +98,10 @@ pub fn run(a: &RunArgs) -> CmdResult {
     if let Some(f) = o.ending.reason() {
         eprintln!("swarm: run stopped: {f}");
     }
-    Ok(crate::cmd_plot::after_run(&out, a.figures, code, json))
+    Ok(crate::cmd_plot::after_run(
+        &out,
+        a.common.figures,
+        code,
+        json,
+    ))
 }

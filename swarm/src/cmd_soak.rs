@@ -22,17 +22,18 @@ fn settings(a: &SoakArgs) -> Result<Settings, Failure> {
         sets.push(format!("run.record_every={k}"));
     }
     let s = load::parse(&a.scenario, &sets)?;
-    if a.failsafe.watchdog <= 0.0 {
+    if a.common.failsafe.watchdog <= 0.0 {
         return Err(Failure::bad_input(anyhow!(
             "--watchdog must be > 0 for a soak (a stalled agent must be braked)"
         )));
     }
     let out = a
+        .common
         .output
         .out
         .clone()
         .unwrap_or_else(|| load::default_out("soak", &s.name));
-    let launch = launching::launch_config(&a.processes, &a.failsafe, Mode::Realtime, &s, &out)?;
+    let launch = launching::launch_config(&a.common, Mode::Realtime, &s, &out)?;
     Ok(Settings {
         scenario: s,
         chaos: a.chaos.clone(),
@@ -42,7 +43,7 @@ fn settings(a: &SoakArgs) -> Result<Settings, Failure> {
         stall_for: a.stall_for,
         slow_for: a.slow_for,
         launch,
-        show_progress: !a.output.json,
+        show_progress: !a.common.output.json,
     })
 }
 
@@ -50,7 +51,7 @@ pub fn soak(a: &SoakArgs) -> CmdResult {
     let st = settings(a)?;
     let out = st.launch.out.clone();
     let (report, code) = soak::run(st)?;
-    if a.output.json {
+    if a.common.output.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         println!("{}", report::human(&report));
@@ -65,8 +66,8 @@ pub fn soak(a: &SoakArgs) -> CmdResult {
     };
     Ok(crate::cmd_plot::after_run(
         &out,
-        a.figures,
+        a.common.figures,
         code,
-        a.output.json,
+        a.common.output.json,
     ))
 }

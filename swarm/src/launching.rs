@@ -2,7 +2,7 @@
 //! (checked before anything starts), and the run folder the processes read their
 //! scenario from.
 
-use crate::cli::{FailsafeArgs, ProcessArgs};
+use crate::cli::RunOptions;
 use crate::Failure;
 use anyhow::{anyhow, Context, Result};
 use launch::{AgentOptions, LaunchConfig, Mode, Placement, RunId, WorldOptions};
@@ -13,12 +13,12 @@ use std::time::Duration;
 /// The launch of `s` in `mode` into `out`: checks what the parsers could not (the
 /// placement on this machine), then writes `out/scenario.toml`.
 pub fn launch_config(
-    p: &ProcessArgs,
-    f: &FailsafeArgs,
+    o: &RunOptions,
     mode: Mode,
     s: &Scenario,
     out: &Path,
 ) -> Result<LaunchConfig, Failure> {
+    let (p, f) = (&o.processes, &o.failsafe);
     let placement =
         Placement::new(p.placement).map_err(|e| Failure::bad_input(anyhow!("--placement: {e}")))?;
     let scenario_file = prepare_out(out, s)?;

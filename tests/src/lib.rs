@@ -3,13 +3,17 @@
 //! checks that nothing of a run is left behind (processes, /dev/shm files).
 //!
 //! The binaries are built by `cargo build --release --workspace` (the README's
-//! test command does it first); a missing binary fails the test with that advice.
+//! test command does it first); a missing binary, or one older than a source file it
+//! was built from, fails the test with that advice: a plain `cargo test` never runs
+//! stale binaries.
 
+use std::collections::BTreeSet;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::atomic::{AtomicU32, Ordering};
-use std::time::{Duration, Instant};
+use std::sync::Mutex;
+use std::time::{Duration, Instant, SystemTime};
 
 /// The workspace root.
 pub fn root() -> PathBuf {
@@ -19,18 +23,86 @@ pub fn root() -> PathBuf {
         .to_path_buf()
 }
 
-/// A release binary of the workspace.
+const BUILD: &str = "run `cargo build --release --workspace` first";
+
+/// A release binary of the workspace, built from the current source.
 pub fn bin(name: &str) -> PathBuf {
+    static CHECKED: Mutex<BTreeSet<String>> = Mutex::new(BTreeSet::new());
     let dir = std::env::var_os("CARGO_TARGET_DIR")
         .map(PathBuf::from)
         .unwrap_or_else(|| root().join("target"));
     let p = dir.join("release").join(name);
-    assert!(
-        p.exists(),
-        "{} is missing: run `cargo build --release --workspace` first",
-        p.display()
-    );
+    assert!(p.exists(), "{} is missing: {BUILD}", p.display());
+    let mut checked = CHECKED.lock().unwrap_or_else(|e| e.into_inner());
+    if !checked.contains(name) {
+        if let Err(e) = current(&p) {
+            panic!("{e}");
+        }
+        checked.insert(name.to_string());
+    }
     p
+}
+
+/// The files of a dep-info file's rule `target: dep dep ...` (spaces escaped as `\ `).
+pub fn dep_files(text: &str) -> Vec<PathBuf> {
+    let Some((_, deps)) = text.lines().next().and_then(|l| l.split_once(": ")) else {
+        return Vec::new();
+    };
+    let mut files = Vec::new();
+    let mut cur = String::new();
+    let mut chars = deps.chars();
+    while let Some(c) = chars.next() {
+        match c {
+            '\\' => cur.extend(chars.next()),
+            ' ' => {
+                if !cur.is_empty() {
+                    files.push(PathBuf::from(std::mem::take(&mut cur)));
+                }
+            }
+            c => cur.push(c),
+        }
+    }
+    if !cur.is_empty() {
+        files.push(PathBuf::from(cur));
+    }
+    files
+}
+
+fn mtime(p: &Path) -> Result<SystemTime, String> {
+    std::fs::metadata(p)
+        .and_then(|m| m.modified())
+        .map_err(|e| format!("{}: {e}", p.display()))
+}
+
+/// Whether binary `bin` was built from the current source: cargo's dep-info next to it
+/// (`<bin>.d`) lists every source file it was built from, and none may be newer than the
+/// binary (the test cargo uses itself to decide what to rebuild).
+pub fn current(bin: &Path) -> Result<(), String> {
+    let d = bin.with_extension("d");
+    let text = std::fs::read_to_string(&d).map_err(|e| {
+        format!(
+            "cannot tell whether {} is built from the current source ({}: {e}): {BUILD}",
+            bin.display(),
+            d.display()
+        )
+    })?;
+    let built = mtime(bin)?;
+    let files = dep_files(&text);
+    if files.is_empty() {
+        return Err(format!("{} lists no source file: {BUILD}", d.display()));
+    }
+    for f in files {
+        let changed =
+            mtime(&f).map_err(|e| format!("{e} (a source of {}): {BUILD}", bin.display()))?;
+        if changed > built {
+            return Err(format!(
+                "{} is older than its source {}: {BUILD}",
+                bin.display(),
+                f.display()
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// A run id no other test (or test run) uses: `t-<tag>-<pid>-<k>`.
@@ -190,17 +262,7 @@ pub fn shm_files(id: &str) -> Vec<String> {
 }
 
 /// Whether process `pid` exists (a zombie counts as gone).
-pub fn alive(pid: u32) -> bool {
-    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
-        Ok(s) => !s
-            .rsplit(')')
-            .next()
-            .unwrap_or("")
-            .trim_start()
-            .starts_with('Z'),
-        Err(_) => false,
-    }
-}
+pub use launch::procfs::alive;
 
 /// Pids of live processes whose command line mentions `needle` (e.g. a run id).
 pub fn processes_mentioning(needle: &str) -> Vec<u32> {

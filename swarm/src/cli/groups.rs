@@ -1,5 +1,6 @@
 //! The option groups several commands share, each defined once and flattened into its
-//! commands: the scenario, the processes of a run, the failsafe, the output, the figures.
+//! commands: the scenario, the processes of a run, the failsafe, the output, the figures
+//! (and [`RunOptions`], the last four together for `run` and `soak`).
 
 use super::values::{self, Seconds};
 use clap::Args;
@@ -90,4 +91,17 @@ pub struct FigureArgs {
     /// Write the PNG figures but not run.mcap.
     #[arg(long)]
     pub no_mcap: bool,
+}
+
+/// What every multi-process run takes (`swarm run`, `swarm soak`).
+#[derive(Args, Debug, Clone)]
+pub struct RunOptions {
+    #[command(flatten)]
+    pub processes: ProcessArgs,
+    #[command(flatten)]
+    pub failsafe: FailsafeArgs,
+    #[command(flatten)]
+    pub output: OutputArgs,
+    #[command(flatten)]
+    pub figures: FigureArgs,
 }

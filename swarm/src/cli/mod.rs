@@ -5,7 +5,7 @@
 pub mod groups;
 pub mod values;
 
-pub use groups::{FailsafeArgs, FigureArgs, OutputArgs, ProcessArgs, ScenarioArgs};
+pub use groups::{FigureArgs, OutputArgs, RunOptions, ScenarioArgs};
 
 use clap::{Args, Parser, Subcommand};
 use launch::{Mode, PlacementKind, RunId};
@@ -167,15 +167,9 @@ pub struct SoakArgs {
     /// Record every K-th tick (default: the scenario's run.record_every).
     #[arg(long, value_name = "K")]
     pub record_every: Option<u64>,
+    // The soak needs `--watchdog` > 0: a stalled agent must be braked.
     #[command(flatten)]
-    pub processes: ProcessArgs,
-    // The soak needs the watchdog on (> 0): a stalled agent must be braked.
-    #[command(flatten)]
-    pub failsafe: FailsafeArgs,
-    #[command(flatten)]
-    pub output: OutputArgs,
-    #[command(flatten)]
-    pub figures: FigureArgs,
+    pub common: RunOptions,
 }
 
 /// When an agent process dies during `swarm run`.
@@ -201,13 +195,7 @@ pub struct RunArgs {
     #[arg(long, value_name = "ID:US", hide = true)]
     pub agent_delay: Vec<String>,
     #[command(flatten)]
-    pub processes: ProcessArgs,
-    #[command(flatten)]
-    pub failsafe: FailsafeArgs,
-    #[command(flatten)]
-    pub output: OutputArgs,
-    #[command(flatten)]
-    pub figures: FigureArgs,
+    pub common: RunOptions,
 }
 
 #[derive(Args, Debug)]
