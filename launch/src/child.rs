@@ -20,7 +20,8 @@ pub struct CommonArgs {
     /// How to wait for samples: block, spin, hybrid or hybrid:<us>. Use the same in every process.
     #[arg(long, default_value = "block")]
     pub wait: String,
-    /// Pin this process to these CPUs (e.g. 0, 1 or 0-1).
+    /// Pin this process to these CPUs (e.g. 0, 1 or 0-1): set on its first thread at
+    /// start, before any other thread exists, so that every thread inherits it.
     #[arg(long)]
     pub cpus: Option<String>,
     /// Seconds to wait for the other processes of the run to appear.

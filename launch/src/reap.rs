@@ -53,14 +53,14 @@ mod tests {
 
     #[test]
     fn a_busy_child_is_reaped_once_with_its_cpu_time() {
-        let child = std::process::Command::new("sh")
+        let pid = std::process::Command::new("sh")
             .args([
                 "-c",
                 "i=0; while [ $i -lt 100000 ]; do i=$((i+1)); done; exit 3",
             ])
             .spawn()
-            .unwrap();
-        let pid = child.id();
+            .unwrap()
+            .id();
         let t = Instant::now();
         let (status, cpu) = loop {
             if let Some(r) = try_reap(pid) {

@@ -372,10 +372,7 @@ fn child_killed(victim: &str, want_in_message: &str) {
         o.stderr
     );
     for (label, pid) in &list {
-        assert!(
-            !tests::alive(*pid),
-            "{label} (pid {pid}) outlived the run"
-        );
+        assert!(!tests::alive(*pid), "{label} (pid {pid}) outlived the run");
     }
     assert_clean(&id);
     let s = json(&d.path().join("summary.json"));

@@ -166,6 +166,9 @@ pub fn table(doc: &Bench) -> String {
     s
 }
 
+/// One figure of a result, as compared with a baseline.
+type Figure = fn(&BenchResult) -> f64;
+
 /// The change of every configuration against the same configuration in `old`.
 pub fn compare(doc: &Bench, old: &Bench) -> String {
     let mut s = String::new();
@@ -190,7 +193,7 @@ pub fn compare(doc: &Bench, old: &Bench) -> String {
             "  n={:<4} {:<8} {:<7} {:<9}",
             r.agents, r.mode, r.wait, r.placement
         );
-        let figures: [(&str, fn(&BenchResult) -> f64); 5] = [
+        let figures: [(&str, Figure); 5] = [
             ("p50", |r| r.tick_p50_us),
             ("p99", |r| r.tick_p99_us),
             ("p99.9", |r| r.tick_p999_us),
