@@ -6,6 +6,9 @@
 use serde::{Deserialize, Deserializer, Serialize};
 use std::collections::BTreeMap;
 
+/// The benchmark's document, in its output folder.
+pub const BENCH_FILE: &str = "bench.json";
+
 /// JSON has no NaN: a non-finite number is written as `null` and read back as NaN.
 pub(crate) fn nan_if_null<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
     Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))

@@ -5,6 +5,11 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
+/// The plan, written in the run folder before tick 0.
+pub const CHAOS_PLAN_FILE: &str = "chaos-plan.json";
+/// The verdict, written in the run folder at the end.
+pub const SOAK_FILE: &str = "soak.json";
+
 /// One planned fault of `chaos-plan.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PlannedFault {

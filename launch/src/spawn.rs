@@ -5,6 +5,7 @@
 use crate::config::LaunchConfig;
 use crate::role::Role;
 use anyhow::{anyhow, bail, Context, Result};
+use contract::run_folder::LOGS_DIR;
 use nix::sys::signal::Signal;
 use std::os::unix::process::CommandExt;
 use std::path::PathBuf;
@@ -44,7 +45,7 @@ fn push(a: &mut Vec<String>, flag: &str, value: impl ToString) {
 /// The command line of `role`'s process (see `launch::child::CommonArgs` for the
 /// options every child takes).
 pub fn command_line(cfg: &LaunchConfig, role: Role) -> CommandLine {
-    let logs = cfg.out.join("logs");
+    let logs = cfg.out.join(LOGS_DIR);
     let p = &cfg.placement;
     let (binary, cpus, log) = match role {
         Role::World => ("swarm-world", &p.world, logs.join("world.log")),
@@ -110,7 +111,7 @@ pub struct Spawned {
 /// Start the process of `role`; its stderr is appended to its log file.
 pub fn spawn(cfg: &LaunchConfig, role: Role) -> Result<Spawned> {
     let cl = command_line(cfg, role);
-    let logs = cfg.out.join("logs");
+    let logs = cfg.out.join(LOGS_DIR);
     std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
     let bin = binary(cl.binary)?;
     let errlog = std::fs::OpenOptions::new()

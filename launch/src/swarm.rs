@@ -8,6 +8,7 @@ use crate::role::Role;
 use crate::spawn::spawn;
 use anyhow::{anyhow, Context, Result};
 use contract::progress::Progress;
+use contract::run_folder::PROCESSES_FILE;
 use contract::summary::ProcessInfo;
 use nix::sys::signal::{kill, Signal};
 use nix::unistd::Pid;
@@ -93,8 +94,8 @@ impl Swarm {
 
     /// `processes.json`: every process that took part, written as soon as it is known.
     pub fn write_processes(&self) -> Result<()> {
-        let p = self.cfg.out.join("processes.json");
-        let tmp = self.cfg.out.join(".processes.json.tmp");
+        let p = self.cfg.out.join(PROCESSES_FILE);
+        let tmp = self.cfg.out.join(format!(".{PROCESSES_FILE}.tmp"));
         std::fs::write(&tmp, serde_json::to_string_pretty(&self.history)?)
             .context("writing processes.json")?;
         std::fs::rename(&tmp, &p).context("writing processes.json")?;

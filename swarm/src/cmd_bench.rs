@@ -6,7 +6,7 @@ use crate::cli::values::Seconds;
 use crate::cli::BenchArgs;
 use crate::{exit, load, CmdResult, Failure};
 use anyhow::{anyhow, Context};
-use contract::bench::{to_sorted_json, Bench};
+use contract::bench::{to_sorted_json, Bench, BENCH_FILE};
 use launch::{Placement, RunId};
 use transport::wait::Wait;
 
@@ -109,7 +109,7 @@ pub fn bench(a: &BenchArgs) -> CmdResult {
     let Some(doc) = bench::run(&st)? else {
         return Ok(exit::INTERRUPTED);
     };
-    let path = st.out.join("bench.json");
+    let path = st.out.join(BENCH_FILE);
     std::fs::write(&path, to_sorted_json(&doc)?)
         .with_context(|| format!("writing {}", path.display()))?;
     let plots = if doc.results.is_empty() {

@@ -5,6 +5,7 @@
 use crate::cli::RunOptions;
 use crate::Failure;
 use anyhow::{anyhow, Context, Result};
+use contract::run_folder::SCENARIO_FILE;
 use launch::{AgentOptions, LaunchConfig, Mode, Placement, RunId, WorldOptions};
 use shared::scenario::Scenario;
 use std::path::{Path, PathBuf};
@@ -45,7 +46,7 @@ pub fn launch_config(
 pub fn prepare_out(out: &Path, s: &Scenario) -> Result<PathBuf> {
     std::fs::create_dir_all(out)
         .with_context(|| format!("creating run folder {}", out.display()))?;
-    let p = out.join("scenario.toml");
+    let p = out.join(SCENARIO_FILE);
     std::fs::write(&p, s.resolved_toml()).with_context(|| format!("writing {}", p.display()))?;
     Ok(p)
 }

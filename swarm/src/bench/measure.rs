@@ -79,7 +79,10 @@ pub fn run_config(c: &Config<'_>) -> Result<Measured> {
     let limit = Duration::from_secs(90) + Duration::from_secs_f64(10.0 * s.ticks as f64 * s.dt);
     let o = supervise(cfg, &mut Unsupervised, Some(limit))?;
     if let Some(f) = o.ending.reason() {
-        bail!("{f} (logs in {})", c.dir.join("logs").display());
+        bail!(
+            "{f} (logs in {})",
+            c.dir.join(contract::run_folder::LOGS_DIR).display()
+        );
     }
     let wj = c.bench_base.with_extension("json");
     let text = std::fs::read_to_string(&wj).with_context(|| format!("reading {}", wj.display()))?;

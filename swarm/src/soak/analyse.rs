@@ -5,7 +5,7 @@
 
 use super::plan::FaultKind;
 use contract::events::Event;
-use contract::run_folder::{METRICS_HEADER, TRAJECTORY_HEADER};
+use contract::run_folder::{EVENTS_FILE, METRICS, TRAJECTORY};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
@@ -107,10 +107,10 @@ pub fn analyse(dir: &Path, n: usize, ticks: u64, record_every: u64, window: u64)
 
 /// metrics.csv: one line per recorded tick.
 fn read_metrics(dir: &Path, ticks: u64, record_every: u64, a: &mut Analysis) {
-    let columns = METRICS_HEADER.split(',').count();
+    let (columns, min_col) = (METRICS.width(), METRICS.column("min_distance").unwrap_or(2));
     let mut seen = BTreeSet::new();
     let mut header = true;
-    let r = each_line(&dir.join("metrics.csv"), |line| {
+    let r = each_line(&METRICS.path(dir), |line| {
         if std::mem::take(&mut header) {
             return;
         }
@@ -121,15 +121,15 @@ fn read_metrics(dir: &Path, ticks: u64, record_every: u64, a: &mut Analysis) {
                 if !seen.insert(t) {
                     a.duplicated_ticks.push(t);
                 }
-                if let Ok(d) = cols[2].parse::<f64>() {
+                if let Ok(d) = cols[min_col].parse::<f64>() {
                     a.min_distance = a.min_distance.min(d);
                 }
                 a.records += 1;
             }
-            _ => a.unreadable_lines.push(format!("metrics.csv: {line}")),
+            _ => a.unreadable_lines.push(format!("{}: {line}", METRICS.name)),
         }
     });
-    a.note("metrics.csv", r);
+    a.note(METRICS.name, r);
     a.first_tick = seen.first().copied();
     a.last_tick = seen.last().copied();
     if let Some(last) = a.last_tick {
@@ -142,19 +142,20 @@ fn read_metrics(dir: &Path, ticks: u64, record_every: u64, a: &mut Analysis) {
 
 /// trajectory.csv: n lines per recorded tick, every value finite.
 fn read_trajectory(dir: &Path, n: usize, a: &mut Analysis) {
-    let columns = TRAJECTORY_HEADER.split(',').count();
+    let (columns, first_value) = (TRAJECTORY.width(), TRAJECTORY.column("x").unwrap_or(3));
     // Rows per tick, streamed: (tick, rows) of the tick being read.
     let mut current: Option<(u64, usize)> = None;
     let mut bad_ticks = Vec::new();
     let mut header = true;
-    let r = each_line(&dir.join("trajectory.csv"), |line| {
+    let r = each_line(&TRAJECTORY.path(dir), |line| {
         if std::mem::take(&mut header) {
             return;
         }
         let cols: Vec<&str> = line.split(',').collect();
         let tick = cols.first().and_then(|c| c.parse::<u64>().ok());
         let (Some(t), true) = (tick, cols.len() == columns) else {
-            a.unreadable_lines.push(format!("trajectory.csv: {line}"));
+            a.unreadable_lines
+                .push(format!("{}: {line}", TRAJECTORY.name));
             return;
         };
         match &mut current {
@@ -169,14 +170,14 @@ fn read_trajectory(dir: &Path, n: usize, a: &mut Analysis) {
             }
         }
         a.trajectory_rows += 1;
-        a.non_finite_values += cols[3..]
+        a.non_finite_values += cols[first_value..]
             .iter()
             .filter(|c| !c.parse::<f64>().is_ok_and(f64::is_finite))
             .count();
     });
     // The last tick may be cut short by a SIGKILL between two flushes: not counted.
     a.trajectory_bad_ticks = bad_ticks;
-    a.note("trajectory.csv", r);
+    a.note(TRAJECTORY.name, r);
 }
 
 /// A `fault` event of the launcher: (tick, fault, target, detail).
@@ -189,11 +190,11 @@ fn read_events(dir: &Path, n: usize, a: &mut Analysis) -> (Vec<BTreeSet<u64>>, V
     let mut lost_state: Vec<(u64, bool)> = vec![(0, false); n];
     let mut lost_changes: Vec<(u64, u32, bool)> = Vec::new();
     let mut raw_faults: Vec<RawFault> = Vec::new();
-    let r = each_line(&dir.join("events.jsonl"), |line| {
+    let r = each_line(&dir.join(EVENTS_FILE), |line| {
         let e: Event = match serde_json::from_str(line) {
             Ok(e) => e,
             Err(_) => {
-                a.unreadable_lines.push(format!("events.jsonl: {line}"));
+                a.unreadable_lines.push(format!("{EVENTS_FILE}: {line}"));
                 return;
             }
         };
@@ -240,7 +241,7 @@ fn read_events(dir: &Path, n: usize, a: &mut Analysis) -> (Vec<BTreeSet<u64>>, V
             Event::ConnectivityLost { .. } | Event::ConnectivityRegained { .. } => {}
         }
     });
-    a.note("events.jsonl", r);
+    a.note(EVENTS_FILE, r);
     lost_changes.sort();
     for (tick, agent, lost) in lost_changes {
         if let Some(s) = lost_state.get_mut(agent as usize) {

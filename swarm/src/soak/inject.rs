@@ -8,6 +8,7 @@ use super::{SETTLE_S, WARMUP_S};
 use crate::progress::Progress;
 use contract::events::Event;
 use contract::progress::Progress as WorldProgress;
+use contract::run_folder::EVENTS_FILE;
 use launch::procfs::catches;
 use launch::{Ended, Role, RunId, Supervisor, Swarm};
 use nix::sys::signal::Signal;
@@ -106,7 +107,7 @@ impl Injector {
             dt,
             start_ns: None,
             events: EventLog {
-                path: out.join("events.jsonl"),
+                path: out.join(EVENTS_FILE),
                 file: None,
             },
             holding: None,

@@ -4,7 +4,7 @@
 use super::plan::Planned;
 use super::Settings;
 use anyhow::{Context, Result};
-use contract::soak::{ChaosPlan, PlannedFault, SoakReport};
+use contract::soak::{ChaosPlan, PlannedFault, SoakReport, CHAOS_PLAN_FILE, SOAK_FILE};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -29,14 +29,14 @@ pub fn write_plan(out: &Path, st: &Settings, plan: &[Planned]) -> Result<()> {
         seed: st.seed,
     };
     write_json(
-        &out.join("chaos-plan.json"),
+        &out.join(CHAOS_PLAN_FILE),
         serde_json::to_string_pretty(&doc)?,
     )
 }
 
 /// `soak.json`.
 pub fn write_report(out: &Path, r: &SoakReport) -> Result<()> {
-    write_json(&out.join("soak.json"), serde_json::to_string_pretty(r)?)
+    write_json(&out.join(SOAK_FILE), serde_json::to_string_pretty(r)?)
 }
 
 /// The report for a person.
@@ -125,6 +125,6 @@ pub fn human(r: &SoakReport) -> String {
             c.detail
         );
     }
-    s += &format!("  report         {}", r.out.join("soak.json").display());
+    s += &format!("  report         {}", r.out.join(SOAK_FILE).display());
     s
 }
