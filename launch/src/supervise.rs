@@ -65,14 +65,10 @@ impl Ending {
 #[derive(Debug, Clone)]
 pub struct Outcome {
     pub ending: Ending,
-    /// How the world ended.
-    pub world: Option<ExitStatus>,
     /// Every process that took part.
     pub processes: Vec<ProcessInfo>,
     /// CPU seconds per role.
     pub cpu: Cpu,
-    /// The world's last progress report.
-    pub last_progress: Option<Progress>,
     pub started: Instant,
     /// When the last process of the run was reaped.
     pub all_stopped: Instant,
@@ -147,10 +143,8 @@ pub fn supervise(
     };
     Ok(Outcome {
         ending,
-        world: w.world,
         processes,
         cpu,
-        last_progress: w.last_progress,
         started,
         all_stopped,
     })

@@ -135,7 +135,7 @@ pub struct ReportArgs {
     after_help = "Fault kinds: kill-agent (SIGKILL, restarted), stall-agent (SIGSTOP for --stall-for, then SIGCONT), \
 slow-agent (compute delay of 3 ticks for --slow-for), corrupt-command (next command NaN, inf or 1e300), \
 kill-navigator (SIGKILL, restarted), kill-world (SIGKILL; ends the run, the rest is stopped cleanly).\n\
---chaos all: every kind (kill-world once, near the end). Exit codes: 0 every invariant held; 1 one broke \
+--chaos all: every kind (kill-world once, near the end). The soak needs --watchdog > 0. Exit codes: 0 every invariant held; 1 one broke \
 (see soak.json); 2 bad input; 130 interrupted."
 )]
 pub struct SoakArgs {
@@ -159,10 +159,10 @@ pub struct SoakArgs {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// How long a stall-agent fault keeps the agent stopped.
-    #[arg(long, default_value = "2s", value_parser = values::seconds_or_zero)]
+    #[arg(long, default_value = "2s", value_name = "DURATION", value_parser = values::seconds_or_zero)]
     pub stall_for: f64,
     /// How long a slow-agent fault keeps the compute delay on.
-    #[arg(long, default_value = "3s", value_parser = values::seconds_or_zero)]
+    #[arg(long, default_value = "3s", value_name = "DURATION", value_parser = values::seconds_or_zero)]
     pub slow_for: f64,
     /// Record every K-th tick (default: the scenario's run.record_every).
     #[arg(long, value_name = "K")]
