@@ -3,7 +3,7 @@
 
 mod faults;
 
-use anyhow::{anyhow, Result};
+use anyhow::{Context, Result};
 use clap::Parser;
 use contract::names::ServiceNames;
 use contract::wire::Command;
@@ -13,7 +13,8 @@ use shared::control::{control, Neighbour, RefState};
 use shared::Vec3;
 use std::process::ExitCode;
 use std::time::Duration;
-use transport::services::{self, Access, Sizing};
+use transport::port;
+use transport::services::{self, Open, Sizing};
 use transport::time::mono_ns;
 use transport::wait::{Waited, Waiter};
 
@@ -58,45 +59,31 @@ fn run(a: &Args) -> Result<i32> {
     let id = a.id;
     let names = ServiceNames::new(&c.run_id);
     let sz = Sizing { agents: n };
-    let node = transport::node::create_node(&c.run_id, &format!("agent-{id}"))?;
+    let node = transport::node::create_node(&c.run_id, &format!("agent-{id}"))
+        .with_context(|| format!("agent {id}: starting iceoryx2"))?;
     let t = c.start_timeout;
-    let perception = services::retry("opening perception", t, || {
-        services::perception(&node, &names, id, Access::Open)
-    })?;
-    let wake_service = services::retry("opening wake event", t, || {
-        services::event(&node, &names.agent_wake(id), sz, false, Access::Open)
-    })?;
-    let commands = services::retry("opening commands", t, || {
-        services::commands(&node, &names, sz, Access::Open)
-    })?;
-    let world_wake_service = services::retry("opening world wake event", t, || {
-        services::event(&node, &names.world_wake(), sz, true, Access::Open)
-    })?;
-    let clock_service = services::retry("opening clock", t, || {
-        services::clock(&node, &names, sz, Access::Open)
-    })?;
-    let e =
-        |what: &'static str| move |x: &dyn std::fmt::Debug| anyhow!("agent {id}: {what}: {x:?}");
-    let perception_sub = perception
-        .subscriber_builder()
-        .create()
-        .map_err(|x| e("perception subscriber")(&x))?;
-    let listener = wake_service
-        .listener_builder()
-        .create()
-        .map_err(|x| e("wake listener")(&x))?;
-    let publisher = commands
-        .publisher_builder()
-        .create()
-        .map_err(|x| e("command publisher")(&x))?;
-    let world_wake = world_wake_service
-        .notifier_builder()
-        .create()
-        .map_err(|x| e("world wake notifier")(&x))?;
-    let clock_sub = clock_service
-        .subscriber_builder()
-        .create()
-        .map_err(|x| e("clock subscriber")(&x))?;
+    let opening = |what: &str| format!("agent {id}: opening the {what} service");
+    let perception = services::retry(t, || services::perception(&node, &names, id, Open))
+        .with_context(|| opening("perception"))?;
+    let wake_service = services::retry(t, || {
+        services::event(&node, &names.agent_wake(id), sz, false, Open)
+    })
+    .with_context(|| opening("wake-up"))?;
+    let commands = services::retry(t, || services::commands(&node, &names, sz, Open))
+        .with_context(|| opening("commands"))?;
+    let world_wake_service = services::retry(t, || {
+        services::event(&node, &names.world_wake(), sz, true, Open)
+    })
+    .with_context(|| opening("world wake-up"))?;
+    let clock_service = services::retry(t, || services::clock(&node, &names, sz, Open))
+        .with_context(|| opening("clock"))?;
+    let port_on = |what: &str| format!("agent {id}: a port on the {what} service");
+    let perception_sub = port::subscriber(&perception).with_context(|| port_on("perception"))?;
+    let listener = port::listener(&wake_service).with_context(|| port_on("wake-up"))?;
+    let publisher = port::publisher(&commands).with_context(|| port_on("commands"))?;
+    let world_wake =
+        port::notifier(&world_wake_service).with_context(|| port_on("world wake-up"))?;
+    let clock_sub = port::subscriber(&clock_service).with_context(|| port_on("clock"))?;
     let waiter = Waiter::new(c.wait, listener);
     let notify = c.wait.needs_notify();
     tracing::info!(agent = id, wait = %c.wait, "connected");
@@ -111,13 +98,13 @@ fn run(a: &Args) -> Result<i32> {
     loop {
         // Wait for the newest perception (it carries the tick's reference) or the stop.
         let got = waiter.wait(Some(mono_ns() + 1_000_000_000), || {
-            while let Some(c) = clock_sub.receive().map_err(|x| anyhow!("clock: {x:?}"))? {
+            while let Some(c) = clock_sub.receive()? {
                 if c.payload().stop != 0 {
                     stop = true;
                 }
             }
             let mut newest = None;
-            while let Some(s) = perception_sub.receive().map_err(|x| anyhow!("perception: {x:?}"))? {
+            while let Some(s) = perception_sub.receive()? {
                 let h = *s.user_header();
                 if h.agent != id {
                     stats.rejected += 1;
@@ -189,7 +176,7 @@ fn run(a: &Args) -> Result<i32> {
                 received_ns: received,
                 sent_ns,
             })
-            .map_err(|x| anyhow!("agent {id}: sending command: {x:?}"))?;
+            .with_context(|| format!("agent {id}: sending its command"))?;
         if notify {
             let _ = world_wake.notify();
         }

@@ -1,5 +1,5 @@
-//! What /proc says about a process: whether it still exists, its resident memory, and
-//! whether it has a handler for a signal.
+//! What /proc says about a process: whether it still exists (the transport's test),
+//! its resident memory, and whether it has a handler for a signal.
 
 use nix::sys::signal::Signal;
 
@@ -11,16 +11,8 @@ fn status_field(pid: u32, key: &str) -> Option<String> {
         .map(|v| v.trim().to_string())
 }
 
-/// Whether process `pid` exists (a zombie counts as gone).
-pub fn alive(pid: u32) -> bool {
-    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| {
-        !s.rsplit(')')
-            .next()
-            .unwrap_or("")
-            .trim_start()
-            .starts_with('Z')
-    })
-}
+/// Whether process `pid` exists (a zombie counts as gone): the transport's one test.
+pub use transport::process::alive;
 
 /// Resident memory of process `pid` (kB).
 pub fn rss_kb(pid: u32) -> Option<u64> {

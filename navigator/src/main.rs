@@ -2,14 +2,15 @@
 //! publishes the reference a few ticks ahead of it; the world forwards each tick's
 //! reference to the agents in their perceptions.
 
-use anyhow::{anyhow, Result};
+use anyhow::{Context, Result};
 use clap::Parser;
 use contract::names::ServiceNames;
 use contract::wire::Reference;
 use iceoryx2::prelude::PortFactory;
 use launch::child::CommonArgs;
 use std::process::ExitCode;
-use transport::services::{self, Access, Sizing, REFERENCE_LEAD};
+use transport::port;
+use transport::services::{self, Open, Sizing, REFERENCE_LEAD};
 use transport::time::mono_ns;
 use transport::wait::{Waited, Waiter};
 
@@ -29,37 +30,27 @@ fn run(a: &Args) -> Result<i32> {
     let sc = &c.scenario;
     let names = ServiceNames::new(&c.run_id);
     let sz = Sizing { agents: sc.n() };
-    let node = transport::node::create_node(&c.run_id, "navigator")?;
+    let node = transport::node::create_node(&c.run_id, "navigator")
+        .context("navigator: starting iceoryx2")?;
     let t = c.start_timeout;
-    let reference = services::retry("opening reference", t, || {
-        services::reference(&node, &names, sz, Access::Open)
-    })?;
-    let clock = services::retry("opening clock", t, || {
-        services::clock(&node, &names, sz, Access::Open)
-    })?;
-    let wake = services::retry("opening navigator wake", t, || {
-        services::event(&node, &names.navigator_wake(), sz, false, Access::Open)
-    })?;
-    let world_wake = services::retry("opening world wake event", t, || {
-        services::event(&node, &names.world_wake(), sz, true, Access::Open)
-    })?;
-    let publisher = reference
-        .publisher_builder()
-        .create()
-        .map_err(|e| anyhow!("reference publisher: {e:?}"))?;
-    let clock_sub = clock
-        .subscriber_builder()
-        .history_request(1)
-        .create()
-        .map_err(|e| anyhow!("clock subscriber: {e:?}"))?;
-    let listener = wake
-        .listener_builder()
-        .create()
-        .map_err(|e| anyhow!("navigator wake listener: {e:?}"))?;
-    let world_wake = world_wake
-        .notifier_builder()
-        .create()
-        .map_err(|e| anyhow!("world wake notifier: {e:?}"))?;
+    let opening = |what: &str| format!("navigator: opening the {what} service");
+    let reference = services::retry(t, || services::reference(&node, &names, sz, Open))
+        .with_context(|| opening("reference"))?;
+    let clock = services::retry(t, || services::clock(&node, &names, sz, Open))
+        .with_context(|| opening("clock"))?;
+    let wake = services::retry(t, || {
+        services::event(&node, &names.navigator_wake(), sz, false, Open)
+    })
+    .with_context(|| opening("navigator wake-up"))?;
+    let world_wake = services::retry(t, || {
+        services::event(&node, &names.world_wake(), sz, true, Open)
+    })
+    .with_context(|| opening("world wake-up"))?;
+    let port_on = |what: &str| format!("navigator: a port on the {what} service");
+    let publisher = port::publisher(&reference).with_context(|| port_on("reference"))?;
+    let clock_sub = port::subscriber_with_history(&clock, 1).with_context(|| port_on("clock"))?;
+    let listener = port::listener(&wake).with_context(|| port_on("navigator wake-up"))?;
+    let world_wake = port::notifier(&world_wake).with_context(|| port_on("world wake-up"))?;
     let waiter = Waiter::new(c.wait, listener);
     let notify = c.wait.needs_notify();
     tracing::info!(trajectory = ?sc.trajectory, "connected");
@@ -67,7 +58,7 @@ fn run(a: &Args) -> Result<i32> {
     loop {
         let got = waiter.wait(Some(mono_ns() + 1_000_000_000), || {
             let mut newest = None;
-            while let Some(s) = clock_sub.receive().map_err(|e| anyhow!("clock: {e:?}"))? {
+            while let Some(s) = clock_sub.receive()? {
                 newest = Some(*s.payload());
             }
             Ok(newest)
@@ -91,14 +82,12 @@ fn run(a: &Args) -> Result<i32> {
         let to = (clk.tick + REFERENCE_LEAD).min(clk.last_tick);
         for k in from..=to {
             let r = sc.trajectory.eval(sc.time(k));
-            publisher
-                .send_copy(Reference {
-                    tick: k,
-                    x: r.x.into(),
-                    v: r.v.into(),
-                    f: r.f.into(),
-                })
-                .map_err(|e| anyhow!("sending reference: {e:?}"))?;
+            publisher.send_copy(Reference {
+                tick: k,
+                x: r.x.into(),
+                v: r.v.into(),
+                f: r.f.into(),
+            })?;
         }
         if notify && from <= to {
             // The world waits for a reference only when the navigator fell behind.
