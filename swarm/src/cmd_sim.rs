@@ -82,6 +82,7 @@ pub fn sim(a: &SimArgs) -> CmdResult {
     }
     let s = load::load(&args)?;
     let out = a
+        .output
         .out
         .clone()
         .unwrap_or_else(|| load::default_out("sim", &s.name));
@@ -109,7 +110,7 @@ pub fn sim(a: &SimArgs) -> CmdResult {
         });
     }
     sink.writer.finish(&summary)?;
-    if a.json {
+    if a.output.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
         println!("{}", summary.human());
@@ -120,5 +121,10 @@ pub fn sim(a: &SimArgs) -> CmdResult {
     } else {
         exit::OK
     };
-    Ok(crate::cmd_plot::after_run(&out, a.figures, code, a.json))
+    Ok(crate::cmd_plot::after_run(
+        &out,
+        a.figures,
+        code,
+        a.output.json,
+    ))
 }
