@@ -115,6 +115,16 @@ pub struct LaunchConfig {
     pub start_timeout: Duration,
     pub world: WorldOptions,
     pub agents: AgentOptions,
+    /// Agents the launcher does not start: processes from outside take their place
+    /// (`--external`; docs/wire.md). Ascending, each below `n`.
+    pub external: Vec<u32>,
+}
+
+impl LaunchConfig {
+    /// Does the launcher start agent `i`'s process?
+    pub fn starts_agent(&self, i: u32) -> bool {
+        !self.external.contains(&i)
+    }
 }
 
 #[cfg(test)]

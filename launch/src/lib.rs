@@ -4,6 +4,7 @@
 
 pub mod child;
 pub mod config;
+pub mod external;
 pub mod placement;
 pub mod procfs;
 pub mod progress;

@@ -171,6 +171,7 @@ mod tests {
                 delay_us: vec![(1, 500)],
                 slow_us: Some(3000),
             },
+            external: Vec::new(),
         }
     }
 

@@ -4,6 +4,7 @@
 //! adds what a command needs on top: progress display, restarts, fault injection.
 
 use crate::config::LaunchConfig;
+use crate::external::ExternalWatch;
 use crate::reap::Cpu;
 use crate::role::{describe, Role};
 use crate::swarm::{Ended, Swarm};
@@ -87,6 +88,10 @@ pub fn supervise(
         eprintln!("swarm: cleaned stale {r}");
     }
     let started = Instant::now();
+    let mut external = ExternalWatch::new(&cfg);
+    if external.is_some() {
+        eprint!("{}", crate::external::instructions(&cfg));
+    }
     let mut swarm = Swarm::start(cfg)?;
     let mut w = Watch::default();
     loop {
@@ -99,6 +104,9 @@ pub fn supervise(
         }
         if w.world.is_none() {
             if let Some(reason) = sup.round(&mut swarm) {
+                w.fail(reason);
+            }
+            if let Some(reason) = external.as_mut().and_then(ExternalWatch::round) {
                 w.fail(reason);
             }
             if let Some(l) = limit.filter(|l| started.elapsed() > *l) {
@@ -126,6 +134,7 @@ pub fn supervise(
     let processes = swarm.history().to_vec();
     let cpu = swarm.cpu();
     drop(swarm);
+    drop(external); // its node is the launcher's only part of the run
     let cleaned = transport::clean::clean_run(run_id.as_str())
         .with_context(|| format!("cleaning run {run_id}"))?;
     tracing::info!(files = cleaned.files_removed, "cleaned");

@@ -42,7 +42,8 @@ pub struct Swarm {
 }
 
 impl Swarm {
-    /// Start world, navigator and every agent; on an error, stop what started.
+    /// Start world, navigator and every agent but the external ones; on an error, stop
+    /// what started.
     pub fn start(cfg: LaunchConfig) -> Result<Self> {
         let mut s = Swarm {
             cfg,
@@ -51,9 +52,12 @@ impl Swarm {
             progress: None,
             cpu: Cpu::default(),
         };
+        let agents: Vec<u32> = (0..s.cfg.n as u32)
+            .filter(|&i| s.cfg.starts_agent(i))
+            .collect();
         let roles = [Role::World, Role::Navigator]
             .into_iter()
-            .chain((0..s.cfg.n as u32).map(Role::Agent));
+            .chain(agents.into_iter().map(Role::Agent));
         for role in roles {
             if let Err(e) = s.spawn_one(role) {
                 s.stop(true);

@@ -66,6 +66,9 @@ fn settings(a: &BenchArgs) -> Result<(Settings, Option<Bench>), Failure> {
         .iter()
         .map(|&n| n as usize)
         .collect();
+    // Every configuration must have the external agents.
+    let fewest = agents.iter().copied().min().unwrap_or(0);
+    let external = crate::launching::external_agents(&a.external, fewest)?;
     let scenarios = agents
         .iter()
         .map(|&n| Ok((n, bench::measure::bench_scenario(n, rate_hz, ticks)?)))
@@ -85,6 +88,7 @@ fn settings(a: &BenchArgs) -> Result<(Settings, Option<Bench>), Failure> {
             .unwrap_or_else(|| load::default_out("bench", "swarm")),
         run_id: a.run_id.clone().unwrap_or_else(RunId::fresh),
         round_trips: if q { 3000 } else { 20_000 },
+        external,
     };
     if st.configurations() >= 10_000 {
         return Err(bad(format!(

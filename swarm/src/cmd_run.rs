@@ -88,10 +88,16 @@ pub fn run(a: &RunArgs) -> CmdResult {
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
         println!("{}", summary.human());
+        let ext = &a.common.processes.external;
         println!(
-            "  processes      {} (world, navigator, {} agents)",
+            "  processes      {} (world, navigator, {} agents){}",
             summary.processes.as_ref().map_or(0, Vec::len),
-            s.n()
+            s.n() - ext.len(),
+            if ext.is_empty() {
+                String::new()
+            } else {
+                format!(" + {} external agent(s)", ext.len())
+            }
         );
         println!("  run folder     {}", out.display());
     }

@@ -22,6 +22,7 @@ pub fn launch_config(
     let (p, f) = (&o.processes, &o.failsafe);
     let placement =
         Placement::new(p.placement).map_err(|e| Failure::bad_input(anyhow!("--placement: {e}")))?;
+    let external = external_agents(&p.external, s.n())?;
     let scenario_file = prepare_out(out, s)?;
     Ok(LaunchConfig {
         run_id: p.run_id.clone().unwrap_or_else(RunId::fresh),
@@ -39,7 +40,27 @@ pub fn launch_config(
             bench: None,
         },
         agents: AgentOptions::default(),
+        external,
     })
+}
+
+/// `--external`: agent ids of the scenario, each once; ascending.
+pub fn external_agents(ids: &[u32], n: usize) -> Result<Vec<u32>, Failure> {
+    let mut v = ids.to_vec();
+    v.sort_unstable();
+    if let Some(w) = v.windows(2).find(|w| w[0] == w[1]) {
+        return Err(Failure::bad_input(anyhow!(
+            "--external: agent {} is given twice",
+            w[0]
+        )));
+    }
+    if let Some(&bad) = v.iter().find(|&&i| i as usize >= n) {
+        return Err(Failure::bad_input(anyhow!(
+            "--external {bad}: the scenario has {n} agents (0..{})",
+            n.saturating_sub(1)
+        )));
+    }
+    Ok(v)
 }
 
 /// Write the resolved scenario where every process reads it; returns its path.

@@ -44,6 +44,8 @@ pub struct Config<'a> {
     pub dir: PathBuf,
     /// The world writes `<bench_base>.json` and `.hlog`.
     pub bench_base: PathBuf,
+    /// Agents started from outside (`--external`).
+    pub external: &'a [u32],
 }
 
 /// What one configuration measured.
@@ -74,6 +76,7 @@ pub fn run_config(c: &Config<'_>) -> Result<Measured> {
             ..WorldOptions::default()
         },
         agents: AgentOptions::default(),
+        external: c.external.to_vec(),
     };
     // Start-up (n processes) may take long on a loaded machine; then ten times the nominal.
     let limit = Duration::from_secs(90) + Duration::from_secs_f64(10.0 * s.ticks as f64 * s.dt);

@@ -32,6 +32,8 @@ pub struct Settings {
     /// Configurations append `-c<k>`, floors `-f<k>`.
     pub run_id: RunId,
     pub round_trips: u64,
+    /// Agents started from outside in every configuration (`--external`).
+    pub external: Vec<u32>,
 }
 
 impl Settings {
@@ -153,6 +155,7 @@ pub fn run(st: &Settings) -> Result<Option<Bench>> {
                         placement: p,
                         dir: st.out.join("runs").join(&lab),
                         bench_base: st.out.join("hlog").join(&lab),
+                        external: &st.external,
                     };
                     match measure::run_config(&c) {
                         Ok(m) => {

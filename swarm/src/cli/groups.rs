@@ -54,6 +54,11 @@ pub struct ProcessArgs {
     /// (1-40 characters of a-z, 0-9, -; default: fresh from the pid and the clock).
     #[arg(long, value_name = "ID", value_parser = values::run_id)]
     pub run_id: Option<RunId>,
+    /// Agents the launcher does not start (e.g. 3, or 1,4): processes from outside take
+    /// their places (docs/wire.md). The run prints the run id and what they need, and
+    /// fails naming any that does not connect within --start-timeout.
+    #[arg(long, value_name = "ID,ID,..", value_delimiter = ',')]
+    pub external: Vec<u32>,
 }
 
 /// The world's braking failsafe for an agent that stopped sending valid commands.

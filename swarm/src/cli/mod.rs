@@ -103,6 +103,11 @@ pub struct BenchArgs {
     /// Run id prefix (1-34 characters of a-z, 0-9, -); configurations append -cK, floors -fK.
     #[arg(long, value_name = "ID", value_parser = values::run_id_prefix)]
     pub run_id: Option<RunId>,
+    /// Agents the launcher does not start in any configuration (e.g. 3, or 1,4): processes from outside take
+    /// their places (docs/wire.md). The run prints the run id and what they need, and
+    /// fails naming any that does not connect within --start-timeout.
+    #[arg(long, value_name = "ID,ID,..", value_delimiter = ',')]
+    pub external: Vec<u32>,
 }
 
 #[derive(Args, Debug)]

@@ -49,6 +49,7 @@ pub fn run(st: Settings) -> Result<(SoakReport, u8)> {
         &PlanParams {
             duration: st.duration,
             agents: s.n(),
+            external: st.launch.external.clone(),
             seed: st.seed,
             stall_for: st.stall_for,
             slow_for: st.slow_for,

@@ -167,10 +167,13 @@ pub struct Planned {
 }
 
 /// What the schedule needs to know about the run.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct PlanParams {
     pub duration: f64,
     pub agents: usize,
+    /// Agents started from outside (`--external`): the launcher cannot signal them, so
+    /// agent faults go to the others.
+    pub external: Vec<u32>,
     pub seed: u64,
     pub stall_for: f64,
     pub slow_for: f64,
@@ -206,10 +209,16 @@ pub fn plan(spec: &ChaosSpec, p: &PlanParams) -> Vec<Planned> {
         _ => 0.0,
     };
     let mut drafts: Vec<Planned> = Vec::new();
+    let owned: Vec<u32> = (0..p.agents.max(1) as u32)
+        .filter(|i| !p.external.contains(i))
+        .collect();
     let mut draft = |k: FaultKind, at: f64, rng: &mut ChaCha8Rng| {
+        if k.targets_agent() && owned.is_empty() {
+            return; // every agent is external: nothing to signal
+        }
         let agent = k
             .targets_agent()
-            .then(|| rng.random_range(0..p.agents.max(1)) as u32);
+            .then(|| owned[rng.random_range(0..owned.len())]);
         drafts.push(Planned {
             at,
             kind: k,
@@ -284,6 +293,7 @@ mod tests {
         PlanParams {
             duration,
             agents: 6,
+            external: Vec::new(),
             seed,
             stall_for: 2.0,
             slow_for: 3.0,
