@@ -514,3 +514,221 @@ json.dump(out, sys.stdout)
         want.len()
     );
 }
+
+/// The Python agent's command line as `swarm run --external` prints it: the run id and
+/// the scenario from the environment.
+fn external_agent(py: &Path, id: &str, scenario: &Path, agent: u32, stats: &Path) -> Proc {
+    let mut c = Command::new(py);
+    c.current_dir(root())
+        .env("SWARM_RUN_ID", id)
+        .env("SWARM_SCENARIO", scenario)
+        .args([
+            &client("swarm_agent.py"),
+            "--id",
+            &agent.to_string(),
+            "--start-timeout",
+            "120",
+            "--stats",
+            &arg(stats),
+        ]);
+    Proc::spawn(c)
+}
+
+/// `swarm run --external 3` and the Python agent started from the command it prints: the
+/// launcher's lockstep run with an outside agent equals the simulator.
+#[test]
+fn swarm_run_external_3_with_the_python_agent_equals_sim() {
+    let Some(py) = python("swarm_run_external_3_with_the_python_agent_equals_sim") else {
+        return;
+    };
+    let d = tmp();
+    let (run, sim) = (d.path().join("run"), d.path().join("sim"));
+    let id = run_id("pyext");
+    let launcher = Proc::spawn(cmd(
+        "swarm",
+        &[
+            "run",
+            "paper-triangle",
+            "--duration",
+            "20",
+            "--external",
+            "3",
+            "--run-id",
+            &id,
+            "--out",
+            &arg(&run),
+            "--no-plots",
+            "--start-timeout",
+            "120",
+        ],
+    ));
+    let scenario = run.join("scenario.toml");
+    assert!(
+        wait_until(LIMIT, || scenario.exists()),
+        "the launcher wrote no scenario.toml"
+    );
+    let agent = external_agent(&py, &id, &scenario, 3, &d.path().join("py.json"));
+    let o = launcher.wait(LIMIT);
+    o.ok();
+    agent.wait(LIMIT).ok();
+    assert_clean(&id);
+    for want in [
+        format!("swarm: run {id}: agent(s) 3 external"),
+        format!("global.prefix = \"iox2_swarm_{id}_\""),
+        format!("SWARM_RUN_ID={id} SWARM_SCENARIO="),
+        "clients/python/swarm_agent.py --id 3".to_string(),
+        "swarm: external agent 3 connected".to_string(),
+    ] {
+        assert!(o.stderr.contains(&want), "`{want}` not in\n{}", o.stderr);
+    }
+    assert!(
+        o.stdout
+            .contains("(world, navigator, 5 agents) + 1 external agent(s)"),
+        "{}",
+        o.stdout
+    );
+    simulate(&run, &sim);
+    let worst = max_difference(
+        &read(&run.join("trajectory.csv")),
+        &read(&sim.join("trajectory.csv")),
+    );
+    assert!(worst <= 1e-9, "max difference {worst:e}");
+    let procs = json(&run.join("processes.json"));
+    assert!(
+        !procs
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|p| p["role"] == "agent" && p["id"] == 3),
+        "the launcher started agent 3: {procs}"
+    );
+}
+
+/// No Python needed: an external agent that never connects fails the run, by name.
+#[test]
+fn an_external_agent_that_never_connects_is_named_and_the_run_fails() {
+    let d = tmp();
+    let id = run_id("noext");
+    let o = swarm(
+        &[
+            "run",
+            "paper-triangle",
+            "--duration",
+            "5",
+            "--external",
+            "4",
+            "--start-timeout",
+            "3",
+            "--run-id",
+            &id,
+            "--out",
+            &arg(&d.path().join("run")),
+            "--no-plots",
+        ],
+        LIMIT,
+    );
+    o.expect_code(1);
+    assert!(
+        o.stderr.contains(&format!(
+            "external agent(s) 4 never showed up within 3 s (nothing subscribed to swarm/{id}/agent/4/perception)"
+        )),
+        "{}",
+        o.stderr
+    );
+    assert_clean(&id);
+}
+
+#[test]
+fn external_ids_outside_the_scenario_or_twice_are_refused_with_exit_2() {
+    for (ids, want) in [
+        ("6", "--external 6: the scenario has 6 agents (0..5)"),
+        ("1,4,1", "--external: agent 1 is given twice"),
+    ] {
+        let d = tmp();
+        let o = swarm(
+            &[
+                "run",
+                "paper-triangle",
+                "--external",
+                ids,
+                "--out",
+                &arg(&d.path().join("run")),
+            ],
+            LIMIT,
+        );
+        o.expect_code(2);
+        assert!(o.stderr.contains(want), "{ids}: {}", o.stderr);
+    }
+}
+
+/// `swarm soak --external 2` with the Python agent, which the test kills (SIGKILL) half
+/// way and starts again: the new process re-binds agent 2, the launcher's own agents
+/// take the soak's kill faults, and every invariant of the soak holds.
+#[test]
+fn soak_with_an_external_python_agent_killed_and_restarted_holds() {
+    let Some(py) = python("soak_with_an_external_python_agent_killed_and_restarted_holds") else {
+        return;
+    };
+    let d = tmp();
+    let run = d.path().join("soak");
+    let id = run_id("pysoak");
+    let launcher = Proc::spawn(cmd(
+        "swarm",
+        &[
+            "soak",
+            "soak-circle",
+            "--duration",
+            "30s",
+            "--chaos",
+            "kill-agent=8s",
+            "--external",
+            "2",
+            "--run-id",
+            &id,
+            "--out",
+            &arg(&run),
+            "--no-plots",
+            "--start-timeout",
+            "120",
+        ],
+    ));
+    let scenario = run.join("scenario.toml");
+    assert!(wait_until(LIMIT, || scenario.exists()));
+    let first = external_agent(&py, &id, &scenario, 2, &d.path().join("py1.json"));
+    // Kill it once the run has recorded ten seconds (soak-circle records every 10th tick).
+    let rows = |min: usize| {
+        std::fs::read_to_string(run.join("trajectory.csv"))
+            .map(|t| t.lines().count() > min)
+            .unwrap_or(false)
+    };
+    assert!(
+        wait_until(LIMIT, || rows(6 * 100)),
+        "the soak did not reach 10 s"
+    );
+    first.signal(nix::sys::signal::Signal::SIGKILL);
+    let killed = first.wait(LIMIT);
+    assert_eq!(killed.status.code(), None, "killed by a signal");
+    let second = external_agent(&py, &id, &scenario, 2, &d.path().join("py2.json"));
+    let o = launcher.wait(LIMIT);
+    second.wait(LIMIT).ok();
+    assert_clean(&id);
+    o.ok();
+    let report = json(&run.join("soak.json"));
+    assert_eq!(report["ok"], true, "{report}");
+    let world_log = read(&run.join("logs/world.log"));
+    assert!(
+        world_log
+            .lines()
+            .any(|l| l.contains("re-bound to a new one") && l.contains("agent=2")),
+        "the restarted agent 2 did not re-bind"
+    );
+    let st = json(&d.path().join("py2.json"));
+    assert!(st["ticks"].as_u64().unwrap() > 100, "{st}");
+    let plan = read(&run.join("events.jsonl"));
+    assert!(
+        !plan
+            .lines()
+            .any(|l| l.contains("\"kind\":\"fault\"") && l.contains("\"target\":\"agent 2\"")),
+        "a fault was planned for the external agent"
+    );
+}
