@@ -142,6 +142,11 @@ impl ExternalWatch {
             self.node = transport::node::create_node(&self.run_id, "launcher").ok();
         }
         let node = self.node.as_ref()?;
+        if all_seen {
+            // A killed agent's ports stay registered until someone removes its dead
+            // node; without this its absence would never show.
+            let _ = node.try_cleanup_dead_nodes();
+        }
         for a in &mut self.agents {
             if a.service.is_none() {
                 a.service = services::perception(node, &self.names, a.id, Open).ok();
