@@ -1,21 +1,30 @@
-//! The world's progress reports as the launcher receives them: its stdout read on a
-//! thread, each line parsed as a typed [`Progress`]; anything else is logged and dropped.
+//! The world's reports as the launcher receives them: its stdout read on a thread, each
+//! line parsed as a typed [`Ready`] or [`Progress`]; anything else is logged and dropped.
 
-use contract::progress::Progress;
+use contract::progress::{Progress, Ready};
 use std::io::{BufRead, BufReader, Read};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{channel, Receiver};
+use std::sync::Arc;
 
-/// The progress reports of one world process.
+/// The reports of one world process.
 pub struct ProgressFeed {
     rx: Receiver<Progress>,
+    ready: Arc<AtomicBool>,
 }
 
 impl ProgressFeed {
     /// Read `stdout` (the world's) until it closes.
     pub fn new(stdout: impl Read + Send + 'static) -> Self {
         let (tx, rx) = channel();
+        let ready = Arc::new(AtomicBool::new(false));
+        let seen = ready.clone();
         std::thread::spawn(move || {
             for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+                if Ready::from_line(&line).is_some() {
+                    seen.store(true, Ordering::Release);
+                    continue;
+                }
                 match Progress::from_line(&line) {
                     Some(p) => {
                         if tx.send(p).is_err() {
@@ -26,7 +35,12 @@ impl ProgressFeed {
                 }
             }
         });
-        ProgressFeed { rx }
+        ProgressFeed { rx, ready }
+    }
+
+    /// Has the world reported that its services exist?
+    pub fn ready(&self) -> bool {
+        self.ready.load(Ordering::Acquire)
     }
 
     /// The newest report that arrived since the last call, if any.

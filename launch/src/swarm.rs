@@ -51,17 +51,58 @@ impl Swarm {
             progress: None,
             cpu: Cpu::default(),
         };
+        // The world first; the others once its services exist, so that they open them
+        // at once instead of retrying (hundreds of retrying processes starve the world
+        // that creates them), and so that a world that cannot start (a run id in use)
+        // takes nobody else with it.
         let roles = [Role::World, Role::Navigator]
             .into_iter()
             .chain((0..s.cfg.n as u32).map(Role::Agent));
         for role in roles {
-            if let Err(e) = s.spawn_one(role) {
+            let started = s.spawn_one(role).and_then(|_| match role {
+                Role::World => s.wait_for_world(),
+                _ => Ok(()),
+            });
+            if let Err(e) = started {
                 s.stop(true);
                 return Err(e);
             }
         }
         s.write_processes()?;
         Ok(s)
+    }
+
+    /// Wait until the world reports its services (within the start timeout).
+    fn wait_for_world(&mut self) -> Result<()> {
+        let limit = self.cfg.start_timeout;
+        let ready = self.wait_until(limit, |s| {
+            s.progress.as_ref().is_some_and(ProgressFeed::ready)
+                || s.pid_of(Role::World).is_none()
+                || transport::signals::stop_requested()
+        });
+        if let Some(p) = self
+            .procs
+            .iter()
+            .find(|p| p.role == Role::World && p.status.is_some())
+        {
+            let status = p.status.expect("reaped");
+            anyhow::bail!(
+                "the world {} before it had created the run's services (see {})",
+                crate::describe(status),
+                crate::spawn::command_line(&self.cfg, Role::World)
+                    .log
+                    .display()
+            );
+        }
+        if transport::signals::stop_requested() {
+            anyhow::bail!("stopped by a signal while the world was starting");
+        }
+        anyhow::ensure!(
+            ready,
+            "the world did not create the run's services within {:.0} s",
+            limit.as_secs_f64()
+        );
+        Ok(())
     }
 
     fn spawn_one(&mut self, role: Role) -> Result<u32> {

@@ -1,0 +1,175 @@
+//! One agent inside an agent process: its own iceoryx2 node and ports, the newest
+//! perception it holds, and the step that turns a perception into a command.
+
+use anyhow::{Context, Result};
+use contract::names::ServiceNames;
+use contract::wire::{Command, PerceptionHeader};
+use iceoryx2::prelude::PortFactory;
+use shared::control::{control, Neighbour, RefState};
+use shared::scenario::Scenario;
+use shared::Vec3;
+use std::time::Duration;
+use transport::port::{Publisher, Subscriber};
+use transport::services::{self, ClockService, Open, Sizing};
+use transport::time::mono_ns;
+
+/// One agent's ports and state between ticks.
+pub struct Agent {
+    pub id: u32,
+    perception: Subscriber<[contract::wire::NeighbourSample], PerceptionHeader>,
+    publisher: Publisher<Command>,
+    clock: Subscriber<contract::wire::Clock>,
+    /// Kept to ask whether the world is still there.
+    clock_service: ClockService,
+    neighbours: Vec<Neighbour>,
+    /// The newest perception not yet answered, and when it arrived.
+    pending: Option<(PerceptionHeader, u64)>,
+    last_tick: Option<u64>,
+    pub commands: u64,
+    pub rejected: u64,
+    // Dropped last: the ports above hold the node's resources.
+    node: iceoryx2::prelude::Node<transport::Ipc>,
+}
+
+/// What the process's faults do to the next command (soak tests).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Faults {
+    /// Sleep before sending (a slow agent).
+    pub delay: Duration,
+    /// Send this value in every component instead of the command (a corrupt command).
+    pub corrupt: Option<f64>,
+}
+
+impl Agent {
+    /// Open agent `id`'s services of run `run_id` (the world has created them).
+    pub fn open(run_id: &str, id: u32, n: usize, timeout: Duration) -> Result<Self> {
+        let names = ServiceNames::new(run_id);
+        let sz = Sizing { agents: n };
+        let node = transport::node::create_node(run_id, &format!("agent-{id}"))
+            .with_context(|| format!("agent {id}: starting iceoryx2"))?;
+        let opening = |what: &str| format!("agent {id}: opening the {what} service");
+        let perception = services::retry(timeout, || services::perception(&node, &names, id, Open))
+            .with_context(|| opening("perception"))?;
+        let commands = services::retry(timeout, || services::commands(&node, &names, sz, Open))
+            .with_context(|| opening("commands"))?;
+        let clock_service = services::retry(timeout, || services::clock(&node, &names, sz, Open))
+            .with_context(|| opening("clock"))?;
+        let port_on = |what: &str| format!("agent {id}: a port on the {what} service");
+        Ok(Self {
+            id,
+            perception: transport::port::subscriber(&perception)
+                .with_context(|| port_on("perception"))?,
+            publisher: transport::port::publisher(&commands)
+                .with_context(|| port_on("commands"))?,
+            clock: transport::port::subscriber(&clock_service).with_context(|| port_on("clock"))?,
+            clock_service,
+            neighbours: Vec::with_capacity(n),
+            pending: None,
+            last_tick: None,
+            commands: 0,
+            rejected: 0,
+            node,
+        })
+    }
+
+    /// The iceoryx2 node of this agent (a host's first agent opens the wake-up events on it).
+    pub fn node(&self) -> &iceoryx2::prelude::Node<transport::Ipc> {
+        &self.node
+    }
+
+    /// Take what arrived: returns whether the world asked to stop, and keeps the newest
+    /// perception of a tick this agent has not answered yet.
+    pub fn receive(&mut self) -> Result<bool> {
+        let mut stop = false;
+        while let Some(c) = self.clock.receive()? {
+            stop |= c.payload().stop != 0;
+        }
+        let id = self.id;
+        while let Some(s) = self.perception.receive()? {
+            let h = *s.user_header();
+            if h.agent != id {
+                self.rejected += 1;
+                tracing::warn!(
+                    agent = id,
+                    got = h.agent,
+                    tick = h.tick,
+                    "perception for another agent rejected"
+                );
+                continue;
+            }
+            if self.last_tick.is_some_and(|l| h.tick <= l) {
+                self.rejected += 1;
+                tracing::warn!(agent = id, tick = h.tick, last = ?self.last_tick, "stale perception rejected");
+                continue;
+            }
+            self.neighbours.clear();
+            self.neighbours
+                .extend(s.payload().iter().map(|p| Neighbour {
+                    id: p.id,
+                    rel_x: Vec3::from(p.rel_x),
+                    rel_v: Vec3::from(p.rel_v),
+                }));
+            self.pending = Some((h, mono_ns()));
+        }
+        Ok(stop)
+    }
+
+    /// Is a perception waiting for its answer?
+    pub fn has_pending(&self) -> bool {
+        self.pending.is_some()
+    }
+
+    /// Is the world still there (it publishes the clock)?
+    pub fn world_alive(&self) -> bool {
+        self.clock_service.dynamic_config().number_of_publishers() > 0
+    }
+
+    /// Answer the pending perception, if any: the control law, then the command.
+    pub fn answer(&mut self, s: &Scenario, faults: Faults) -> Result<bool> {
+        let Some((h, received)) = self.pending.take() else {
+            return Ok(false);
+        };
+        let r = h.reference;
+        let reference = RefState {
+            x: Vec3::from(r.x),
+            v: Vec3::from(r.v),
+            f: Vec3::from(r.f),
+        };
+        let mut u = control(
+            self.id as usize,
+            Vec3::from(h.x),
+            Vec3::from(h.v),
+            &self.neighbours,
+            &s.offsets,
+            &reference,
+            &s.params,
+        );
+        if !faults.delay.is_zero() {
+            std::thread::sleep(faults.delay);
+        }
+        if let Some(bad) = faults.corrupt {
+            tracing::warn!(
+                agent = self.id,
+                tick = h.tick,
+                value = bad,
+                "fault injection: corrupting this command"
+            );
+            u = Vec3::new(bad, bad, bad);
+        }
+        let sent_ns = mono_ns();
+        self.publisher
+            .send_copy(Command {
+                tick: h.tick,
+                agent: self.id,
+                _reserved: 0,
+                u: u.into(),
+                perception_published_ns: h.published_ns,
+                received_ns: received,
+                sent_ns,
+            })
+            .with_context(|| format!("agent {}: sending its command", self.id))?;
+        self.commands += 1;
+        self.last_tick = Some(h.tick);
+        Ok(true)
+    }
+}
