@@ -6,8 +6,9 @@ mod faults;
 use anyhow::{anyhow, Result};
 use clap::Parser;
 use iceoryx2::prelude::PortFactory;
-use shared::control::{control, Neighbour, RefState};
+use shared::control::{Neighbour, RefState};
 use shared::names::ServiceNames;
+use shared::safety::safe_control;
 use shared::wire::{Command, Reference};
 use shared::Vec3;
 use std::collections::BTreeMap;
@@ -228,7 +229,7 @@ fn run(a: &Args) -> Result<i32> {
             v: Vec3::from(r.v),
             f: Vec3::from(r.f),
         };
-        let mut u = control(
+        let mut u = safe_control(
             id as usize,
             Vec3::from(h.x),
             Vec3::from(h.v),
@@ -236,7 +237,9 @@ fn run(a: &Args) -> Result<i32> {
             &sc.offsets,
             &rs,
             &sc.params,
-        );
+            sc.safety.as_ref(),
+        )
+        .u;
         let delay = a.delay_us + if faults::slow() { a.slow_us } else { 0 };
         if delay > 0 {
             std::thread::sleep(Duration::from_micros(delay));

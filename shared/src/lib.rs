@@ -12,6 +12,7 @@ pub mod names;
 pub mod neighbours;
 pub mod potential;
 pub mod record;
+pub mod safety;
 pub mod scenario;
 pub mod sim;
 pub mod trajectory;

@@ -3,6 +3,7 @@
 
 use crate::formation::{self, Shape};
 use crate::potential::{Barrier, ControlParams};
+use crate::safety::{CbfParams, SafetyMode};
 use crate::trajectory::Trajectory;
 use crate::Vec3;
 use rand::{Rng, SeedableRng};
@@ -59,6 +60,18 @@ pub struct ControlSection {
     pub barrier: Barrier,
     #[serde(default = "d_margin")]
     pub contact_margin: f64,
+    /// `"none"` (the paper as written) or `"cbf"` (the safety filter).
+    #[serde(default)]
+    pub safety: SafetyMode,
+    /// `a_max` (m/s^2): the filter's bound on every command.
+    #[serde(default = "d_max_accel")]
+    pub max_accel: f64,
+    /// `D_s` (m); default `2 r_in + (r_out - r_in)/8`, written out once resolved.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub safety_distance: Option<f64>,
+    /// `gamma` of the barrier condition `dh/dt >= -gamma h^3` (s/m^2).
+    #[serde(default = "d_gamma")]
+    pub safety_gamma: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
@@ -164,6 +177,12 @@ fn d_true() -> bool {
 fn d_margin() -> f64 {
     0.001
 }
+fn d_max_accel() -> f64 {
+    20.0
+}
+fn d_gamma() -> f64 {
+    1.0
+}
 fn d_traj() -> String {
     "paper-sine".into()
 }
@@ -193,6 +212,10 @@ impl Default for ControlSection {
             potential: true,
             barrier: Barrier::Clamp,
             contact_margin: d_margin(),
+            safety: SafetyMode::None,
+            max_accel: d_max_accel(),
+            safety_distance: None,
+            safety_gamma: d_gamma(),
         }
     }
 }
@@ -228,6 +251,8 @@ pub struct Scenario {
     pub description: Option<String>,
     pub dimensions: usize,
     pub params: ControlParams,
+    /// The safety filter, when `control.safety = "cbf"`.
+    pub safety: Option<CbfParams>,
     pub offsets: Vec<Vec3>,
     pub trajectory: Trajectory,
     pub positions: Vec<Vec3>,
@@ -378,6 +403,13 @@ impl Scenario {
             barrier: c.barrier,
             contact_margin: c.contact_margin,
         };
+        let safety_distance = c
+            .safety_distance
+            .unwrap_or(2.0 * a.body_radius + (a.avoidance_radius - a.body_radius) / 8.0);
+        let cbf = CbfParams::new(c.max_accel, safety_distance, c.safety_gamma, a.sensing_radius);
+        validate_cbf(&cbf, &params)?;
+        let safety = (c.safety == SafetyMode::Cbf).then_some(cbf);
+        file.control.safety_distance = Some(safety_distance);
 
         let r = &file.run;
         finite("run.dt", r.dt)?;
@@ -500,6 +532,9 @@ impl Scenario {
                 ),
             ));
         }
+        if let Some(cbf) = &safety {
+            unsavable_pair(&positions, &velocities, cbf, params.r_sense)?;
+        }
 
         // Formation.
         let spacing = file.formation.spacing.unwrap_or(params.a());
@@ -553,6 +588,7 @@ impl Scenario {
             description: file.description.clone(),
             dimensions: dims,
             params,
+            safety,
             offsets,
             trajectory,
             positions,
@@ -788,6 +824,64 @@ fn place_random(init: &InitialSection, n: i64, dims: usize, p: &ControlParams) -
         placed.push(q);
     }
     Ok(placed)
+}
+
+fn validate_cbf(s: &CbfParams, p: &ControlParams) -> R<()> {
+    for (k, v) in [
+        ("control.max_accel", s.max_accel),
+        ("control.safety_distance", s.distance),
+        ("control.safety_gamma", s.gamma),
+    ] {
+        finite(k, v)?;
+        if v <= 0.0 {
+            return Err(ScenarioError::at(k, format!("must be > 0, not {v}")));
+        }
+    }
+    if s.distance < p.c() || s.distance >= p.r_sense {
+        return Err(ScenarioError::at(
+            "control.safety_distance",
+            format!(
+                "must lie in [2 r_in, R) = [{}, {}), not {}",
+                p.c(),
+                p.r_sense,
+                s.distance
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// With the filter on, refuse a start that no admissible command can save: a pair within
+/// R with `h_ij < 0` (or already inside `D_s`), the worst one named.
+fn unsavable_pair(x: &[Vec3], v: &[Vec3], s: &CbfParams, r_sense: f64) -> R<()> {
+    let mut worst: Option<(usize, usize, f64, Option<f64>)> = None;
+    crate::neighbours::for_each_pair_within(x, r_sense, |i, j, d| {
+        let h = s.barrier(x[i] - x[j], v[i] - v[j]);
+        let bad = h.is_none_or(|h| h < 0.0);
+        let score = h.unwrap_or(f64::NEG_INFINITY);
+        if bad && worst.is_none_or(|w| score < w.3.unwrap_or(f64::NEG_INFINITY)) {
+            worst = Some((i, j, d, h));
+        }
+    });
+    match worst {
+        None => Ok(()),
+        Some((i, j, d, None)) => Err(ScenarioError::at(
+            "initial.positions",
+            format!(
+                "agents {i} and {j} start {d} apart, inside safety_distance D_s = {} (safety = \"cbf\")",
+                s.distance
+            ),
+        )),
+        Some((i, j, d, Some(h))) => Err(ScenarioError::at(
+            "initial.velocities",
+            format!(
+                "agents {i} and {j} start {d} apart closing at {:.3} m/s: h_ij = {h:.3} < 0, no command within max_accel = {} can keep them D_s = {} apart (safety = \"cbf\")",
+                -(x[i] - x[j]).dot(&(v[i] - v[j])) / d,
+                s.max_accel,
+                s.distance
+            ),
+        )),
+    }
 }
 
 fn closest_pair_below(pos: &[Vec3], limit: f64, cell: f64) -> Option<(usize, usize, f64)> {

@@ -1,10 +1,11 @@
 //! The in-process reference simulator: every multi-process run must agree with it
 //! bit for bit. The same functions, in the same order, as world, navigator and agents.
 
-use crate::control::{control, step};
+use crate::control::step;
 use crate::monitor::Monitor;
 use crate::neighbours::Perception;
 use crate::record::{RunSink, TickRecord};
+use crate::safety::safe_control;
 use crate::scenario::Scenario;
 use crate::Vec3;
 
@@ -21,15 +22,8 @@ pub fn simulate(s: &Scenario, sink: &mut dyn RunSink) -> Monitor {
         let r = s.trajectory.eval(t);
         perception.update(&x, &v, s.params.r_sense);
         for i in 0..n {
-            u[i] = control(
-                i,
-                x[i],
-                v[i],
-                &perception.lists[i],
-                &s.offsets,
-                &r,
-                &s.params,
-            );
+            let (l, o, p) = (&perception.lists[i], &s.offsets, &s.params);
+            u[i] = safe_control(i, x[i], v[i], l, o, &r, p, s.safety.as_ref()).u;
         }
         if let Some(m) = monitor.observe(tick, t, &x, &v, &r, &perception) {
             sink.record(&TickRecord {

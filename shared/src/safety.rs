@@ -1,0 +1,500 @@
+//! The safety filter: a decentralised control-barrier-function filter for double
+//! integrators (Wang, Ames, Egerstedt, IEEE T-RO 2017) between the paper's control law
+//! and the actuators, and its exact solver. Each agent, from its own perception only,
+//! takes the command closest to the nominal one that keeps every neighbour pair able to
+//! stop before the safety distance, within its acceleration bound `a_max`.
+//!
+//! Pair `(i, j)`, `dp = x_i - x_j`, `dv = v_i - v_j`, `d = |dp|`, braking authority
+//! `A = a_i + a_j = 2 a_max`, safety distance `D_s`:
+//!
+//! ```text
+//! h_ij = sqrt(2 A (d - D_s)) + dp.dv / d
+//! dh/dt >= -gamma h^3   <=>   -dp.(u_i - u_j) <= b_ij
+//! b_ij = gamma h^3 d + |dv|^2 - (dp.dv)^2/d^2 + A (dp.dv) / sqrt(2 A (d - D_s))
+//! ```
+//!
+//! Agent `i` takes its share `a_i / A = 1/2`: `n.u_i >= c = -b_ij / (2 d)` with `n = dp/d`
+//! (a half-space with a unit normal). See `docs/safety.md` for the derivation, the
+//! infeasible fallback and the tuning.
+
+use crate::control::{control, Neighbour, RefState};
+use crate::potential::ControlParams;
+use crate::Vec3;
+use serde::{Deserialize, Serialize};
+
+/// The scenario key `control.safety`: which layer sits between control law and actuators.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum SafetyMode {
+    /// The paper as written: the nominal command goes out unchanged.
+    #[default]
+    None,
+    /// The barrier-certificate filter of this module.
+    Cbf,
+}
+
+/// The filter's parameters (already validated: finite, `> 0`, `2 r_in <= D_s < R`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CbfParams {
+    /// `a_max`: every agent's acceleration bound, m/s^2.
+    pub max_accel: f64,
+    /// `D_s`: the distance every pair must be able to stop before, m.
+    pub distance: f64,
+    /// `gamma` of `dh/dt >= -gamma h^3`, s/m^2.
+    pub gamma: f64,
+    /// `v_max = sqrt(a_max (R - D_s))`, m/s: two agents no faster than this meet at the
+    /// sensing radius `R` with `h_ij >= 0` (see [`CbfParams::new`]).
+    pub max_speed: f64,
+}
+
+impl CbfParams {
+    /// The filter for acceleration bound `max_accel`, safety distance `distance` and
+    /// `gamma`, with the speed bound that sensing radius `r_sense` implies: a pair closing
+    /// head-on at `2 v_max` when it first sees itself (`d = R`) has
+    /// `h = sqrt(4 a_max (R - D_s)) - 2 v_max = 0`.
+    pub fn new(max_accel: f64, distance: f64, gamma: f64, r_sense: f64) -> Self {
+        Self {
+            max_accel,
+            distance,
+            gamma,
+            max_speed: (max_accel * (r_sense - distance)).max(0.0).sqrt(),
+        }
+    }
+
+    /// The pair's braking authority `A = a_i + a_j` (every agent has the same `a_max`).
+    pub fn authority(&self) -> f64 {
+        2.0 * self.max_accel
+    }
+
+    /// `h_ij` of a pair from its relative position and velocity (either sign convention:
+    /// `h` is even in `(dp, dv)`). `None` where `d <= D_s`: the pair is already inside the
+    /// safety distance, where `h` is undefined.
+    pub fn barrier(&self, dp: Vec3, dv: Vec3) -> Option<f64> {
+        let d = dp.norm();
+        let gap = d - self.distance;
+        if gap <= 0.0 {
+            return None;
+        }
+        Some((2.0 * self.authority() * gap).sqrt() + dp.dot(&dv) / d)
+    }
+}
+
+/// What the filter did in one call.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Filtered {
+    /// The command sent to the actuators: `|u| <= a_max`, finite.
+    pub u: Vec3,
+    /// `|u - u_nominal|`.
+    pub correction: f64,
+    /// Constraints that bind (or, when infeasible, are violated) at `u`.
+    pub active: u32,
+    /// No command within `a_max` met every constraint: `u` is the fallback.
+    pub infeasible: bool,
+}
+
+impl Filtered {
+    /// The nominal command, unfiltered (`safety = "none"`).
+    pub fn unfiltered(u: Vec3) -> Self {
+        Self {
+            u,
+            correction: 0.0,
+            active: 0,
+            infeasible: false,
+        }
+    }
+}
+
+/// The command of agent `i`: the control law of eq. 10, then the safety filter when one
+/// is configured. The agent processes and the in-process simulator both call this, so
+/// they agree bit for bit; with `safety = None` the result is `control(...)` unchanged.
+#[allow(clippy::too_many_arguments)]
+pub fn safe_control(
+    i: usize,
+    x_i: Vec3,
+    v_i: Vec3,
+    neighbours: &[Neighbour],
+    offsets: &[Vec3],
+    r: &RefState,
+    p: &ControlParams,
+    safety: Option<&CbfParams>,
+) -> Filtered {
+    let u_nom = control(i, x_i, v_i, neighbours, offsets, r, p);
+    match safety {
+        None => Filtered::unfiltered(u_nom),
+        Some(s) => filter(i as u32, v_i, neighbours, u_nom, s),
+    }
+}
+
+/// Half-space `n.u >= c` with `|n| = 1`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Half {
+    n: Vec3,
+    c: f64,
+}
+
+impl Half {
+    const ZERO: Half = Half {
+        n: Vec3::new(0.0, 0.0, 0.0),
+        c: 0.0,
+    };
+
+    /// How far `u` falls short of the constraint (`> 0`: violated).
+    #[inline]
+    fn violation(&self, u: Vec3) -> f64 {
+        self.c - self.n.dot(&u)
+    }
+}
+
+/// Constraints held on the stack; more neighbours than this spill to the heap.
+const STACK: usize = 48;
+/// Two normals whose sine (or a line's slope against a constraint) is below this are parallel.
+const PARALLEL: f64 = 1e-12;
+/// Feasibility tolerance of a parallel pair, in units of `a_max`.
+const SLACK: f64 = 1e-12;
+/// A line or plane this close (relative, squared) to touching the ball touches it.
+const TANGENT: f64 = 1e-12;
+/// A distance below this (m) counts as coincident agents.
+const COINCIDENT: f64 = 1e-9;
+/// `c` is capped here (m/s^2): far beyond any `a_max`, and keeps every number finite.
+const C_CAP: f64 = 1e12;
+
+/// The half-space of agent `id` for one neighbour, or `None` where no command within the
+/// disc can violate it (or the neighbour's data are not finite).
+#[inline]
+fn constraint(id: u32, nb: &Neighbour, p: &CbfParams) -> Option<Half> {
+    if !(nb.rel_x.iter().all(|x| x.is_finite()) && nb.rel_v.iter().all(|x| x.is_finite())) {
+        return None;
+    }
+    let a = p.max_accel;
+    let big_a = p.authority();
+    let dp = -nb.rel_x;
+    let dv = -nb.rel_v;
+    let d = dp.norm();
+    let gap = d - p.distance;
+    if d < COINCIDENT || gap <= 0.0 {
+        // Inside the safety distance h is undefined: push apart with the agent's whole
+        // authority. Coincident agents split along their relative velocity, or along x
+        // by id when they do not move apart either; both choices mirror for the other agent.
+        let n = if d >= COINCIDENT {
+            dp / d
+        } else if dv.norm() > 0.0 {
+            dv / dv.norm()
+        } else if id < nb.id {
+            Vec3::new(-1.0, 0.0, 0.0)
+        } else {
+            Vec3::new(1.0, 0.0, 0.0)
+        };
+        return Some(Half { n, c: a });
+    }
+    let n = dp / d;
+    let rate = n.dot(&dv); // d(d)/dt
+    let sq = (2.0 * big_a * gap).sqrt();
+    let h = sq + rate;
+    let perp2 = (dv.norm_squared() - rate * rate).max(0.0);
+    // b / d, then agent i's share a_i / A.
+    let b_over_d = p.gamma * h * h * h + perp2 / d + big_a * rate / sq;
+    let c = -(a / big_a) * b_over_d;
+    if c <= -a {
+        return None;
+    }
+    Some(Half {
+        n,
+        c: c.min(C_CAP),
+    })
+}
+
+/// What to optimise: the point nearest to `p`, or the farthest along a unit direction.
+#[derive(Debug, Clone, Copy)]
+enum Objective {
+    Nearest(Vec3),
+    Along(Vec3),
+}
+
+/// `|u| <= a` on the line `q + t d` (`|d| = 1`) and every half-space of `hs`: the optimum
+/// of `obj` there, or `None` when that set is empty.
+fn on_line(q: Vec3, d: Vec3, hs: &[Half], a: f64, obj: Objective) -> Option<Vec3> {
+    let qd = q.dot(&d);
+    let disc = qd * qd + a * a - q.norm_squared();
+    if disc < -TANGENT * a * a {
+        return None;
+    }
+    let root = disc.max(0.0).sqrt();
+    let (mut lo, mut hi) = (-qd - root, -qd + root);
+    for h in hs {
+        let den = h.n.dot(&d);
+        let num = h.c - h.n.dot(&q);
+        if den.abs() <= PARALLEL {
+            if num > SLACK * a {
+                return None;
+            }
+            continue;
+        }
+        let t = num / den;
+        if den > 0.0 {
+            lo = lo.max(t);
+        } else {
+            hi = hi.min(t);
+        }
+        if lo > hi {
+            return None;
+        }
+    }
+    let t = match obj {
+        Objective::Nearest(p) => (p - q).dot(&d).clamp(lo, hi),
+        Objective::Along(dir) => {
+            if dir.dot(&d) > 0.0 {
+                hi
+            } else {
+                lo
+            }
+        }
+    };
+    Some(q + d * t)
+}
+
+/// The optimum of `obj` on the plane `n.u = c` of `hs[k]` within the ball and `hs[..k]`.
+fn on_plane(hs: &[Half], k: usize, a: f64, obj: Objective) -> Option<Vec3> {
+    let pl = hs[k];
+    let rho2 = a * a - pl.c * pl.c;
+    if rho2 < -TANGENT * a * a {
+        return None;
+    }
+    let rho2 = rho2.max(0.0);
+    let o = pl.n * pl.c;
+    let w = match obj {
+        Objective::Nearest(p) => {
+            let w = p - pl.n * pl.n.dot(&p);
+            let w2 = w.norm_squared();
+            if w2 > rho2 {
+                w * (rho2 / w2).sqrt()
+            } else {
+                w
+            }
+        }
+        Objective::Along(dir) => {
+            let w = dir - pl.n * pl.n.dot(&dir);
+            let w2 = w.norm_squared();
+            if w2 > PARALLEL * PARALLEL {
+                w * (rho2 / w2).sqrt()
+            } else {
+                Vec3::zeros()
+            }
+        }
+    };
+    let mut u = o + w;
+    for j in 0..k {
+        let hj = hs[j];
+        if hj.violation(u) <= 0.0 {
+            continue;
+        }
+        let cr = pl.n.cross(&hj.n);
+        let s2 = cr.norm_squared();
+        if s2 <= PARALLEL * PARALLEL {
+            // Parallel planes: the whole plane k violates j (beyond rounding): empty.
+            if hj.violation(u) > SLACK * a {
+                return None;
+            }
+            continue;
+        }
+        // The point of both planes nearest the origin: alpha n_k + beta n_j.
+        let g = pl.n.dot(&hj.n);
+        let alpha = (pl.c - g * hj.c) / s2;
+        let beta = (hj.c - g * pl.c) / s2;
+        let q = pl.n * alpha + hj.n * beta;
+        u = on_line(q, cr / s2.sqrt(), &hs[..j], a, obj)?;
+    }
+    Some(u)
+}
+
+/// The optimum of `obj` on the boundary of `hs[k]`, within the ball and `hs[..k]`.
+#[inline]
+fn on_boundary(planar: bool, hs: &[Half], k: usize, a: f64, obj: Objective) -> Option<Vec3> {
+    if planar {
+        let h = hs[k];
+        on_line(h.n * h.c, Vec3::new(-h.n.y, h.n.x, 0.0), &hs[..k], a, obj)
+    } else {
+        on_plane(hs, k, a, obj)
+    }
+}
+
+/// The optimum of `obj` over `|u| <= a` and every half-space of `hs`, added one at a time
+/// (if the optimum so far violates the next constraint, the new optimum lies on its
+/// boundary). `Err((k, u))`: the constraints `hs[..=k]` have no common point in the ball;
+/// `u` is the optimum of `hs[..k]`.
+fn solve(planar: bool, hs: &[Half], a: f64, obj: Objective) -> Result<Vec3, (usize, Vec3)> {
+    let mut u = match obj {
+        Objective::Nearest(p) => {
+            let n2 = p.norm_squared();
+            if n2 > a * a {
+                p * (a / n2.sqrt())
+            } else {
+                p
+            }
+        }
+        Objective::Along(dir) => dir * a,
+    };
+    for k in 0..hs.len() {
+        if hs[k].violation(u) > 0.0 {
+            match on_boundary(planar, hs, k, a, obj) {
+                Some(v) => u = v,
+                None => return Err((k, u)),
+            }
+        }
+    }
+    Ok(u)
+}
+
+/// The command in the ball that minimises the largest violation `max_k (c_k - n_k.u)`,
+/// starting from `u`, the optimum of `hs[..begin]` (RVO2's fallback: each constraint
+/// that is violated more than the worst so far becomes the objective, the others the
+/// half-spaces `violation_j <= violation_k`). Returns the command and its largest violation.
+fn least_violation(
+    planar: bool,
+    hs: &[Half],
+    begin: usize,
+    mut u: Vec3,
+    a: f64,
+    scratch: &mut [Half],
+) -> (Vec3, f64) {
+    let mut worst = 0.0;
+    for k in begin..hs.len() {
+        let hk = hs[k];
+        if hk.violation(u) <= worst {
+            continue;
+        }
+        let mut m = 0;
+        for hj in &hs[..k] {
+            // c_j - n_j.u <= c_k - n_k.u  <=>  (n_j - n_k).u >= c_j - c_k
+            let dn = hj.n - hk.n;
+            let len = dn.norm();
+            if len <= PARALLEL {
+                continue;
+            }
+            scratch[m] = Half {
+                n: dn / len,
+                c: (hj.c - hk.c) / len,
+            };
+            m += 1;
+        }
+        // Failure here is rounding only: u itself is feasible for these half-spaces.
+        if let Ok(v) = solve(planar, &scratch[..m], a, Objective::Along(hk.n)) {
+            u = v;
+        }
+        worst = hk.violation(u);
+    }
+    (u, worst)
+}
+
+/// The speed row `v_i.u <= gamma_v (v_max^2 - |v_i|^2) / 2` (a barrier on
+/// `v_max^2 - |v_i|^2` with `gamma_v = 2 a_max / v_max`), or `None` where no command
+/// within the disc can violate it.
+#[inline]
+fn speed_row(v: Vec3, p: &CbfParams) -> Option<Half> {
+    let s = v.norm();
+    if !(s > 0.0 && s.is_finite() && p.max_speed > 0.0) {
+        return None;
+    }
+    let gamma_v = 2.0 * p.max_accel / p.max_speed;
+    let c = -gamma_v * (p.max_speed * p.max_speed - s * s) / (2.0 * s);
+    (c > -p.max_accel).then(|| Half {
+        n: -v / s,
+        c: c.min(C_CAP),
+    })
+}
+
+/// Filter the nominal command `u_nom` of agent `id` (velocity `v_i`) against its
+/// `neighbours` (any order; ascending id keeps the rounding identical across callers).
+///
+/// Feasible: the exact minimiser of `|u - u_nom|^2` subject to every neighbour's
+/// half-space, the speed row and `|u| <= a_max`. Infeasible: first the speed row is
+/// dropped; if the neighbours' half-spaces still have no common point within `a_max`, the
+/// command that minimises their largest violation (the most threatening neighbour gets the
+/// agent's whole authority) and, among the commands within `1e-9 a_max` of that least
+/// violation, the one nearest `u_nom`. Either way `|u| <= a_max` and `u` is finite; a
+/// non-finite `u_nom` counts as zero and neighbours with non-finite data are skipped.
+pub fn filter(id: u32, v_i: Vec3, neighbours: &[Neighbour], u_nom: Vec3, p: &CbfParams) -> Filtered {
+    let a = p.max_accel;
+    let u_nom = if u_nom.iter().all(|x| x.is_finite()) {
+        u_nom
+    } else {
+        Vec3::zeros()
+    };
+    let planar = u_nom.z == 0.0
+        && v_i.z == 0.0
+        && neighbours
+            .iter()
+            .all(|nb| nb.rel_x.z == 0.0 && nb.rel_v.z == 0.0);
+    let rows = neighbours.len() + 1;
+    let mut stack = [Half::ZERO; STACK];
+    let mut heap = Vec::new();
+    let store: &mut [Half] = if rows <= STACK {
+        &mut stack[..rows]
+    } else {
+        heap.resize(rows, Half::ZERO);
+        &mut heap[..]
+    };
+    let mut m = 0;
+    for nb in neighbours {
+        if let Some(h) = constraint(id, nb, p) {
+            store[m] = h;
+            m += 1;
+        }
+    }
+    let pairs = m;
+    if let Some(h) = speed_row(v_i, p) {
+        store[m] = h;
+        m += 1;
+    }
+    let hs = &mut store[..m];
+    let (u, infeasible) = match solve(planar, hs, a, Objective::Nearest(u_nom)) {
+        Ok(u) => (u, false),
+        // Only the speed row failed: u0 is the exact projection for the neighbours.
+        Err((k, u0)) if k >= pairs => (u0, true),
+        Err((k, u0)) => {
+            let hs = &mut hs[..pairs];
+            let mut scratch_stack = [Half::ZERO; STACK];
+            let mut scratch_heap = Vec::new();
+            let scratch: &mut [Half] = if pairs <= STACK {
+                &mut scratch_stack[..pairs]
+            } else {
+                scratch_heap.resize(pairs, Half::ZERO);
+                &mut scratch_heap[..]
+            };
+            let (u, worst) = least_violation(planar, hs, k, u0, a, scratch);
+            let relax = worst + 1e-9 * a;
+            for h in hs.iter_mut() {
+                h.c -= relax;
+            }
+            let u = solve(planar, hs, a, Objective::Nearest(u_nom)).unwrap_or(u);
+            for h in hs.iter_mut() {
+                h.c += relax;
+            }
+            (u, true)
+        }
+    };
+    let u = within(u, a);
+    let tol = 1e-9 * a;
+    let active = hs.iter().filter(|h| h.violation(u) >= -tol).count() as u32;
+    Filtered {
+        u,
+        correction: (u - u_nom).norm(),
+        active,
+        infeasible,
+    }
+}
+
+/// `u` scaled into `|u| <= a` as the caller computes the norm (rounding included), and
+/// zero if it is not finite.
+fn within(mut u: Vec3, a: f64) -> Vec3 {
+    if !u.iter().all(|x| x.is_finite()) {
+        return Vec3::zeros();
+    }
+    let n = u.norm();
+    if n > a {
+        u *= a / n;
+        while u.norm() > a {
+            u *= 1.0 - 4.0 * f64::EPSILON;
+        }
+    }
+    u
+}
