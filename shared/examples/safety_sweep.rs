@@ -1,8 +1,15 @@
-//! The safety filter's tuning experiment: runs a scenario over many seeds with `--set`
-//! overrides and counts contacts, convergence, standoffs and infeasible solves.
+//! The safety filter's tuning experiment: one scenario over many seeds with `--set`-style
+//! overrides; counts contacts, convergence, standoffs and infeasible solves. It runs its
+//! own copy of the simulator's tick (sensing filter, `safe_control` per agent,
+//! zero-order-hold step) so it can see the filter's reports.
 //!
-//! `cargo run --release -p swarm-shared --example safety_sweep -- SCENARIO SEEDS [key=value ...]`
-//! (seeds `K` or `A..B`; every key=value is a scenario override, `initial.seed` set per run).
+//! ```text
+//! cargo run --release -p swarm-shared --example safety_sweep -- \
+//!     SCENARIO SEEDS [--stall K] [key=value ...]
+//! ```
+//! SCENARIO is a built-in name or a TOML file; SEEDS is `K` or `A..B` (`initial.seed`
+//! set per run); `--stall K` makes agent K ignore its command and brake to a hover
+//! (a stalled neighbour that does not do its share).
 
 use shared::control::step;
 use shared::neighbours::Perception;
@@ -11,6 +18,7 @@ use shared::scenario::{builtin, Scenario};
 use shared::Vec3;
 use std::collections::BTreeSet;
 
+/// What one run measured.
 struct Run {
     contacts: u64,
     min_distance: f64,
@@ -22,7 +30,7 @@ struct Run {
     max_speed: f64,
 }
 
-fn run(s: &Scenario) -> Run {
+fn run(s: &Scenario, stall: Option<usize>) -> Run {
     let n = s.n();
     let mut x = s.positions.clone();
     let mut v = s.velocities.clone();
@@ -45,46 +53,33 @@ fn run(s: &Scenario) -> Run {
         p.update(&x, &v, s.params.r_sense);
         let mut infeasible = false;
         for i in 0..n {
-            for nb in &p.lists[i] {
-                let j = nb.id as usize;
-                if j > i {
-                    let d = nb.rel_x.norm();
-                    out.min_distance = out.min_distance.min(d);
-                    if d <= contact {
-                        if touching.insert((i, j)) {
-                            out.contacts += 1;
-                        }
-                    } else {
-                        touching.remove(&(i, j));
-                    }
+            for nb in p.lists[i].iter().filter(|nb| nb.id as usize > i) {
+                let d = nb.rel_x.norm();
+                out.min_distance = out.min_distance.min(d);
+                let pair = (i, nb.id as usize);
+                if d > contact {
+                    touching.remove(&pair);
+                } else if touching.insert(pair) {
+                    out.contacts += 1;
                 }
             }
-            let f = safe_control(
-                i,
-                x[i],
-                v[i],
-                &p.lists[i],
-                &s.offsets,
-                &r,
-                &s.params,
-                s.safety.as_ref(),
-            );
+            let (l, o, q) = (&p.lists[i], &s.offsets, &s.params);
+            let f = safe_control(i, x[i], v[i], l, o, &r, q, s.safety.as_ref());
             infeasible |= f.infeasible;
-            if f.infeasible && std::env::var("TRACE").is_ok() {
-                let dmin = p.lists[i].iter().map(|nb| nb.rel_x.norm()).fold(f64::INFINITY, f64::min);
-                println!("tick {tick} agent {i} |v| {:.3} nbrs {} dmin {dmin:.3} active {} corr {:.3} u {:?}", v[i].norm(), p.lists[i].len(), f.active, f.correction, f.u.as_slice());
-            }
             out.max_u = out.max_u.max(f.u.norm());
             out.max_correction = out.max_correction.max(f.correction);
             out.max_speed = out.max_speed.max(v[i].norm());
             u[i] = f.u;
+            if stall == Some(i) {
+                let b = -v[i] * 2.0;
+                u[i] = if b.norm() > 20.0 { b * (20.0 / b.norm()) } else { b };
+            }
         }
         out.infeasible_ticks += infeasible as u64;
         if tick == s.ticks {
             for i in 0..n {
-                out.formation_error = out
-                    .formation_error
-                    .max((x[i] - s.offsets[i] - r.x).norm());
+                let e = (x[i] - s.offsets[i] - r.x).norm();
+                out.formation_error = out.formation_error.max(e);
                 out.velocity_error = out.velocity_error.max((v[i] - r.v).norm());
             }
         } else {
@@ -97,15 +92,24 @@ fn run(s: &Scenario) -> Run {
 }
 
 fn main() {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let (name, seeds, sets) = match args.as_slice() {
-        [name, seeds, sets @ ..] => (name, seeds, sets),
-        _ => {
-            eprintln!("usage: safety_sweep SCENARIO SEEDS [key=value ...]");
-            std::process::exit(2);
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    let mut stall = None;
+    if let Some(k) = args.iter().position(|a| a == "--stall") {
+        stall = Some(args[k + 1].parse::<usize>().expect("--stall K"));
+        args.drain(k..k + 2);
+    }
+    let [name, seeds, sets @ ..] = args.as_slice() else {
+        eprintln!("usage: safety_sweep SCENARIO SEEDS [--stall K] [key=value ...]");
+        std::process::exit(2);
+    };
+    let file;
+    let text = match builtin(name) {
+        Some(t) => t,
+        None => {
+            file = std::fs::read_to_string(name).unwrap_or_else(|e| panic!("{name}: {e}"));
+            &file
         }
     };
-    let text = builtin(name).unwrap_or_else(|| panic!("no built-in scenario {name}"));
     let (a, b) = match seeds.split_once("..") {
         Some((a, b)) => (a.parse::<u64>().unwrap(), b.parse::<u64>().unwrap()),
         None => {
@@ -115,8 +119,8 @@ fn main() {
     };
     let (mut runs, mut refused, mut with_contact, mut contacts) = (0u64, 0u64, 0u64, 0u64);
     let (mut converged, mut standoffs, mut infeasible_runs) = (0u64, 0u64, 0u64);
-    let (mut min_d, mut max_u, mut max_corr, mut max_speed) = (f64::INFINITY, 0.0f64, 0.0f64, 0.0f64);
-    let mut failures = Vec::new();
+    let mut min_d = f64::INFINITY;
+    let (mut max_u, mut max_corr, mut max_speed) = (0.0f64, 0.0f64, 0.0f64);
     for seed in a..b {
         let mut o: Vec<String> = sets.to_vec();
         o.push(format!("initial.seed={seed}"));
@@ -128,7 +132,7 @@ fn main() {
                 continue;
             }
         };
-        let r = run(&s);
+        let r = run(&s, stall);
         runs += 1;
         contacts += r.contacts;
         with_contact += (r.contacts > 0) as u64;
@@ -143,29 +147,26 @@ fn main() {
             // A standoff: at rest in the navigator's frame, away from the formation.
             let standoff = r.velocity_error < 1e-2;
             standoffs += standoff as u64;
-            failures.push(format!(
+            println!(
                 "seed {seed}: formation error {:.4} m, velocity error {:.4} m/s{}",
                 r.formation_error,
                 r.velocity_error,
                 if standoff { " (standoff)" } else { "" }
-            ));
-        }
-        if std::env::var("PERSEED").is_ok() {
-            println!("seed {seed}: d_min {:.4} max speed {:.3} infeasible ticks {} fe {:.2e}", r.min_distance, r.max_speed, r.infeasible_ticks, r.formation_error);
+            );
         }
         if r.contacts > 0 {
-            failures.push(format!(
-                "seed {seed}: {} contacts, d_min {:.4}",
+            println!(
+                "seed {seed}: {} contacts, d_min {:.4} m",
                 r.contacts, r.min_distance
-            ));
+            );
         }
     }
-    for f in &failures {
-        println!("{f}");
-    }
     println!(
-        "{name} seeds {a}..{b} {sets:?}: runs {runs}, refused {refused}, runs with contact {with_contact} ({contacts} contacts), \
-converged {converged}, standoffs {standoffs}, runs with an infeasible tick {infeasible_runs}, \
-d_min {min_d:.4}, max |u| {max_u:.4}, max correction {max_corr:.4}, max speed {max_speed:.3}"
+        "{name} seeds {a}..{b} {sets:?}{}: runs {runs}, refused {refused}, \
+         runs with contact {with_contact} ({contacts} contacts), converged {converged}, \
+         standoffs {standoffs}, runs with an infeasible tick {infeasible_runs}, \
+         d_min {min_d:.4} m, max |u| {max_u:.4}, max correction {max_corr:.4}, \
+         max speed {max_speed:.3} m/s",
+        stall.map(|k| format!(" stall {k}")).unwrap_or_default()
     );
 }

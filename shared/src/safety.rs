@@ -42,22 +42,24 @@ pub struct CbfParams {
     pub distance: f64,
     /// `gamma` of `dh/dt >= -gamma h^3`, s/m^2.
     pub gamma: f64,
-    /// `v_max = sqrt(a_max (R - D_s))`, m/s: two agents no faster than this meet at the
-    /// sensing radius `R` with `h_ij >= 0` (see [`CbfParams::new`]).
+    /// `v_max = sqrt(a_max (R - D_s)) / 2`, m/s: the speed row's bound (see
+    /// [`CbfParams::new`]).
     pub max_speed: f64,
 }
 
 impl CbfParams {
     /// The filter for acceleration bound `max_accel`, safety distance `distance` and
     /// `gamma`, with the speed bound that sensing radius `r_sense` implies: a pair closing
-    /// head-on at `2 v_max` when it first sees itself (`d = R`) has
-    /// `h = sqrt(4 a_max (R - D_s)) - 2 v_max = 0`.
+    /// head-on at `2 v_max` when it first sees itself (`d = R`) can stop before `D_s`
+    /// with the braking of one agent alone, in half the room it has
+    /// (`(2 v_max)^2 / (2 a_max) = (R - D_s) / 2`): it enters with `h_ij > 0` even if
+    /// the other agent does nothing or is busy with other neighbours.
     pub fn new(max_accel: f64, distance: f64, gamma: f64, r_sense: f64) -> Self {
         Self {
             max_accel,
             distance,
             gamma,
-            max_speed: (max_accel * (r_sense - distance)).max(0.0).sqrt(),
+            max_speed: (max_accel * (r_sense - distance)).max(0.0).sqrt() / 2.0,
         }
     }
 
@@ -153,6 +155,9 @@ const PARALLEL: f64 = 1e-12;
 const SLACK: f64 = 1e-12;
 /// A line or plane this close (relative, squared) to touching the ball touches it.
 const TANGENT: f64 = 1e-12;
+/// The keep-right tie-break: the share of a row's cut of the nominal command that is
+/// turned a quarter to the right and added to the target.
+pub const KEEP_RIGHT: f64 = 0.25;
 /// A distance below this (m) counts as coincident agents.
 const COINCIDENT: f64 = 1e-9;
 /// `c` is capped here (m/s^2): far beyond any `a_max`, and keeps every number finite.
@@ -405,13 +410,21 @@ fn speed_row(v: Vec3, p: &CbfParams) -> Option<Half> {
 /// Filter the nominal command `u_nom` of agent `id` (velocity `v_i`) against its
 /// `neighbours` (any order; ascending id keeps the rounding identical across callers).
 ///
-/// Feasible: the exact minimiser of `|u - u_nom|^2` subject to every neighbour's
-/// half-space, the speed row and `|u| <= a_max`. Infeasible: first the speed row is
-/// dropped; if the neighbours' half-spaces still have no common point within `a_max`, the
-/// command that minimises their largest violation (the most threatening neighbour gets the
-/// agent's whole authority) and, among the commands within `1e-9 a_max` of that least
-/// violation, the one nearest `u_nom`. Either way `|u| <= a_max` and `u` is finite; a
-/// non-finite `u_nom` counts as zero and neighbours with non-finite data are skipped.
+/// The objective is the distance to a target: `u_nom`, plus, for every neighbour row that
+/// `u_nom` violates, [`KEEP_RIGHT`] times that violation a quarter turn to the right of
+/// the way to the neighbour (the tie-break that resolves symmetric standoffs; the target
+/// is `u_nom` itself whenever `u_nom` meets every row). The answer is the first of these
+/// that has a solution within `a_max`, each the exact minimiser of `|u - target|^2`:
+/// 1. every neighbour row with the agent taking the whole of each pair's required
+///    braking (rows with `c > 0`: share 1 instead of 1/2), and the speed row;
+/// 2. every neighbour row with the half-and-half split, and the speed row;
+/// 3. the split neighbour rows, the speed row relaxed by the least violation they allow;
+/// 4. the command that minimises the neighbour rows' largest violation (the most
+///    threatening neighbour gets the agent's whole authority); every neighbour row is
+///    relaxed by that least violation (+ `1e-9 a_max`) and 2, else 3, is solved again.
+///
+/// `infeasible` reports 3 and 4. Always `|u| <= a_max` and `u` finite: a non-finite
+/// `u_nom` counts as zero and neighbours with non-finite data are skipped.
 pub fn filter(id: u32, v_i: Vec3, neighbours: &[Neighbour], u_nom: Vec3, p: &CbfParams) -> Filtered {
     let a = p.max_accel;
     let u_nom = if u_nom.iter().all(|x| x.is_finite()) {
@@ -446,12 +459,38 @@ pub fn filter(id: u32, v_i: Vec3, neighbours: &[Neighbour], u_nom: Vec3, p: &Cbf
         m += 1;
     }
     let hs = &mut store[..m];
-    let (u, infeasible) = match solve(planar, hs, a, Objective::Nearest(u_nom)) {
+    let mut target = u_nom;
+    for h in &hs[..pairs] {
+        let cut = h.violation(u_nom);
+        if cut > 0.0 {
+            target += right_of(h.n) * (KEEP_RIGHT * cut);
+        }
+    }
+    let nearest = Objective::Nearest(target);
+    let tol = 1e-9 * a;
+    let active = |hs: &[Half], u: Vec3| hs.iter().filter(|h| h.violation(u) >= -tol).count() as u32;
+    let report = |u: Vec3, active: u32, infeasible: bool| Filtered {
+        u,
+        correction: (u - u_nom).norm(),
+        active,
+        infeasible,
+    };
+
+    // 1. Whole braking share. Doubling and halving are exact: the rows come back bit for bit.
+    scale_braking(&mut hs[..pairs], 2.0);
+    if let Ok(u) = solve(planar, hs, a, nearest) {
+        let u = within(u, a);
+        let n = active(hs, u);
+        scale_braking(&mut hs[..pairs], 0.5);
+        return report(u, n, false);
+    }
+    scale_braking(&mut hs[..pairs], 0.5);
+    // 2. and 3.
+    let (u, infeasible) = match solve(planar, hs, a, nearest) {
         Ok(u) => (u, false),
-        // Only the speed row failed: u0 is the exact projection for the neighbours.
-        Err((k, u0)) if k >= pairs => (u0, true),
+        Err((k, u0)) if k >= pairs => (soften_speed(planar, hs, pairs, a, target, u0), true),
         Err((k, u0)) => {
-            let hs = &mut hs[..pairs];
+            // 4.
             let mut scratch_stack = [Half::ZERO; STACK];
             let mut scratch_heap = Vec::new();
             let scratch: &mut [Half] = if pairs <= STACK {
@@ -460,27 +499,63 @@ pub fn filter(id: u32, v_i: Vec3, neighbours: &[Neighbour], u_nom: Vec3, p: &Cbf
                 scratch_heap.resize(pairs, Half::ZERO);
                 &mut scratch_heap[..]
             };
-            let (u, worst) = least_violation(planar, hs, k, u0, a, scratch);
+            let (u_mm, worst) = least_violation(planar, &hs[..pairs], k, u0, a, scratch);
             let relax = worst + 1e-9 * a;
-            for h in hs.iter_mut() {
+            for h in hs[..pairs].iter_mut() {
                 h.c -= relax;
             }
-            let u = solve(planar, hs, a, Objective::Nearest(u_nom)).unwrap_or(u);
-            for h in hs.iter_mut() {
+            let u = match solve(planar, hs, a, nearest) {
+                Ok(u) => u,
+                Err((k, u0)) if k >= pairs => soften_speed(planar, hs, pairs, a, target, u0),
+                // Rounding only: the least-violation command meets the relaxed rows.
+                Err(_) => u_mm,
+            };
+            for h in hs[..pairs].iter_mut() {
                 h.c += relax;
             }
             (u, true)
         }
     };
     let u = within(u, a);
-    let tol = 1e-9 * a;
-    let active = hs.iter().filter(|h| h.violation(u) >= -tol).count() as u32;
-    Filtered {
-        u,
-        correction: (u - u_nom).norm(),
-        active,
-        infeasible,
+    report(u, active(hs, u), infeasible)
+}
+
+/// The unit vector a quarter turn to the right of `-n` (the way to the neighbour):
+/// `z x n`, or `x x n` when `n` is vertical.
+fn right_of(n: Vec3) -> Vec3 {
+    let r = Vec3::z().cross(&n);
+    let len = r.norm();
+    if len > 1e-9 {
+        r / len
+    } else {
+        let r = Vec3::x().cross(&n);
+        r / r.norm()
     }
+}
+
+/// Multiply `c` of every row that demands braking (`c > 0`) by `f`.
+fn scale_braking(hs: &mut [Half], f: f64) {
+    for h in hs {
+        if h.c > 0.0 {
+            h.c *= f;
+        }
+    }
+}
+
+/// `hs[..pairs]` are met by `u_pairs` (their optimum) but not together with the speed row
+/// `hs[pairs]`: relax the speed row by the least violation the pair rows allow, and
+/// return the nearest command to `u_nom` under the pair rows and the relaxed speed row.
+fn soften_speed(planar: bool, hs: &mut [Half], pairs: usize, a: f64, u_nom: Vec3, u_pairs: Vec3) -> Vec3 {
+    if hs.len() <= pairs {
+        return u_pairs;
+    }
+    let sp = hs[pairs];
+    let best = solve(planar, &hs[..pairs], a, Objective::Along(sp.n)).unwrap_or(u_pairs);
+    let relax = sp.violation(best).max(0.0) + 1e-9 * a;
+    hs[pairs].c -= relax;
+    let u = solve(planar, hs, a, Objective::Nearest(u_nom)).unwrap_or(best);
+    hs[pairs].c = sp.c;
+    u
 }
 
 /// `u` scaled into `|u| <= a` as the caller computes the norm (rounding included), and

@@ -181,7 +181,7 @@ fn d_max_accel() -> f64 {
     20.0
 }
 fn d_gamma() -> f64 {
-    1.0
+    0.003
 }
 fn d_traj() -> String {
     "paper-sine".into()
