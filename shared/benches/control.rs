@@ -1,6 +1,7 @@
 //! Micro-benchmarks (divan): the control law per agent against its neighbour count,
 //! the sensing filter (neighbour lists) for n from 6 to 10,000, and one in-process
-//! world tick (filter + every control + monitor + integration) for n from 6 to 384.
+//! world tick (filter + every control + monitor + integration) for n from 6 to 384, and the
+//! safety filter per agent against its neighbour count (2-D and 3-D).
 //! Run: `cargo bench -p swarm-shared --bench control`.
 
 use divan::{black_box, Bencher};
@@ -9,6 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use shared::control::{control, step, Neighbour, RefState};
 use shared::monitor::Monitor;
 use shared::neighbours::Perception;
+use shared::safety::{filter, CbfParams};
 use shared::scenario::{builtin, Scenario};
 use shared::Vec3;
 
@@ -75,6 +77,45 @@ fn control_law_per_agent(bencher: Bencher, k: usize) {
             &s.params,
         )
     });
+}
+
+/// Neighbours between D_s + 0.3 m and R in random directions, closing or opening at up to
+/// 3 m/s, and a nominal command of 30 m/s^2 (beyond a_max): several rows bind.
+fn threatened(k: usize, dims: usize, seed: u64) -> (Vec<Neighbour>, Vec3) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let dir = |rng: &mut ChaCha8Rng| loop {
+        let mut v = Vec3::zeros();
+        for c in v.iter_mut().take(dims) {
+            *c = rng.random_range(-1.0..1.0);
+        }
+        if v.norm() > 0.1 && v.norm() <= 1.0 {
+            break v.normalize();
+        }
+    };
+    let nbrs = (0..k)
+        .map(|j| Neighbour {
+            id: j as u32 + 1,
+            rel_x: dir(&mut rng) * rng.random_range(6.55..10.0),
+            rel_v: dir(&mut rng) * rng.random_range(0.0..3.0),
+        })
+        .collect();
+    (nbrs, dir(&mut rng) * 30.0)
+}
+
+#[divan::bench(args = [0, 2, 6, 20])]
+fn safety_filter_per_agent(bencher: Bencher, k: usize) {
+    let p = CbfParams::new(20.0, 6.25, 0.003, 10.0);
+    let (nbrs, u_nom) = threatened(k, 2, 11 + k as u64);
+    let v = Vec3::new(2.0, -1.0, 0.0);
+    bencher.bench_local(|| filter(0, black_box(v), black_box(&nbrs), black_box(u_nom), &p));
+}
+
+#[divan::bench(args = [0, 2, 6, 20])]
+fn safety_filter_per_agent_3d(bencher: Bencher, k: usize) {
+    let p = CbfParams::new(20.0, 6.25, 0.003, 10.0);
+    let (nbrs, u_nom) = threatened(k, 3, 11 + k as u64);
+    let v = Vec3::new(2.0, -1.0, 0.5);
+    bencher.bench_local(|| filter(0, black_box(v), black_box(&nbrs), black_box(u_nom), &p));
 }
 
 #[divan::bench(args = [6, 24, 96, 384, 1536, 10_000])]

@@ -72,7 +72,11 @@ fn run(s: &Scenario, stall: Option<usize>) -> Run {
             u[i] = f.u;
             if stall == Some(i) {
                 let b = -v[i] * 2.0;
-                u[i] = if b.norm() > 20.0 { b * (20.0 / b.norm()) } else { b };
+                u[i] = if b.norm() > 20.0 {
+                    b * (20.0 / b.norm())
+                } else {
+                    b
+                };
             }
         }
         out.infeasible_ticks += infeasible as u64;

@@ -202,10 +202,7 @@ fn constraint(id: u32, nb: &Neighbour, p: &CbfParams) -> Option<Half> {
     if c <= -a {
         return None;
     }
-    Some(Half {
-        n,
-        c: c.min(C_CAP),
-    })
+    Some(Half { n, c: c.min(C_CAP) })
 }
 
 /// What to optimise: the point nearest to `p`, or the farthest along a unit direction.
@@ -425,7 +422,13 @@ fn speed_row(v: Vec3, p: &CbfParams) -> Option<Half> {
 ///
 /// `infeasible` reports 3 and 4. Always `|u| <= a_max` and `u` finite: a non-finite
 /// `u_nom` counts as zero and neighbours with non-finite data are skipped.
-pub fn filter(id: u32, v_i: Vec3, neighbours: &[Neighbour], u_nom: Vec3, p: &CbfParams) -> Filtered {
+pub fn filter(
+    id: u32,
+    v_i: Vec3,
+    neighbours: &[Neighbour],
+    u_nom: Vec3,
+    p: &CbfParams,
+) -> Filtered {
     let a = p.max_accel;
     let u_nom = if u_nom.iter().all(|x| x.is_finite()) {
         u_nom
@@ -479,7 +482,7 @@ pub fn filter(id: u32, v_i: Vec3, neighbours: &[Neighbour], u_nom: Vec3, p: &Cbf
     // 1. Whole braking share. Doubling and halving are exact: the rows come back bit for bit.
     scale_braking(&mut hs[..pairs], 2.0);
     if let Ok(u) = solve(planar, hs, a, nearest) {
-        let u = within(u, a);
+        let u = within(u, a, planar);
         let n = active(hs, u);
         scale_braking(&mut hs[..pairs], 0.5);
         return report(u, n, false);
@@ -516,7 +519,7 @@ pub fn filter(id: u32, v_i: Vec3, neighbours: &[Neighbour], u_nom: Vec3, p: &Cbf
             (u, true)
         }
     };
-    let u = within(u, a);
+    let u = within(u, a, planar);
     report(u, active(hs, u), infeasible)
 }
 
@@ -545,7 +548,14 @@ fn scale_braking(hs: &mut [Half], f: f64) {
 /// `hs[..pairs]` are met by `u_pairs` (their optimum) but not together with the speed row
 /// `hs[pairs]`: relax the speed row by the least violation the pair rows allow, and
 /// return the nearest command to `u_nom` under the pair rows and the relaxed speed row.
-fn soften_speed(planar: bool, hs: &mut [Half], pairs: usize, a: f64, u_nom: Vec3, u_pairs: Vec3) -> Vec3 {
+fn soften_speed(
+    planar: bool,
+    hs: &mut [Half],
+    pairs: usize,
+    a: f64,
+    u_nom: Vec3,
+    u_pairs: Vec3,
+) -> Vec3 {
     if hs.len() <= pairs {
         return u_pairs;
     }
@@ -558,11 +568,14 @@ fn soften_speed(planar: bool, hs: &mut [Half], pairs: usize, a: f64, u_nom: Vec3
     u
 }
 
-/// `u` scaled into `|u| <= a` as the caller computes the norm (rounding included), and
-/// zero if it is not finite.
-fn within(mut u: Vec3, a: f64) -> Vec3 {
+/// `u` scaled into `|u| <= a` as the caller computes the norm (rounding included), zero
+/// if it is not finite; a planar problem's `z` is `+0.0` (the solver may leave `-0.0`).
+fn within(mut u: Vec3, a: f64, planar: bool) -> Vec3 {
     if !u.iter().all(|x| x.is_finite()) {
         return Vec3::zeros();
+    }
+    if planar {
+        u.z = 0.0;
     }
     let n = u.norm();
     if n > a {
@@ -596,8 +609,9 @@ mod tests {
     /// set of at most `dims` independent rows, with the sphere active or not); the nearest
     /// feasible one. Exhaustive, so exact up to the feasibility tolerance.
     fn brute_nearest(hs: &[Half], a: f64, p: Vec3, dims: usize) -> Option<Vec3> {
-        let feasible =
-            |u: &Vec3| u.norm() <= a * (1.0 + 1e-12) && hs.iter().all(|h| h.violation(*u) <= 1e-9 * a);
+        let feasible = |u: &Vec3| {
+            u.norm() <= a * (1.0 + 1e-12) && hs.iter().all(|h| h.violation(*u) <= 1e-9 * a)
+        };
         let mut cands = vec![if p.norm() > a { p * (a / p.norm()) } else { p }];
         let m = hs.len();
         for mask in 1u32..(1 << m) {
@@ -637,14 +651,17 @@ mod tests {
     }
 
     /// Rows through a common point `u_star` inside the ball: always feasible.
-    fn feasible_rows(
-        dims: usize,
-    ) -> impl Strategy<Value = (Vec<Half>, Vec3, f64)> {
+    fn feasible_rows(dims: usize) -> impl Strategy<Value = (Vec<Half>, Vec3, f64)> {
         let a = 20.0;
         let comp = move |x: f64| if dims == 2 { 0.0 } else { x };
         (
             prop::collection::vec(
-                ((-1.0f64..1.0), (-1.0f64..1.0), (-1.0f64..1.0), (0.0f64..20.0)),
+                (
+                    (-1.0f64..1.0),
+                    (-1.0f64..1.0),
+                    (-1.0f64..1.0),
+                    (0.0f64..20.0),
+                ),
                 1..6,
             ),
             ((-1.0f64..1.0), (-1.0f64..1.0), (-1.0f64..1.0)),
@@ -765,7 +782,7 @@ mod tests {
             prop_assert!(f.u.norm() <= p.max_accel, "{}", f.u.norm());
             prop_assert!((f.correction - (f.u - u_nom).norm()).abs() == 0.0);
             if planar {
-                prop_assert_eq!(f.u.z, 0.0);
+                prop_assert_eq!(f.u.z.to_bits(), 0);
             }
             if !f.infeasible {
                 for n in &nbrs {
@@ -801,11 +818,22 @@ mod tests {
         assert_eq!(f, Filtered::unfiltered(u_nom));
         // Without the filter, safe_control is the control law bit for bit.
         let cp = ControlParams::paper();
-        let offsets = [Vec3::zeros(), Vec3::new(8.0, 0.0, 0.0), Vec3::new(0.0, -8.0, 0.0)];
-        let r = RefState { x: Vec3::new(1.0, 2.0, 0.0), v: Vec3::new(1.0, 0.0, 0.0), f: Vec3::zeros() };
+        let offsets = [
+            Vec3::zeros(),
+            Vec3::new(8.0, 0.0, 0.0),
+            Vec3::new(0.0, -8.0, 0.0),
+        ];
+        let r = RefState {
+            x: Vec3::new(1.0, 2.0, 0.0),
+            v: Vec3::new(1.0, 0.0, 0.0),
+            f: Vec3::zeros(),
+        };
         let (x, v) = (Vec3::new(0.5, 0.5, 0.0), Vec3::new(0.2, -0.1, 0.0));
         let want = control(0, x, v, &nbrs, &offsets, &r, &cp);
-        assert_eq!(safe_control(0, x, v, &nbrs, &offsets, &r, &cp, None), Filtered::unfiltered(want));
+        assert_eq!(
+            safe_control(0, x, v, &nbrs, &offsets, &r, &cp, None),
+            Filtered::unfiltered(want)
+        );
     }
 
     #[test]
@@ -835,36 +863,84 @@ mod tests {
         let a = p.max_accel;
         let cases: Vec<(Vec3, Vec<Neighbour>)> = vec![
             // Inside D_s, closing.
-            (Vec3::new(30.0, 0.0, 0.0), vec![nb(1, Vec3::new(6.1, 0.0, 0.0), Vec3::new(-1.0, 0.0, 0.0))]),
+            (
+                Vec3::new(30.0, 0.0, 0.0),
+                vec![nb(1, Vec3::new(6.1, 0.0, 0.0), Vec3::new(-1.0, 0.0, 0.0))],
+            ),
             // Exactly at D_s, zero relative velocity.
-            (Vec3::new(30.0, 0.0, 0.0), vec![nb(1, Vec3::new(6.25, 0.0, 0.0), Vec3::zeros())]),
+            (
+                Vec3::new(30.0, 0.0, 0.0),
+                vec![nb(1, Vec3::new(6.25, 0.0, 0.0), Vec3::zeros())],
+            ),
             // Coincident, at rest; coincident, moving; in contact.
-            (Vec3::new(1.0, 2.0, 0.0), vec![nb(1, Vec3::zeros(), Vec3::zeros())]),
-            (Vec3::new(1.0, 2.0, 0.0), vec![nb(1, Vec3::zeros(), Vec3::new(0.0, 2.0, 0.0))]),
-            (Vec3::zeros(), vec![nb(1, Vec3::new(0.0, 1e-12, 0.0), Vec3::zeros())]),
+            (
+                Vec3::new(1.0, 2.0, 0.0),
+                vec![nb(1, Vec3::zeros(), Vec3::zeros())],
+            ),
+            (
+                Vec3::new(1.0, 2.0, 0.0),
+                vec![nb(1, Vec3::zeros(), Vec3::new(0.0, 2.0, 0.0))],
+            ),
+            (
+                Vec3::zeros(),
+                vec![nb(1, Vec3::new(0.0, 1e-12, 0.0), Vec3::zeros())],
+            ),
             // Squeezed from both sides inside D_s (no command can satisfy both).
-            (Vec3::new(0.0, 50.0, 0.0), vec![
-                nb(1, Vec3::new(6.0, 0.0, 0.0), Vec3::new(-2.0, 0.0, 0.0)),
-                nb(2, Vec3::new(-6.0, 0.0, 0.0), Vec3::new(2.0, 0.0, 0.0)),
-            ]),
+            (
+                Vec3::new(0.0, 50.0, 0.0),
+                vec![
+                    nb(1, Vec3::new(6.0, 0.0, 0.0), Vec3::new(-2.0, 0.0, 0.0)),
+                    nb(2, Vec3::new(-6.0, 0.0, 0.0), Vec3::new(2.0, 0.0, 0.0)),
+                ],
+            ),
             // Non-finite nominal and neighbour data.
-            (Vec3::new(f64::NAN, 0.0, 0.0), vec![nb(1, Vec3::new(7.0, 0.0, 0.0), Vec3::zeros())]),
-            (Vec3::new(1.0, 0.0, 0.0), vec![nb(1, Vec3::new(f64::INFINITY, 0.0, 0.0), Vec3::zeros())]),
+            (
+                Vec3::new(f64::NAN, 0.0, 0.0),
+                vec![nb(1, Vec3::new(7.0, 0.0, 0.0), Vec3::zeros())],
+            ),
+            (
+                Vec3::new(1.0, 0.0, 0.0),
+                vec![nb(1, Vec3::new(f64::INFINITY, 0.0, 0.0), Vec3::zeros())],
+            ),
             // Closing at an absurd speed.
-            (Vec3::zeros(), vec![nb(1, Vec3::new(9.0, 0.0, 0.0), Vec3::new(-1e8, 0.0, 0.0))]),
+            (
+                Vec3::zeros(),
+                vec![nb(1, Vec3::new(9.0, 0.0, 0.0), Vec3::new(-1e8, 0.0, 0.0))],
+            ),
         ];
         for (u_nom, nbrs) in cases {
             let f = filter(0, Vec3::zeros(), &nbrs, u_nom, &p);
-            assert!(f.u.iter().all(|x| x.is_finite()), "{u_nom:?} {nbrs:?}: {f:?}");
+            assert!(
+                f.u.iter().all(|x| x.is_finite()),
+                "{u_nom:?} {nbrs:?}: {f:?}"
+            );
             assert!(f.u.norm() <= a, "{f:?}");
             assert!(f.correction.is_finite(), "{f:?}");
         }
         // Inside D_s the agent pushes straight out with its whole authority.
-        let f = filter(0, Vec3::zeros(), &[nb(1, Vec3::new(6.1, 0.0, 0.0), Vec3::zeros())], Vec3::zeros(), &p);
+        let f = filter(
+            0,
+            Vec3::zeros(),
+            &[nb(1, Vec3::new(6.1, 0.0, 0.0), Vec3::zeros())],
+            Vec3::zeros(),
+            &p,
+        );
         assert!((f.u - Vec3::new(-a, 0.0, 0.0)).norm() < 1e-9 * a, "{f:?}");
         // Coincident agents at rest split along x by id, mirror images of each other.
-        let i = filter(3, Vec3::zeros(), &[nb(5, Vec3::zeros(), Vec3::zeros())], Vec3::zeros(), &p);
-        let j = filter(5, Vec3::zeros(), &[nb(3, Vec3::zeros(), Vec3::zeros())], Vec3::zeros(), &p);
+        let i = filter(
+            3,
+            Vec3::zeros(),
+            &[nb(5, Vec3::zeros(), Vec3::zeros())],
+            Vec3::zeros(),
+            &p,
+        );
+        let j = filter(
+            5,
+            Vec3::zeros(),
+            &[nb(3, Vec3::zeros(), Vec3::zeros())],
+            Vec3::zeros(),
+            &p,
+        );
         assert!((i.u + j.u).norm() < 1e-9 && i.u.x < 0.0, "{i:?} {j:?}");
         // The unsaturated squeeze is reported.
         let squeeze = [
@@ -880,11 +956,18 @@ mod tests {
         let nbrs: Vec<Neighbour> = (0..STACK as u32 + 12)
             .map(|k| {
                 let th = k as f64 * 0.1;
-                nb(k + 1, Vec3::new(7.0 * th.cos(), 7.0 * th.sin(), 0.5 * th.sin()), -Vec3::new(th.cos(), th.sin(), 0.0))
+                nb(
+                    k + 1,
+                    Vec3::new(7.0 * th.cos(), 7.0 * th.sin(), 0.5 * th.sin()),
+                    -Vec3::new(th.cos(), th.sin(), 0.0),
+                )
             })
             .collect();
         let f = filter(0, Vec3::zeros(), &nbrs, Vec3::new(10.0, 0.0, 0.0), &p);
-        assert!(f.u.iter().all(|x| x.is_finite()) && f.u.norm() <= p.max_accel, "{f:?}");
+        assert!(
+            f.u.iter().all(|x| x.is_finite()) && f.u.norm() <= p.max_accel,
+            "{f:?}"
+        );
         assert!(f.active > 0);
     }
 
@@ -892,7 +975,10 @@ mod tests {
     fn head_on(v0: f64, d0: f64, cooperative: bool) -> f64 {
         let p = params();
         let dt = 0.01;
-        let (mut x, mut v) = ([Vec3::zeros(), Vec3::new(d0, 0.0, 0.0)], [Vec3::new(v0, 0.0, 0.0), Vec3::new(-v0, 0.0, 0.0)]);
+        let (mut x, mut v) = (
+            [Vec3::zeros(), Vec3::new(d0, 0.0, 0.0)],
+            [Vec3::new(v0, 0.0, 0.0), Vec3::new(-v0, 0.0, 0.0)],
+        );
         let mut d_min = f64::INFINITY;
         for _ in 0..2000 {
             let d = (x[1] - x[0]).norm();
@@ -907,7 +993,11 @@ mod tests {
             if !cooperative {
                 // Agent 1 does not filter: it brakes to a hover and stays there.
                 let b = -v[1] * 2.0;
-                u[1] = if b.norm() > p.max_accel { b * (p.max_accel / b.norm()) } else { b };
+                u[1] = if b.norm() > p.max_accel {
+                    b * (p.max_accel / b.norm())
+                } else {
+                    b
+                };
             }
             for i in 0..2 {
                 crate::control::step(&mut x[i], &mut v[i], u[i], dt);
@@ -941,7 +1031,10 @@ mod tests {
         let h = p.barrier(dp, dv).unwrap();
         assert!((h - ((80.0f64 * 3.75).sqrt() - 0.2)).abs() < 1e-12, "{h}");
         assert_eq!(Some(h), p.barrier(-dp, -dv));
-        assert_eq!(p.barrier(Vec3::new(8.0, 0.0, 0.0), Vec3::zeros()), Some((80.0f64 * 1.75).sqrt()));
+        assert_eq!(
+            p.barrier(Vec3::new(8.0, 0.0, 0.0), Vec3::zeros()),
+            Some((80.0f64 * 1.75).sqrt())
+        );
         assert_eq!(p.barrier(Vec3::new(6.25, 0.0, 0.0), Vec3::zeros()), None);
         assert!((p.max_speed - (20.0f64 * 3.75).sqrt() / 2.0).abs() < 1e-15);
     }

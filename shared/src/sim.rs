@@ -93,6 +93,22 @@ mod tests {
     }
 
     #[test]
+    fn the_safety_filter_keeps_the_paper_scenarios_contact_free_and_converging() {
+        for name in ["paper-triangle", "paper-hexagon"] {
+            let sum = run(name, &["control.safety=cbf"]);
+            assert_eq!(sum.collisions, 0, "{name}");
+            assert!(sum.min_distance > 6.25, "{name}: {}", sum.min_distance);
+            assert!(
+                sum.final_formation_error < 1e-2,
+                "{name}: {}",
+                sum.final_formation_error
+            );
+        }
+        // Without the filter the hexagon's start order forces contacts.
+        assert!(run("paper-hexagon", &[]).collisions > 0);
+    }
+
+    #[test]
     fn octahedron_converges_in_3d() {
         let sum = run("octahedron-helix", &[]);
         assert!(
