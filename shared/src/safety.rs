@@ -1,11 +1,12 @@
 //! The safety filter: a decentralised control-barrier-function filter for double
 //! integrators (Wang, Ames, Egerstedt, IEEE T-RO 2017) between the paper's control law
-//! and the actuators, and its exact solver. Each agent, from its own perception only,
-//! takes the command closest to the nominal one that keeps every neighbour pair able to
-//! stop before the safety distance, within its acceleration bound `a_max`.
+//! and the actuators, and its exact solver. Each agent, from its own perception only
+//! (its velocity; each neighbour's id, relative position and velocity), takes the command
+//! nearest the nominal one that keeps every neighbour pair able to stop before the safety
+//! distance, within its acceleration bound `a_max`.
 //!
-//! Pair `(i, j)`, `dp = x_i - x_j`, `dv = v_i - v_j`, `d = |dp|`, braking authority
-//! `A = a_i + a_j = 2 a_max`, safety distance `D_s`:
+//! Pair `(i, j)`, `dp = x_i - x_j`, `dv = v_i - v_j`, `d = |dp|`, `n = dp / d`, braking
+//! authority `A = a_i + a_j = 2 a_max`, safety distance `D_s`:
 //!
 //! ```text
 //! h_ij = sqrt(2 A (d - D_s)) + dp.dv / d
@@ -13,9 +14,13 @@
 //! b_ij = gamma h^3 d + |dv|^2 - (dp.dv)^2/d^2 + A (dp.dv) / sqrt(2 A (d - D_s))
 //! ```
 //!
-//! Agent `i` takes its share `a_i / A = 1/2`: `n.u_i >= c = -b_ij / (2 d)` with `n = dp/d`
-//! (a half-space with a unit normal). See `docs/safety.md` for the derivation, the
-//! infeasible fallback and the tuning.
+//! Agent `i`'s row is the half-space `n.u_i >= c = -s b_ij / d`: share `s = 1/2` of an
+//! allowance (`b >= 0`) and, where it can, the whole (`s = 1`) of a required braking
+//! (`b < 0`). A speed row keeps `|v_i| <= v_max`, so that pairs meet at the sensing radius
+//! with `h >= 0`. The rows and `|u| <= a_max` go to an incremental exact solver (RVO2's
+//! linear programs with the projection objective: 2-D on lines, 3-D on planes), with a
+//! least-violation fallback when they have no common point. `docs/safety.md` derives it
+//! and gives the measurements behind the defaults.
 
 use crate::control::{control, Neighbour, RefState};
 use crate::potential::ControlParams;

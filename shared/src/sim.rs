@@ -109,6 +109,33 @@ mod tests {
     }
 
     #[test]
+    fn a_symmetric_swap_does_not_stand_off() {
+        // Two agents at rest swap places along one line: every term of the nominal
+        // command is on that line, so the filter alone would stop them face to face at
+        // D_s; the keep-right tie-break lets them pass.
+        let text = r#"
+            name = "swap"
+            [formation]
+            offsets = [[15.0, 0.0], [-15.0, 0.0]]
+            [navigator]
+            trajectory = "hover"
+            [initial]
+            positions = [[-15.0, 0.0], [15.0, 0.0]]
+            [control]
+            safety = "cbf"
+        "#;
+        let s = Scenario::parse(text, &[]).unwrap();
+        let sum = simulate(&s, &mut NullSink).summary(&s, "sim");
+        assert_eq!(sum.collisions, 0);
+        assert!(sum.min_distance > 6.25, "{}", sum.min_distance);
+        assert!(
+            sum.final_formation_error < 1e-2,
+            "{}",
+            sum.final_formation_error
+        );
+    }
+
+    #[test]
     fn octahedron_converges_in_3d() {
         let sum = run("octahedron-helix", &[]);
         assert!(
