@@ -5,7 +5,8 @@ use anyhow::{Context, Result};
 use contract::names::ServiceNames;
 use contract::wire::{Command, PerceptionHeader};
 use iceoryx2::prelude::PortFactory;
-use shared::control::{control, Neighbour, RefState};
+use shared::control::{Neighbour, RefState};
+use shared::safety::safe_control;
 use shared::scenario::Scenario;
 use shared::Vec3;
 use std::time::Duration;
@@ -135,7 +136,7 @@ impl Agent {
             v: Vec3::from(r.v),
             f: Vec3::from(r.f),
         };
-        let mut u = control(
+        let mut u = safe_control(
             self.id as usize,
             Vec3::from(h.x),
             Vec3::from(h.v),
@@ -143,7 +144,9 @@ impl Agent {
             &s.offsets,
             &reference,
             &s.params,
-        );
+            s.safety.as_ref(),
+        )
+        .u;
         if !faults.delay.is_zero() {
             std::thread::sleep(faults.delay);
         }
