@@ -170,6 +170,13 @@ def scenario_from_toml(doc: dict) -> AgentScenario:
         if len(row) != dims:
             raise ValueError(f"formation.offsets entry {k} has {len(row)} components, not {dims}")
         offsets[k, :dims] = row
+    safety = str(ctl.get("safety", "none"))
+    if safety != "none":
+        raise ValueError(
+            f'control.safety = "{safety}": the safety filter (docs/safety.md, '
+            "shared/src/safety.rs) is not implemented here; this agent computes the "
+            'control law of control.safety = "none" only'
+        )
     p = Params(
         r_in=float(agent.get("body_radius", 3.0)),
         r_out=float(agent.get("avoidance_radius", 5.0)),

@@ -9,6 +9,7 @@ pub mod formation;
 pub mod metrics;
 pub mod neighbours;
 pub mod potential;
+pub mod safety;
 pub mod scenario;
 pub mod trajectory;
 

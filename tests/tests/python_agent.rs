@@ -732,3 +732,44 @@ fn soak_with_an_external_python_agent_killed_and_restarted_holds() {
         "a fault was planned for the external agent"
     );
 }
+
+/// The Python agent has no safety filter: it refuses a scenario that asks for one
+/// instead of computing another control law than the project's agents.
+#[test]
+fn the_python_agent_refuses_a_scenario_with_the_safety_filter() {
+    let Some(py) = python("the_python_agent_refuses_a_scenario_with_the_safety_filter") else {
+        return;
+    };
+    let d = tmp();
+    let o = swarm(
+        &[
+            "check",
+            "paper-triangle",
+            "--resolved",
+            "--set",
+            "control.safety=cbf",
+        ],
+        LIMIT,
+    );
+    o.ok();
+    let path = d.path().join("scenario.toml");
+    std::fs::write(&path, &o.stdout).unwrap();
+    let mut c = Command::new(py);
+    c.current_dir(root()).args([
+        &client("swarm_agent.py"),
+        "--run-id",
+        "t-never",
+        "--id",
+        "0",
+        "--scenario",
+        &arg(&path),
+    ]);
+    let out = Proc::spawn(c).wait(LIMIT);
+    out.expect_code(1);
+    assert!(
+        out.stderr
+            .contains("control.safety = \"cbf\": the safety filter"),
+        "{}",
+        out.stderr
+    );
+}

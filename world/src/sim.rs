@@ -4,7 +4,7 @@
 use crate::core::{CommandRules, TickCore};
 use crate::monitor::Monitor;
 use crate::record::RunSink;
-use shared::control::control;
+use shared::safety::safe_control;
 use shared::scenario::Scenario;
 use shared::Vec3;
 
@@ -20,9 +20,8 @@ pub fn simulate(s: &Scenario, sink: &mut dyn RunSink) -> Monitor {
         core.perceive(tick, t);
         let lists = &core.perception().lists;
         for (i, ui) in u.iter_mut().enumerate() {
-            *ui = control(
-                i, core.x[i], core.v[i], &lists[i], &s.offsets, &r, &s.params,
-            );
+            let (l, o, p) = (&lists[i], &s.offsets, &s.params);
+            *ui = safe_control(i, core.x[i], core.v[i], l, o, &r, p, s.safety.as_ref()).u;
         }
         for (i, ui) in u.iter().enumerate() {
             core.offer(i as u32, tick, (*ui).into());
@@ -75,6 +74,49 @@ mod tests {
         let sum = run("paper-hexagon-no-potential", &[]);
         assert!(sum.min_distance < 6.0, "{}", sum.min_distance);
         assert!(sum.collisions > 0);
+    }
+
+    #[test]
+    fn the_safety_filter_keeps_the_paper_scenarios_contact_free_and_converging() {
+        for name in ["paper-triangle", "paper-hexagon"] {
+            let sum = run(name, &["control.safety=cbf"]);
+            assert_eq!(sum.collisions, 0, "{name}");
+            assert!(sum.min_distance > 6.25, "{name}: {}", sum.min_distance);
+            assert!(
+                sum.final_formation_error < 1e-2,
+                "{name}: {}",
+                sum.final_formation_error
+            );
+        }
+        // Without the filter the hexagon's start order forces contacts.
+        assert!(run("paper-hexagon", &[]).collisions > 0);
+    }
+
+    #[test]
+    fn a_symmetric_swap_does_not_stand_off() {
+        // Two agents at rest swap places along one line: every term of the nominal
+        // command is on that line, so the filter alone would stop them face to face at
+        // D_s; the keep-right tie-break lets them pass.
+        let text = r#"
+            name = "swap"
+            [formation]
+            offsets = [[15.0, 0.0], [-15.0, 0.0]]
+            [navigator]
+            trajectory = "hover"
+            [initial]
+            positions = [[-15.0, 0.0], [15.0, 0.0]]
+            [control]
+            safety = "cbf"
+        "#;
+        let s = Scenario::parse(text, &[]).unwrap();
+        let sum = simulate(&s, &mut NullSink).summary(&s, "sim");
+        assert_eq!(sum.collisions, 0);
+        assert!(sum.min_distance > 6.25, "{}", sum.min_distance);
+        assert!(
+            sum.final_formation_error < 1e-2,
+            "{}",
+            sum.final_formation_error
+        );
     }
 
     #[test]
