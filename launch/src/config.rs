@@ -95,6 +95,9 @@ pub struct AgentOptions {
     pub delay_us: Vec<(u32, u64)>,
     /// Soak: the compute delay a SIGUSR2 switches on (microseconds).
     pub slow_us: Option<u64>,
+    /// Agents per process (0 or 1: one process per agent). Each agent keeps its own
+    /// node, ports and deadline; the process is woken once a tick.
+    pub per_process: usize,
 }
 
 /// How to start the processes of a run.
@@ -115,6 +118,25 @@ pub struct LaunchConfig {
     pub start_timeout: Duration,
     pub world: WorldOptions,
     pub agents: AgentOptions,
+}
+
+impl LaunchConfig {
+    /// The agent processes: the id range each one hosts, in id order.
+    pub fn agent_processes(&self) -> Vec<std::ops::RangeInclusive<u32>> {
+        let k = self.agents.per_process.max(1);
+        (0..self.n)
+            .step_by(k)
+            .map(|first| first as u32..=((first + k).min(self.n) - 1) as u32)
+            .collect()
+    }
+
+    /// The agents hosted by the process of `Role::Agent(first)`.
+    pub fn hosted(&self, first: u32) -> std::ops::RangeInclusive<u32> {
+        self.agent_processes()
+            .into_iter()
+            .find(|r| *r.start() == first)
+            .unwrap_or(first..=first)
+    }
 }
 
 #[cfg(test)]

@@ -78,11 +78,29 @@ pub fn command_line(cfg: &LaunchConfig, role: Role) -> CommandLine {
             if let Some(b) = &w.bench {
                 push(&mut a, "--bench", b.display());
             }
+            let shared: Vec<String> = cfg
+                .agent_processes()
+                .into_iter()
+                .filter(|r| r.end() > r.start())
+                .map(|r| format!("{}-{}", r.start(), r.end()))
+                .collect();
+            if !shared.is_empty() {
+                push(&mut a, "--hosts", shared.join(","));
+            }
         }
         Role::Navigator => {}
         Role::Agent(i) => {
-            push(&mut a, "--id", i);
-            for &(_, us) in cfg.agents.delay_us.iter().filter(|d| d.0 == i) {
+            let hosted = cfg.hosted(i);
+            if hosted.end() > hosted.start() {
+                push(
+                    &mut a,
+                    "--ids",
+                    format!("{}-{}", hosted.start(), hosted.end()),
+                );
+            } else {
+                push(&mut a, "--id", i);
+            }
+            for &(_, us) in cfg.agents.delay_us.iter().filter(|d| hosted.contains(&d.0)) {
                 push(&mut a, "--delay-us", us);
             }
             if let Some(us) = cfg.agents.slow_us {

@@ -55,9 +55,10 @@ impl Swarm {
         // at once instead of retrying (hundreds of retrying processes starve the world
         // that creates them), and so that a world that cannot start (a run id in use)
         // takes nobody else with it.
+        let hosts = s.cfg.agent_processes();
         let roles = [Role::World, Role::Navigator]
             .into_iter()
-            .chain((0..s.cfg.n as u32).map(Role::Agent));
+            .chain(hosts.iter().map(|r| Role::Agent(*r.start())));
         for role in roles {
             let started = s.spawn_one(role).and_then(|_| match role {
                 Role::World => s.wait_for_world(),

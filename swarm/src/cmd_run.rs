@@ -76,6 +76,7 @@ pub fn run(a: &RunArgs) -> CmdResult {
         .unwrap_or_else(|| load::default_out("run", &s.name));
     let mut cfg = launching::launch_config(&a.common, a.mode, &s, &out)?;
     cfg.agents.delay_us = delays;
+    cfg.agents.per_process = a.agents_per_process as usize;
     let json = a.common.output.json;
     let mut view = RunView {
         on_agent_exit: a.on_agent_exit,
@@ -89,9 +90,13 @@ pub fn run(a: &RunArgs) -> CmdResult {
     } else {
         println!("{}", summary.human());
         println!(
-            "  processes      {} (world, navigator, {} agents)",
+            "  processes      {} (world, navigator, {} agents{})",
             summary.processes.as_ref().map_or(0, Vec::len),
-            s.n()
+            s.n(),
+            match a.agents_per_process {
+                1 => String::new(),
+                k => format!(" in {} processes", s.n().div_ceil(k as usize)),
+            }
         );
         println!("  run folder     {}", out.display());
     }

@@ -18,11 +18,26 @@ fn run_args<'a>(scenario: &'a str, out: &'a str, id: &'a str, extra: &[&'a str])
 
 /// Run lockstep, then `swarm sim` of the resolved scenario it wrote; assert the files match.
 fn lockstep_matches_sim(scenario: &str, duration: &str) -> serde_json::Value {
+    lockstep_in_processes_matches_sim(scenario, duration, 1)
+}
+
+/// The same with `k` agents per process.
+fn lockstep_in_processes_matches_sim(
+    scenario: &str,
+    duration: &str,
+    k: usize,
+) -> serde_json::Value {
     let d = tmp();
     let (run, sim) = (d.path().join("run"), d.path().join("sim"));
     let id = run_id("eq");
+    let k_arg = k.to_string();
     swarm(
-        &run_args(scenario, &arg(&run), &id, &["--duration", duration]),
+        &run_args(
+            scenario,
+            &arg(&run),
+            &id,
+            &["--duration", duration, "--agents-per-process", &k_arg],
+        ),
         WATCHDOG,
     )
     .ok();
@@ -62,8 +77,8 @@ fn lockstep_matches_sim(scenario: &str, duration: &str) -> serde_json::Value {
     let n = s["agents"].as_u64().unwrap() as usize;
     assert_eq!(
         s["processes"].as_array().unwrap().len(),
-        n + 2,
-        "world, navigator and one process per agent"
+        n.div_ceil(k) + 2,
+        "world, navigator and one process per {k} agents"
     );
     s
 }
@@ -105,6 +120,12 @@ fn lockstep_soak_circle_equals_sim() {
 #[test]
 fn lockstep_fifty_agent_processes_equal_sim() {
     let s = lockstep_matches_sim("lattice-50", "5");
+    assert_eq!(s["agents"], 50);
+}
+
+#[test]
+fn lockstep_fifty_agents_eight_to_a_process_equal_sim() {
+    let s = lockstep_in_processes_matches_sim("lattice-50", "5", 8);
     assert_eq!(s["agents"], 50);
 }
 
