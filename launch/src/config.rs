@@ -95,6 +95,9 @@ pub struct AgentOptions {
     pub delay_us: Vec<(u32, u64)>,
     /// Soak: the compute delay a SIGUSR2 switches on (microseconds).
     pub slow_us: Option<u64>,
+    /// Agents per process (0 or 1: one process per agent). Each agent keeps its own
+    /// node, ports and deadline; the process is woken once a tick.
+    pub per_process: usize,
 }
 
 /// How to start the processes of a run.
@@ -127,9 +130,72 @@ impl LaunchConfig {
     }
 }
 
+impl LaunchConfig {
+    /// The agent processes the launcher starts: the id range each one hosts, in id
+    /// order. External agents are in none; a range they would split is cut around them
+    /// (an external agent is always woken on its own wake event).
+    pub fn agent_processes(&self) -> Vec<std::ops::RangeInclusive<u32>> {
+        let k = self.agents.per_process.max(1);
+        let mut out = Vec::new();
+        for first in (0..self.n).step_by(k) {
+            let ids = first as u32..=((first + k).min(self.n) - 1) as u32;
+            let mut start = None;
+            for i in ids.clone() {
+                match (self.starts_agent(i), start) {
+                    (true, None) => start = Some(i),
+                    (false, Some(s)) => {
+                        out.push(s..=i - 1);
+                        start = None;
+                    }
+                    _ => {}
+                }
+            }
+            if let Some(s) = start {
+                out.push(s..=*ids.end());
+            }
+        }
+        out
+    }
+
+    /// The agents hosted by the process of `Role::Agent(first)`.
+    pub fn hosted(&self, first: u32) -> std::ops::RangeInclusive<u32> {
+        self.agent_processes()
+            .into_iter()
+            .find(|r| *r.start() == first)
+            .unwrap_or(first..=first)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn agent_processes_leave_out_the_external_agents() {
+        let mut c = LaunchConfig {
+            run_id: crate::run_id::RunId::parse("t-1").unwrap(),
+            scenario_file: "/r/scenario.toml".into(),
+            out: "/r".into(),
+            n: 7,
+            mode: Mode::Lockstep,
+            wait: Wait::Block,
+            placement: Placement::new(crate::placement::PlacementKind::Default).unwrap(),
+            log_level: None,
+            start_timeout: Duration::from_secs(60),
+            world: WorldOptions::default(),
+            agents: AgentOptions {
+                per_process: 3,
+                ..AgentOptions::default()
+            },
+            external: Vec::new(),
+        };
+        assert_eq!(c.agent_processes(), vec![0..=2, 3..=5, 6..=6]);
+        c.external = vec![1, 5];
+        assert_eq!(c.agent_processes(), vec![0..=0, 2..=2, 3..=4, 6..=6]);
+        c.agents.per_process = 1;
+        assert_eq!(c.agent_processes(), vec![0..=0, 2..=2, 3..=3, 4..=4, 6..=6]);
+        assert!(!c.starts_agent(5) && c.starts_agent(6));
+    }
 
     #[test]
     fn auto_waits_by_mode_and_a_fixed_wait_stays() {

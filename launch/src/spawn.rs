@@ -78,11 +78,29 @@ pub fn command_line(cfg: &LaunchConfig, role: Role) -> CommandLine {
             if let Some(b) = &w.bench {
                 push(&mut a, "--bench", b.display());
             }
+            let shared: Vec<String> = cfg
+                .agent_processes()
+                .into_iter()
+                .filter(|r| r.end() > r.start())
+                .map(|r| format!("{}-{}", r.start(), r.end()))
+                .collect();
+            if !shared.is_empty() {
+                push(&mut a, "--hosts", shared.join(","));
+            }
         }
         Role::Navigator => {}
         Role::Agent(i) => {
-            push(&mut a, "--id", i);
-            for &(_, us) in cfg.agents.delay_us.iter().filter(|d| d.0 == i) {
+            let hosted = cfg.hosted(i);
+            if hosted.end() > hosted.start() {
+                push(
+                    &mut a,
+                    "--ids",
+                    format!("{}-{}", hosted.start(), hosted.end()),
+                );
+            } else {
+                push(&mut a, "--id", i);
+            }
+            for &(_, us) in cfg.agents.delay_us.iter().filter(|d| hosted.contains(&d.0)) {
                 push(&mut a, "--delay-us", us);
             }
             if let Some(us) = cfg.agents.slow_us {
@@ -170,6 +188,7 @@ mod tests {
             agents: AgentOptions {
                 delay_us: vec![(1, 500)],
                 slow_us: Some(3000),
+                per_process: 1,
             },
             external: Vec::new(),
         }
@@ -194,5 +213,19 @@ mod tests {
         let nav = command_line(&c, Role::Navigator);
         assert_eq!(nav.binary, "swarm-navigator");
         assert!(!nav.args.contains(&"--id".to_string()));
+    }
+
+    #[test]
+    fn agents_shared_by_a_process_are_named_to_it_and_to_the_world() {
+        let mut c = cfg();
+        c.n = 7;
+        c.agents.per_process = 3;
+        assert_eq!(c.agent_processes(), [0..=2, 3..=5, 6..=6]);
+        let w = command_line(&c, Role::World).args.join(" ");
+        assert!(w.ends_with("--hosts 0-2,3-5"), "{w}");
+        let a0 = command_line(&c, Role::Agent(0)).args.join(" ");
+        assert!(a0.contains("--ids 0-2 --delay-us 500"), "{a0}");
+        let a6 = command_line(&c, Role::Agent(6)).args.join(" ");
+        assert!(a6.contains("--id 6 ") && !a6.contains("--ids"), "{a6}");
     }
 }

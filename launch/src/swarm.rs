@@ -56,12 +56,10 @@ impl Swarm {
         // at once instead of retrying (hundreds of retrying processes starve the world
         // that creates them), and so that a world that cannot start (a run id in use)
         // takes nobody else with it. External agents are started by someone else.
-        let agents: Vec<u32> = (0..s.cfg.n as u32)
-            .filter(|&i| s.cfg.starts_agent(i))
-            .collect();
+        let hosts = s.cfg.agent_processes();
         let roles = [Role::World, Role::Navigator]
             .into_iter()
-            .chain(agents.into_iter().map(Role::Agent));
+            .chain(hosts.iter().map(|r| Role::Agent(*r.start())));
         for role in roles {
             let started = s.spawn_one(role).and_then(|_| match role {
                 Role::World => s.wait_for_world(),

@@ -76,6 +76,7 @@ pub fn run(a: &RunArgs) -> CmdResult {
         .unwrap_or_else(|| load::default_out("run", &s.name));
     let mut cfg = launching::launch_config(&a.common, a.mode, &s, &out)?;
     cfg.agents.delay_us = delays;
+    cfg.agents.per_process = a.agents_per_process as usize;
     let json = a.common.output.json;
     let mut view = RunView {
         on_agent_exit: a.on_agent_exit,
@@ -90,9 +91,13 @@ pub fn run(a: &RunArgs) -> CmdResult {
         println!("{}", summary.human());
         let ext = &a.common.processes.external;
         println!(
-            "  processes      {} (world, navigator, {} agents){}",
+            "  processes      {} (world, navigator, {} agents{}){}",
             summary.processes.as_ref().map_or(0, Vec::len),
             s.n() - ext.len(),
+            match a.agents_per_process {
+                1 => String::new(),
+                k => format!(" in {} processes", (s.n() - ext.len()).div_ceil(k as usize)),
+            },
             if ext.is_empty() {
                 String::new()
             } else {
