@@ -188,6 +188,7 @@ mod tests {
             agents: AgentOptions {
                 delay_us: vec![(1, 500)],
                 slow_us: Some(3000),
+                per_process: 1,
             },
         }
     }
@@ -211,5 +212,19 @@ mod tests {
         let nav = command_line(&c, Role::Navigator);
         assert_eq!(nav.binary, "swarm-navigator");
         assert!(!nav.args.contains(&"--id".to_string()));
+    }
+
+    #[test]
+    fn agents_shared_by_a_process_are_named_to_it_and_to_the_world() {
+        let mut c = cfg();
+        c.n = 7;
+        c.agents.per_process = 3;
+        assert_eq!(c.agent_processes(), [0..=2, 3..=5, 6..=6]);
+        let w = command_line(&c, Role::World).args.join(" ");
+        assert!(w.ends_with("--hosts 0-2,3-5"), "{w}");
+        let a0 = command_line(&c, Role::Agent(0)).args.join(" ");
+        assert!(a0.contains("--ids 0-2 --delay-us 500"), "{a0}");
+        let a6 = command_line(&c, Role::Agent(6)).args.join(" ");
+        assert!(a6.contains("--id 6 ") && !a6.contains("--ids"), "{a6}");
     }
 }
