@@ -248,15 +248,19 @@ pub const WATCHDOG: Duration = Duration::from_secs(240);
 
 /// The /dev/shm files of run `id`.
 pub fn shm_files(id: &str) -> Vec<String> {
-    let prefix = format!("iox2_swarm_{id}_");
-    let mut v: Vec<String> = std::fs::read_dir("/dev/shm")
-        .map(|d| {
-            d.filter_map(|e| e.ok())
-                .map(|e| e.file_name().to_string_lossy().into_owned())
-                .filter(|n| n.starts_with(&prefix))
-                .collect()
-        })
-        .unwrap_or_default();
+    fn walk(dir: &Path, prefix: &str, out: &mut Vec<String>) {
+        for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if e.file_type().is_ok_and(|t| t.is_dir()) {
+                walk(&e.path(), prefix, out);
+            } else if name.starts_with(prefix) {
+                out.push(name);
+            }
+        }
+    }
+    let mut v = Vec::new();
+    // The run's files, and under /dev/shm/iceoryx2/ its services' and nodes' static files.
+    walk(Path::new("/dev/shm"), &format!("iox2_swarm_{id}_"), &mut v);
     v.sort();
     v
 }

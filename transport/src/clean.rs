@@ -1,6 +1,7 @@
 //! Cleanup of runs' iceoryx2 resources: dead nodes of crashed processes, and once
-//! no process of a run is alive, every file carrying the run's prefix (in /dev/shm
-//! and under /tmp/iceoryx2), the machine-wide management file included.
+//! no process of a run is alive, every file carrying the run's prefix (in /dev/shm,
+//! which holds the services' static files under `crate::node::ROOT_PATH`, and under
+//! /tmp/iceoryx2, where earlier versions kept them), the machine-wide management file included.
 
 use crate::error::ListError;
 use crate::node::{run_config, run_prefix, SWARM_PREFIX};
@@ -11,6 +12,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, SystemTime};
 
 const SHM: &str = "/dev/shm";
+/// iceoryx2's default root, where runs of earlier versions left their static files.
 const IOX_ROOT: &str = "/tmp/iceoryx2";
 
 /// What a cleanup found and did.

@@ -39,7 +39,18 @@ pub fn run_config(id: &str) -> Result<Config, InvalidRunId> {
     // A checked id is at most 40 characters of [a-z0-9-]: always a valid file name.
     c.global.prefix = FileName::new(run_prefix(id).as_bytes())
         .map_err(|_| InvalidRunId { id: id.to_string() })?;
+    c.global.set_root_path(&root_path());
     Ok(c)
+}
+
+/// Where iceoryx2 keeps the static files of the run's services and nodes: on tmpfs.
+/// iceoryx2's default, `/tmp/iceoryx2/`, is on disk here, and it fsyncs every service's
+/// static config as it creates it: measured (perf, a 384-agent start) as most of the
+/// world's 14 s of service creation.
+pub const ROOT_PATH: &str = "/dev/shm/iceoryx2/";
+
+fn root_path() -> Path {
+    Path::new(ROOT_PATH.as_bytes()).expect("a valid absolute path")
 }
 
 /// Quiet iceoryx2's own logger: its warnings on expected retries are noise.
