@@ -1,4 +1,4 @@
-//! One agent inside an agent process: its own iceoryx2 node and ports, the newest
+//! One agent inside an agent process: its own ports (on the process's node), the newest
 //! perception it holds, and the step that turns a perception into a command.
 
 use anyhow::{Context, Result};
@@ -20,16 +20,12 @@ pub struct Agent {
     perception: Subscriber<[contract::wire::NeighbourSample], PerceptionHeader>,
     publisher: Publisher<Command>,
     clock: Subscriber<contract::wire::Clock>,
-    /// Kept to ask whether the world is still there.
-    clock_service: ClockService,
     neighbours: Vec<Neighbour>,
     /// The newest perception not yet answered, and when it arrived.
     pending: Option<(PerceptionHeader, u64)>,
     last_tick: Option<u64>,
     pub commands: u64,
     pub rejected: u64,
-    // Dropped last: the ports above hold the node's resources.
-    node: iceoryx2::prelude::Node<transport::Ipc>,
 }
 
 /// What the process's faults do to the next command (soak tests).
@@ -41,41 +37,80 @@ pub struct Faults {
     pub corrupt: Option<f64>,
 }
 
-impl Agent {
-    /// Open agent `id`'s services of run `run_id` (the world has created them).
-    pub fn open(run_id: &str, id: u32, n: usize, timeout: Duration) -> Result<Self> {
+/// What the agents of one process share: one iceoryx2 node, and the run-wide services
+/// opened once (each agent still has its own ports on them). With a node per agent,
+/// every new node made iceoryx2 read the details of every node already on the shared
+/// services: quadratic in the agents at start.
+pub struct Shared {
+    node: iceoryx2::prelude::Node<transport::Ipc>,
+    names: ServiceNames,
+    commands: services::CommandService,
+    clock: ClockService,
+    n: usize,
+    timeout: Duration,
+}
+
+impl Shared {
+    /// The node `name` of run `run_id` and the run's commands and clock services.
+    pub fn open(run_id: &str, name: &str, n: usize, timeout: Duration) -> Result<Self> {
         let names = ServiceNames::new(run_id);
         let sz = Sizing { agents: n };
-        let node = transport::node::create_node(run_id, &format!("agent-{id}"))
-            .with_context(|| format!("agent {id}: starting iceoryx2"))?;
-        let opening = |what: &str| format!("agent {id}: opening the {what} service");
-        let perception = services::retry(timeout, || services::perception(&node, &names, id, Open))
-            .with_context(|| opening("perception"))?;
+        let node = transport::node::create_node(run_id, name)
+            .with_context(|| format!("{name}: starting iceoryx2"))?;
+        let opening = |what: &str| format!("{name}: opening the {what} service");
         let commands = services::retry(timeout, || services::commands(&node, &names, sz, Open))
             .with_context(|| opening("commands"))?;
-        let clock_service = services::retry(timeout, || services::clock(&node, &names, sz, Open))
+        let clock = services::retry(timeout, || services::clock(&node, &names, sz, Open))
             .with_context(|| opening("clock"))?;
+        Ok(Self {
+            node,
+            names,
+            commands,
+            clock,
+            n,
+            timeout,
+        })
+    }
+
+    /// The process's iceoryx2 node.
+    pub fn node(&self) -> &iceoryx2::prelude::Node<transport::Ipc> {
+        &self.node
+    }
+
+    /// The run's service names.
+    pub fn names(&self) -> &ServiceNames {
+        &self.names
+    }
+
+    /// Is the world still there (it publishes the clock)?
+    pub fn world_alive(&self) -> bool {
+        self.clock.dynamic_config().number_of_publishers() > 0
+    }
+}
+
+impl Agent {
+    /// Agent `id`'s ports: its perception service (the world has created it), and its
+    /// own publisher and clock subscriber on the shared services.
+    pub fn open(shared: &Shared, id: u32) -> Result<Self> {
+        let node = &shared.node;
+        let perception = services::retry(shared.timeout, || {
+            services::perception(node, &shared.names, id, Open)
+        })
+        .with_context(|| format!("agent {id}: opening the perception service"))?;
         let port_on = |what: &str| format!("agent {id}: a port on the {what} service");
         Ok(Self {
             id,
             perception: transport::port::subscriber(&perception)
                 .with_context(|| port_on("perception"))?,
-            publisher: transport::port::publisher(&commands)
+            publisher: transport::port::publisher(&shared.commands)
                 .with_context(|| port_on("commands"))?,
-            clock: transport::port::subscriber(&clock_service).with_context(|| port_on("clock"))?,
-            clock_service,
-            neighbours: Vec::with_capacity(n),
+            clock: transport::port::subscriber(&shared.clock).with_context(|| port_on("clock"))?,
+            neighbours: Vec::with_capacity(shared.n),
             pending: None,
             last_tick: None,
             commands: 0,
             rejected: 0,
-            node,
         })
-    }
-
-    /// The iceoryx2 node of this agent (a host's first agent opens the wake-up events on it).
-    pub fn node(&self) -> &iceoryx2::prelude::Node<transport::Ipc> {
-        &self.node
     }
 
     /// Take what arrived: returns whether the world asked to stop, and keeps the newest
@@ -118,11 +153,6 @@ impl Agent {
     /// Is a perception waiting for its answer?
     pub fn has_pending(&self) -> bool {
         self.pending.is_some()
-    }
-
-    /// Is the world still there (it publishes the clock)?
-    pub fn world_alive(&self) -> bool {
-        self.clock_service.dynamic_config().number_of_publishers() > 0
     }
 
     /// Answer the pending perception, if any: the control law, then the command.

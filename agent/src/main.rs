@@ -5,10 +5,9 @@
 mod agent;
 mod faults;
 
-use agent::{Agent, Faults};
+use agent::{Agent, Faults, Shared};
 use anyhow::{Context, Result};
 use clap::Parser;
-use contract::names::ServiceNames;
 use launch::child::CommonArgs;
 use std::ops::RangeInclusive;
 use std::process::ExitCode;
@@ -19,8 +18,8 @@ use transport::time::mono_ns;
 use transport::wait::{Waited, Waiter};
 
 /// An agent process of a swarm run: one agent (`--id`) or a range of them (`--ids`),
-/// each with its own iceoryx2 node, ports and deadline; the process is woken once a
-/// tick (the world must be told with `--hosts`). Normally started by `swarm run`; to
+/// each with its own ports and deadline on the process's iceoryx2 node; the process is
+/// woken once a tick (the world must be told with `--hosts`). Normally started by `swarm run`; to
 /// start it by hand, give the same --run-id, --scenario and --wait as the world.
 ///
 /// Faults for tests and soaks (to the whole process): SIGUSR1 corrupts the next command
@@ -86,16 +85,16 @@ fn run(a: &Args) -> Result<i32> {
     );
     faults::install();
     let who = a.label();
+    let first = *ids.start();
+    // One node for the process, named for its first agent (`agent-<id>`).
+    let shared = Shared::open(&c.run_id, &format!("agent-{first}"), n, c.start_timeout)?;
     let mut agents = Vec::with_capacity(ids.clone().count());
     for id in ids.clone() {
-        agents.push(Agent::open(&c.run_id, id, n, c.start_timeout)?);
+        agents.push(Agent::open(&shared, id)?);
     }
     // The process is woken on its first agent's event; it wakes the world once a tick.
-    let names = ServiceNames::new(&c.run_id);
+    let (names, node, t) = (shared.names(), shared.node(), c.start_timeout);
     let sz = Sizing { agents: n };
-    let first = *ids.start();
-    let node = agents[0].node();
-    let t = c.start_timeout;
     let wake_service = services::retry(t, || {
         services::event(node, &names.agent_wake(first), sz, false, Open)
     })
@@ -126,7 +125,7 @@ fn run(a: &Args) -> Result<i32> {
             Waited::Got(false) => {}
             Waited::Stopped => return Ok(130),
             Waited::Timeout => {
-                if !agents[0].world_alive() {
+                if !shared.world_alive() {
                     anyhow::bail!("{who}: the world is gone (no clock publisher)");
                 }
                 continue;
