@@ -136,7 +136,7 @@ impl Agent {
             v: Vec3::from(r.v),
             f: Vec3::from(r.f),
         };
-        let mut u = safe_control(
+        let filtered = safe_control(
             self.id as usize,
             Vec3::from(h.x),
             Vec3::from(h.v),
@@ -145,8 +145,8 @@ impl Agent {
             &reference,
             &s.params,
             s.safety.as_ref(),
-        )
-        .u;
+        );
+        let mut u = filtered.u;
         if !faults.delay.is_zero() {
             std::thread::sleep(faults.delay);
         }
@@ -164,8 +164,10 @@ impl Agent {
             .send_copy(Command {
                 tick: h.tick,
                 agent: self.id,
-                _reserved: 0,
+                active: u16::try_from(filtered.active).unwrap_or(u16::MAX),
+                infeasible: u16::from(filtered.infeasible),
                 u: u.into(),
+                correction: filtered.correction,
                 perception_published_ns: h.published_ns,
                 received_ns: received,
                 sent_ns,

@@ -14,6 +14,13 @@ pub enum Event {
         j: u32,
         distance: f64,
     },
+    /// Agent's safety filter found no command within `a_max` that meets every
+    /// constraint (entering that state: once until it is feasible again).
+    SafetyInfeasible {
+        tick: u64,
+        t: f64,
+        agent: u32,
+    },
     /// The sensing graph fell apart (`lambda2 = 0`).
     ConnectivityLost {
         tick: u64,
@@ -85,6 +92,7 @@ impl Event {
     pub fn tick(&self) -> u64 {
         match self {
             Event::Contact { tick, .. }
+            | Event::SafetyInfeasible { tick, .. }
             | Event::ConnectivityLost { tick, .. }
             | Event::ConnectivityRegained { tick, .. }
             | Event::DeadlineMiss { tick, .. }

@@ -66,6 +66,12 @@ pub const METRICS: Csv = Csv {
     header:
         "tick,t,min_distance,laplacian_rank,lambda2,max_velocity_error,max_formation_error,energy",
 };
+/// With `control.safety = "cbf"` only: the filter's figures at each recorded tick
+/// ([`SafetyTick`]).
+pub const SAFETY: Csv = Csv {
+    name: "safety.csv",
+    header: "tick,t,max_correction,mean_correction,active_constraints,infeasible_agents",
+};
 pub const TRAJECTORY_HEADER: &str = TRAJECTORY.header;
 pub const REFERENCE_HEADER: &str = REFERENCE.header;
 pub const METRICS_HEADER: &str = METRICS.header;
@@ -80,6 +86,31 @@ pub struct TickRecord<'a> {
     pub u: &'a [Vec3],
     pub reference: &'a RefState,
     pub metrics: &'a TickMetrics,
+    /// The safety filter's figures, with `control.safety = "cbf"` only.
+    pub safety: Option<&'a SafetyTick>,
+}
+
+/// The safety filter's figures of one tick, over the agents' reports.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SafetyTick {
+    pub tick: u64,
+    pub t: f64,
+    /// Largest and mean `|u - u_nominal|` over the agents, m/s^2.
+    pub max_correction: f64,
+    pub mean_correction: f64,
+    /// Constraints binding at the agents' commands, summed over the agents.
+    pub active_constraints: u64,
+    /// Agents whose solve was infeasible.
+    pub infeasible_agents: u64,
+}
+
+/// Appends the `safety.csv` line.
+pub fn safety_row(buf: &mut String, s: &SafetyTick) {
+    let _ = writeln!(
+        buf,
+        "{},{},{},{},{},{}",
+        s.tick, s.t, s.max_correction, s.mean_correction, s.active_constraints, s.infeasible_agents
+    );
 }
 
 fn v3(buf: &mut String, v: &Vec3) {
@@ -153,6 +184,7 @@ mod tests {
             u: &u,
             reference: &reference,
             metrics: &metrics,
+            safety: None,
         };
         let mut buf = String::new();
         for (csv, rows, write) in [
@@ -171,6 +203,18 @@ mod tests {
                 assert_eq!(line.split(',').count(), csv.width(), "{}: {line}", csv.name);
             }
         }
+        buf.clear();
+        let st = SafetyTick {
+            tick: 3,
+            t: 0.03,
+            max_correction: 2.5,
+            mean_correction: 0.25,
+            active_constraints: 4,
+            infeasible_agents: 1,
+        };
+        safety_row(&mut buf, &st);
+        assert_eq!(buf, "3,0.03,2.5,0.25,4,1\n");
+        assert_eq!(buf.trim_end().split(',').count(), SAFETY.width());
         assert_eq!(TRAJECTORY.column("ux"), Some(9));
         assert_eq!(METRICS.column("energy"), Some(7));
         // Shortest round-trip form: the numbers parse back to the same f64.

@@ -53,6 +53,15 @@ pub struct Summary {
     pub interrupted: Option<bool>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub interrupt_reason: Option<String>,
+    /// With `control.safety = "cbf"` only: `"cbf"`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub safety: Option<String>,
+    /// The largest `|u - u_nominal|` of any agent at any tick, m/s^2.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_correction: Option<f64>,
+    /// Ticks at which at least one agent's filter was infeasible.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub infeasible_ticks: Option<u64>,
 }
 
 impl Summary {
@@ -88,6 +97,9 @@ impl Summary {
             rejected_commands: None,
             interrupted: None,
             interrupt_reason: None,
+            safety: None,
+            max_correction: None,
+            infeasible_ticks: None,
         }
     }
 
@@ -125,6 +137,9 @@ impl Summary {
             "  energy         {:.4} -> {:.4e}\n",
             self.energy_initial, self.energy_final
         );
+        if let (Some(c), Some(k)) = (self.max_correction, self.infeasible_ticks) {
+            s += &format!("  safety filter  max correction {c:.3} m/s^2, {k} ticks with an infeasible solve\n");
+        }
         if let Some(m) = self.deadline_misses {
             s += &format!("  deadline misses {m}\n");
         }

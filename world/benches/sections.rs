@@ -139,6 +139,7 @@ fn record_of<'a>(
         u,
         reference,
         metrics,
+        safety: None,
     }
 }
 

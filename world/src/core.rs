@@ -7,7 +7,7 @@
 //! watchdog, the monitor, the records) -> [`TickCore::step`] (integration). The
 //! simulator and the world differ only in how commands arrive and how time passes.
 
-use crate::monitor::Monitor;
+use crate::monitor::{Monitor, SafetyReport};
 use crate::record::RunSink;
 use contract::events::Event;
 use contract::run_folder::TickRecord;
@@ -74,6 +74,8 @@ pub struct TickCore {
     pub x: Vec<Vec3>,
     pub v: Vec<Vec3>,
     pub u: Vec<Vec3>,
+    /// The safety filters' reports on the current tick's valid commands.
+    pub reports: Vec<SafetyReport>,
     pub slots: Vec<AgentSlot>,
     pub monitor: Monitor,
     /// Commands rejected so far (invalid, unknown agent, future tick).
@@ -95,12 +97,17 @@ impl TickCore {
     /// The state at tick 0 of `s`.
     pub fn new(s: &Scenario, rules: CommandRules) -> Self {
         let n = s.n();
+        let mut monitor = Monitor::new(s.params, s.offsets.clone(), s.record_every, s.ticks);
+        if s.safety.is_some() {
+            monitor.watch_safety(n);
+        }
         Self {
             x: s.positions.clone(),
             v: s.velocities.clone(),
             u: vec![Vec3::zeros(); n],
+            reports: vec![SafetyReport::default(); n],
             slots: vec![AgentSlot::default(); n],
-            monitor: Monitor::new(s.params, s.offsets.clone(), s.record_every, s.ticks),
+            monitor,
             rejected: 0,
             late: 0,
             perception: Perception::default(),
@@ -121,6 +128,7 @@ impl TickCore {
         self.t = t;
         self.answered = 0;
         self.slots.iter_mut().for_each(|s| s.answered = false);
+        self.reports.fill(SafetyReport::default());
         self.perception.update(&self.x, &self.v, self.r_sense);
         &self.perception
     }
@@ -130,8 +138,9 @@ impl TickCore {
         &self.perception
     }
 
-    /// A command `u` from `agent` computed for `cmd_tick`.
-    pub fn offer(&mut self, agent: u32, cmd_tick: u64, u: [f64; 3]) -> Offer {
+    /// A command `u` from `agent` computed for `cmd_tick`, with its safety filter's
+    /// `report` (recorded when the command is used, never trusted for the contact check).
+    pub fn offer(&mut self, agent: u32, cmd_tick: u64, u: [f64; 3], report: SafetyReport) -> Offer {
         let (tick, t) = (self.tick, self.t);
         let Some(slot) = self.slots.get_mut(agent as usize) else {
             return self.refuse(agent, format!("unknown agent id {agent}"));
@@ -152,6 +161,7 @@ impl TickCore {
         match validate(Vec3::from(u), self.dimensions, self.rules.max_command) {
             Ok(u) => {
                 self.u[id] = u;
+                self.reports[id] = report;
                 slot.held = u;
                 slot.last_valid_tick = Some(tick);
                 Offer::Used
@@ -214,10 +224,11 @@ impl TickCore {
     pub fn close(&mut self, r: &RefState, sink: &mut dyn RunSink) {
         self.watchdog();
         let (tick, t) = (self.tick, self.t);
-        if let Some(m) = self
+        let metrics = self
             .monitor
-            .observe(tick, t, &self.x, &self.v, r, &self.perception)
-        {
+            .observe(tick, t, &self.x, &self.v, r, &self.perception);
+        let safety = self.monitor.observe_safety(tick, t, &self.reports);
+        if let Some(m) = metrics {
             sink.record(&TickRecord {
                 tick,
                 t,
@@ -226,6 +237,7 @@ impl TickCore {
                 u: &self.u,
                 reference: r,
                 metrics: &m,
+                safety: safety.as_ref(),
             });
         }
         for e in self.monitor.drain_events() {
@@ -297,6 +309,12 @@ mod tests {
     use crate::record::NullSink;
     use shared::scenario::builtin;
 
+    impl TickCore {
+        fn offer_plain(&mut self, agent: u32, tick: u64, u: [f64; 3]) -> Offer {
+            self.offer(agent, tick, u, SafetyReport::default())
+        }
+    }
+
     fn core(rules: CommandRules) -> TickCore {
         let s = Scenario::parse(builtin("paper-triangle").unwrap(), &[]).unwrap();
         TickCore::new(&s, rules)
@@ -306,25 +324,25 @@ mod tests {
     fn an_invalid_command_is_rejected_with_its_reason_and_the_last_valid_one_held() {
         let mut c = core(CommandRules::default());
         c.perceive(0, 0.0);
-        assert_eq!(c.offer(1, 0, [1.0, 2.0, 0.0]), Offer::Used);
+        assert_eq!(c.offer_plain(1, 0, [1.0, 2.0, 0.0]), Offer::Used);
         c.perceive(1, 0.01);
-        let Offer::Rejected(why) = c.offer(1, 1, [f64::NAN, 0.0, 0.0]) else {
+        let Offer::Rejected(why) = c.offer_plain(1, 1, [f64::NAN, 0.0, 0.0]) else {
             panic!("NaN accepted")
         };
         assert!(why.starts_with("non-finite"), "{why}");
         assert_eq!(c.u[1], Vec3::new(1.0, 2.0, 0.0));
-        let Offer::Rejected(why) = c.offer(2, 1, [0.0, 0.0, 0.5]) else {
+        let Offer::Rejected(why) = c.offer_plain(2, 1, [0.0, 0.0, 0.5]) else {
             panic!("z accepted in 2-D")
         };
         assert_eq!(why, "non-zero z = 0.5 in a 2-D run");
         assert!(matches!(
-            c.offer(3, 1, [1e300, 0.0, 0.0]),
+            c.offer_plain(3, 1, [1e300, 0.0, 0.0]),
             Offer::Rejected(_)
         ));
-        assert!(matches!(c.offer(9, 1, [0.0; 3]), Offer::Refused(_)));
-        assert!(matches!(c.offer(4, 2, [0.0; 3]), Offer::Refused(_)));
-        assert_eq!(c.offer(5, 0, [0.0; 3]), Offer::Late);
-        assert_eq!(c.offer(1, 1, [0.0; 3]), Offer::Duplicate);
+        assert!(matches!(c.offer_plain(9, 1, [0.0; 3]), Offer::Refused(_)));
+        assert!(matches!(c.offer_plain(4, 2, [0.0; 3]), Offer::Refused(_)));
+        assert_eq!(c.offer_plain(5, 0, [0.0; 3]), Offer::Late);
+        assert_eq!(c.offer_plain(1, 1, [0.0; 3]), Offer::Duplicate);
         assert_eq!(c.rejected, 5);
         assert_eq!(c.late, 1);
     }
@@ -345,7 +363,7 @@ mod tests {
         for tick in 0..6 {
             c.perceive(tick, tick as f64 * 0.01);
             for a in 1..6 {
-                c.offer(a, tick, [0.0; 3]);
+                c.offer_plain(a, tick, [0.0; 3]);
             }
             assert!(!c.all_answered());
             c.miss_unanswered();
@@ -359,7 +377,7 @@ mod tests {
         assert_eq!(lost_at, Some(3));
         assert_eq!(c.slots[0].misses, 6);
         c.perceive(6, 0.06);
-        c.offer(0, 6, [0.5, 0.0, 0.0]);
+        c.offer_plain(0, 6, [0.5, 0.0, 0.0]);
         c.close(&r, &mut NullSink);
         assert_eq!(c.slots[0].lost_since, None);
         assert_eq!(c.u[0], Vec3::new(0.5, 0.0, 0.0));

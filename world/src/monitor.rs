@@ -1,8 +1,10 @@
 //! The run observer shared by the simulator and the world: per-tick contacts,
 //! connectivity, the running minimum distance, metrics on recorded ticks, and the
-//! summary at the end.
+//! summary at the end; with the safety filter on, its figures over the agents' reports
+//! ([`SafetyWatch`]).
 
 use contract::events::Event;
+use contract::run_folder::SafetyTick;
 use contract::summary::Summary;
 use shared::control::RefState;
 use shared::metrics::{self, TickMetrics};
@@ -30,6 +32,85 @@ pub struct Monitor {
     pub last: Option<(u64, TickMetrics)>,
     pub last_pairs_all: Vec<f64>,
     pub ticks_observed: u64,
+    /// With `control.safety = "cbf"`: the filter's figures.
+    pub safety: Option<SafetyWatch>,
+}
+
+/// What an agent's safety filter said about its command of one tick (all zero without
+/// the filter, or when no valid command arrived). Only recorded: the contact check
+/// trusts nothing an agent says.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SafetyReport {
+    /// `|u - u_nominal|`, m/s^2.
+    pub correction: f64,
+    /// Constraints binding (or, when infeasible, violated) at the command.
+    pub active: u32,
+    /// The filter found no command within `a_max` meeting every constraint.
+    pub infeasible: bool,
+}
+
+/// The safety filter's figures across ticks: the per-tick row, entries into an
+/// infeasible solve (one event each, like contacts), and the run's totals.
+#[derive(Debug, Clone, Default)]
+pub struct SafetyWatch {
+    infeasible_now: Vec<bool>,
+    /// Largest correction of any agent so far (non-finite reports are ignored).
+    pub max_correction: f64,
+    /// Ticks with at least one infeasible agent.
+    pub infeasible_ticks: u64,
+}
+
+impl SafetyWatch {
+    pub fn new(n: usize) -> Self {
+        Self {
+            infeasible_now: vec![false; n],
+            ..Self::default()
+        }
+    }
+
+    /// The reports of `tick`: the tick's row; an event for each agent entering an
+    /// infeasible solve goes to `events`.
+    pub fn observe(
+        &mut self,
+        tick: u64,
+        t: f64,
+        reports: &[SafetyReport],
+        events: &mut Vec<Event>,
+    ) -> SafetyTick {
+        let mut row = SafetyTick {
+            tick,
+            t,
+            ..SafetyTick::default()
+        };
+        let mut sum = 0.0;
+        for (i, r) in reports.iter().enumerate() {
+            let c = if r.correction.is_finite() {
+                r.correction.max(0.0)
+            } else {
+                0.0
+            };
+            row.max_correction = row.max_correction.max(c);
+            sum += c;
+            row.active_constraints += u64::from(r.active);
+            row.infeasible_agents += u64::from(r.infeasible);
+            if let Some(was) = self.infeasible_now.get_mut(i) {
+                if r.infeasible && !*was {
+                    events.push(Event::SafetyInfeasible {
+                        tick,
+                        t,
+                        agent: i as u32,
+                    });
+                }
+                *was = r.infeasible;
+            }
+        }
+        if !reports.is_empty() {
+            row.mean_correction = sum / reports.len() as f64;
+        }
+        self.max_correction = self.max_correction.max(row.max_correction);
+        self.infeasible_ticks += u64::from(row.infeasible_agents > 0);
+        row
+    }
 }
 
 impl Monitor {
@@ -54,7 +135,25 @@ impl Monitor {
             last: None,
             last_pairs_all: Vec::new(),
             ticks_observed: 0,
+            safety: None,
         }
+    }
+
+    /// Also keep the safety filter's figures, for `n` agents.
+    pub fn watch_safety(&mut self, n: usize) {
+        self.safety = Some(SafetyWatch::new(n));
+    }
+
+    /// The safety filter's row of `tick` from the agents' reports (`None` when the filter
+    /// is off); infeasible entries become events.
+    pub fn observe_safety(
+        &mut self,
+        tick: u64,
+        t: f64,
+        reports: &[SafetyReport],
+    ) -> Option<SafetyTick> {
+        let w = self.safety.as_mut()?;
+        Some(w.observe(tick, t, reports, &mut self.events))
     }
 
     /// Is `tick` written to the output files?
@@ -207,6 +306,11 @@ impl Monitor {
         s.collisions = self.collisions;
         s.final_distances = self.last_pairs_all.clone();
         s.energy_initial = self.energy_initial.unwrap_or(f64::NAN);
+        if let Some(w) = &self.safety {
+            s.safety = Some("cbf".into());
+            s.max_correction = Some(w.max_correction);
+            s.infeasible_ticks = Some(w.infeasible_ticks);
+        }
         s
     }
 }

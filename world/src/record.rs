@@ -1,6 +1,6 @@
 //! The run folder on disk, and the sink every tick's records go to: `scenario.toml`,
-//! `trajectory.csv`, `reference.csv`, `metrics.csv`, `events.jsonl`, `summary.json`
-//! (names and columns: `contract::run_folder`). Whole lines only, flushed every
+//! `trajectory.csv`, `reference.csv`, `metrics.csv`, `events.jsonl`, `summary.json`,
+//! and `safety.csv` when the safety filter is on (names and columns: `contract::run_folder`). Whole lines only, flushed every
 //! [`FLUSH_EVERY`], so a reader after any crash sees at most one torn last line.
 
 use anyhow::{Context, Result};
@@ -41,6 +41,8 @@ pub struct RunWriter {
     reference: BufWriter<File>,
     metrics: BufWriter<File>,
     events: BufWriter<File>,
+    /// `safety.csv`, with `control.safety = "cbf"` only.
+    safety: Option<BufWriter<File>>,
     buf: String,
     last_flush: Instant,
     error: Option<anyhow::Error>,
@@ -62,6 +64,7 @@ enum Stream {
     Reference,
     Metrics,
     Events,
+    Safety,
 }
 
 /// A file that other processes may append whole lines to while we do (`swarm soak`
@@ -96,6 +99,10 @@ impl RunWriter {
             reference: create(dir, folder::REFERENCE)?,
             metrics: create(dir, folder::METRICS)?,
             events: create_append(dir, folder::EVENTS_FILE)?,
+            safety: match scenario.safety {
+                Some(_) => Some(create(dir, folder::SAFETY)?),
+                None => None,
+            },
             buf: String::with_capacity(1 << 14),
             last_flush: Instant::now(),
             error: None,
@@ -111,7 +118,10 @@ impl RunWriter {
             &mut self.reference,
             &mut self.metrics,
             &mut self.events,
-        ] {
+        ]
+        .into_iter()
+        .chain(self.safety.as_mut())
+        {
             w.flush()
                 .with_context(|| format!("writing to {}", self.dir.display()))?;
         }
@@ -136,6 +146,13 @@ impl RunWriter {
             Stream::Reference => &mut self.reference,
             Stream::Metrics => &mut self.metrics,
             Stream::Events => &mut self.events,
+            Stream::Safety => match self.safety.as_mut() {
+                Some(w) => w,
+                None => {
+                    self.buf.clear();
+                    return;
+                }
+            },
         };
         if let Err(e) = w.write_all(self.buf.as_bytes()) {
             self.error.get_or_insert(
@@ -173,6 +190,10 @@ impl RunSink for RunWriter {
         self.put(Stream::Reference);
         folder::metrics_row(&mut self.buf, rec);
         self.put(Stream::Metrics);
+        if let Some(s) = rec.safety {
+            folder::safety_row(&mut self.buf, s);
+            self.put(Stream::Safety);
+        }
     }
 
     fn event(&mut self, e: &Event) {

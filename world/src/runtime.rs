@@ -4,6 +4,7 @@
 //! last command of an agent that missed its deadline.
 
 use crate::core::{CommandRules, Offer, TickCore};
+use crate::monitor::SafetyReport;
 use crate::ports::WorldPorts;
 use crate::record::RunSink;
 use anyhow::{anyhow, bail, Context, Result};
@@ -23,6 +24,15 @@ use transport::time::mono_ns;
 use transport::wait::{Wait, Waited, Waiter};
 
 use crate::record::RunWriter;
+
+/// The safety filter's report carried by a command.
+fn report_of(c: &Command) -> SafetyReport {
+    SafetyReport {
+        correction: c.correction,
+        active: u32::from(c.active),
+        infeasible: c.infeasible != 0,
+    }
+}
 
 #[cfg(test)]
 mod tests {
@@ -230,7 +240,7 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
                 let c = *sample.payload();
                 let recv = mono_ns();
                 if matches!(
-                    core.offer(c.agent, c.tick, c.u),
+                    core.offer(c.agent, c.tick, c.u, report_of(&c)),
                     Offer::Used | Offer::Rejected(_)
                 ) {
                     observer.on_command(&c, recv);

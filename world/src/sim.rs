@@ -2,9 +2,10 @@
 //! law called in place of processes, so every lockstep run agrees with it bit for bit.
 
 use crate::core::{CommandRules, TickCore};
-use crate::monitor::Monitor;
+use crate::monitor::{Monitor, SafetyReport};
 use crate::record::RunSink;
 use shared::safety::safe_control;
+use shared::safety::Filtered;
 use shared::scenario::Scenario;
 use shared::Vec3;
 
@@ -13,7 +14,7 @@ use shared::Vec3;
 pub fn simulate(s: &Scenario, sink: &mut dyn RunSink) -> Monitor {
     let n = s.n();
     let mut core = TickCore::new(s, CommandRules::default());
-    let mut u = vec![Vec3::zeros(); n];
+    let mut u = vec![Filtered::unfiltered(Vec3::zeros()); n];
     for tick in 0..=s.ticks {
         let t = s.time(tick);
         let r = s.trajectory.eval(t);
@@ -21,10 +22,10 @@ pub fn simulate(s: &Scenario, sink: &mut dyn RunSink) -> Monitor {
         let lists = &core.perception().lists;
         for (i, ui) in u.iter_mut().enumerate() {
             let (l, o, p) = (&lists[i], &s.offsets, &s.params);
-            *ui = safe_control(i, core.x[i], core.v[i], l, o, &r, p, s.safety.as_ref()).u;
+            *ui = safe_control(i, core.x[i], core.v[i], l, o, &r, p, s.safety.as_ref());
         }
-        for (i, ui) in u.iter().enumerate() {
-            core.offer(i as u32, tick, (*ui).into());
+        for (i, f) in u.iter().enumerate() {
+            core.offer(i as u32, tick, f.u.into(), report(f));
         }
         core.close(&r, sink);
         if !sink.tick_done(tick) {
@@ -33,6 +34,15 @@ pub fn simulate(s: &Scenario, sink: &mut dyn RunSink) -> Monitor {
         core.step();
     }
     core.monitor
+}
+
+/// The report an agent sends with its command: the wire's precision (`u16` counts).
+fn report(f: &Filtered) -> SafetyReport {
+    SafetyReport {
+        correction: f.correction,
+        active: f.active.min(u32::from(u16::MAX)),
+        infeasible: f.infeasible,
+    }
 }
 
 #[cfg(test)]

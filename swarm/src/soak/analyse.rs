@@ -238,7 +238,9 @@ fn read_events(dir: &Path, n: usize, a: &mut Analysis) -> (Vec<BTreeSet<u64>>, V
                 ..
             } => raw_faults.push((tick, fault, target, detail)),
             Event::Interrupted { reason, .. } => a.interrupted = Some(reason),
-            Event::ConnectivityLost { .. } | Event::ConnectivityRegained { .. } => {}
+            Event::ConnectivityLost { .. }
+            | Event::ConnectivityRegained { .. }
+            | Event::SafetyInfeasible { .. } => {}
         }
     });
     a.note(EVENTS_FILE, r);
