@@ -1024,7 +1024,15 @@ pub const BUILTINS: &[(&str, &str)] = &[
         "cube-figure-eight",
         include_str!("../scenarios/cube-figure-eight.toml"),
     ),
+    (
+        "paper-hexagon-safe",
+        include_str!("../scenarios/paper-hexagon-safe.toml"),
+    ),
     ("lattice-50", include_str!("../scenarios/lattice-50.toml")),
+    (
+        "lattice-1000-safe",
+        include_str!("../scenarios/lattice-1000-safe.toml"),
+    ),
     ("soak-circle", include_str!("../scenarios/soak-circle.toml")),
 ];
 

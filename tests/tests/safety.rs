@@ -219,3 +219,38 @@ fn broken_safety_keys_exit_2_naming_the_key() {
         assert!(!o.stderr.contains("panicked"), "{}", o.stderr);
     }
 }
+
+#[test]
+fn the_safe_builtins_make_no_contact() {
+    let d = tmp();
+    for name in ["paper-hexagon-safe", "lattice-1000-safe"] {
+        let out = d.path().join(name);
+        swarm(&["sim", name, "--no-plots", "--out", &arg(&out)], WATCHDOG).ok();
+        let s = json(&out.join("summary.json"));
+        assert_eq!(s["safety"], "cbf", "{name}");
+        assert_eq!(s["collisions"], 0, "{name}");
+        assert!(s["min_distance"].as_f64().unwrap() > 6.0, "{name}: {s}");
+    }
+    let s = json(&d.path().join("lattice-1000-safe/summary.json"));
+    assert_eq!(s["agents"], 1000);
+    // The hexagon is the paper's with the filter: the same trajectory as the override.
+    let over = d.path().join("override");
+    swarm(
+        &[
+            "sim",
+            "paper-hexagon",
+            "--set",
+            "control.safety=cbf",
+            "--no-plots",
+            "--out",
+            &arg(&over),
+        ],
+        WATCHDOG,
+    )
+    .ok();
+    assert!(
+        read(&over.join("trajectory.csv"))
+            == read(&d.path().join("paper-hexagon-safe/trajectory.csv")),
+        "paper-hexagon-safe differs from paper-hexagon with control.safety=cbf"
+    );
+}
