@@ -12,7 +12,15 @@ use shared::Vec3;
 /// Run the scenario; records go to `sink`. Returns the monitor holding the figures.
 /// The agents are function calls here; everything else is the world's tick core.
 pub fn simulate(s: &Scenario, sink: &mut dyn RunSink) -> Monitor {
+    simulate_with(s, sink, None)
+}
+
+/// [`simulate`], with agent `stalled` (if any) ignoring its control law and braking to a
+/// hover, `u = -2 v` within `a_max` (the safety filter's, else 20 m/s^2): a neighbour
+/// that does not do its share (`swarm sweep --stall`).
+pub fn simulate_with(s: &Scenario, sink: &mut dyn RunSink, stalled: Option<usize>) -> Monitor {
     let n = s.n();
+    let brake_limit = s.safety.as_ref().map_or(20.0, |c| c.max_accel);
     let mut core = TickCore::new(s, CommandRules::default());
     let mut u = vec![Filtered::unfiltered(Vec3::zeros()); n];
     for tick in 0..=s.ticks {
@@ -22,7 +30,11 @@ pub fn simulate(s: &Scenario, sink: &mut dyn RunSink) -> Monitor {
         let lists = &core.perception().lists;
         for (i, ui) in u.iter_mut().enumerate() {
             let (l, o, p) = (&lists[i], &s.offsets, &s.params);
-            *ui = safe_control(i, core.x[i], core.v[i], l, o, &r, p, s.safety.as_ref());
+            *ui = if stalled == Some(i) {
+                Filtered::unfiltered(hover_brake(core.v[i], brake_limit))
+            } else {
+                safe_control(i, core.x[i], core.v[i], l, o, &r, p, s.safety.as_ref())
+            };
         }
         for (i, f) in u.iter().enumerate() {
             core.offer(i as u32, tick, f.u.into(), report(f));
@@ -34,6 +46,17 @@ pub fn simulate(s: &Scenario, sink: &mut dyn RunSink) -> Monitor {
         core.step();
     }
     core.monitor
+}
+
+/// A stalled agent's command: brake to a hover with `-2 v`, at most `limit`.
+fn hover_brake(v: Vec3, limit: f64) -> Vec3 {
+    let b = -v * 2.0;
+    let norm = b.norm();
+    if norm > limit {
+        b * (limit / norm)
+    } else {
+        b
+    }
 }
 
 /// The report an agent sends with its command: the wire's precision (`u16` counts).

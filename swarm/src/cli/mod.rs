@@ -248,4 +248,10 @@ pub struct SweepArgs {
     /// Output folder for sweep.csv and sweep.json (default: a new folder under runs/).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Run every seed twice, with `control.safety = "cbf"` and `"none"`, side by side.
+    #[arg(long)]
+    pub compare_safety: bool,
+    /// Agent K ignores its control law and brakes to a hover (a stalled neighbour).
+    #[arg(long, value_name = "K")]
+    pub stall: Option<usize>,
 }
