@@ -254,3 +254,86 @@ fn the_safe_builtins_make_no_contact() {
         "paper-hexagon-safe differs from paper-hexagon with control.safety=cbf"
     );
 }
+
+#[test]
+fn plot_draws_safety_png_only_when_the_run_has_safety_csv() {
+    let d = tmp();
+    for (name, wanted) in [("paper-hexagon-safe", true), ("paper-hexagon", false)] {
+        let out = d.path().join(name);
+        swarm(
+            &[
+                "sim",
+                name,
+                "--duration",
+                "10",
+                "--no-plots",
+                "--out",
+                &arg(&out),
+            ],
+            WATCHDOG,
+        )
+        .ok();
+        swarm(&["plot", &arg(&out)], WATCHDOG).ok();
+        let png = out.join("safety.png");
+        assert_eq!(png.exists(), wanted, "{name}");
+        if wanted {
+            let bytes = std::fs::read(&png).unwrap();
+            assert_eq!(&bytes[1..4], b"PNG");
+            assert!(bytes.len() > 20_000, "{} bytes", bytes.len());
+        }
+        assert!(out.join("distances.png").exists(), "{name}");
+    }
+}
+
+#[test]
+fn sweep_compares_the_filter_with_none_on_the_same_seeds() {
+    let d = tmp();
+    let out = d.path().join("sweep");
+    swarm(
+        &[
+            "sweep",
+            "paper-hexagon",
+            "--seeds",
+            "4",
+            "--duration",
+            "60",
+            "--compare-safety",
+            "--jobs",
+            "2",
+            "--out",
+            &arg(&out),
+        ],
+        WATCHDOG,
+    )
+    .ok();
+    let s = json(&out.join("sweep.json"));
+    let (cbf, none) = (&s, &s["compared"]);
+    assert_eq!(cbf["safety"], "cbf");
+    assert_eq!(none["safety"], "none");
+    let seeds = |a: &serde_json::Value| -> Vec<u64> {
+        a["draws"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|d| d["seed"].as_u64().unwrap())
+            .collect()
+    };
+    assert_eq!(seeds(cbf), vec![1, 2, 3, 4]);
+    assert_eq!(seeds(none), seeds(cbf));
+    // The hexagon's start order forces contacts without the filter, none with it.
+    assert_eq!(cbf["draws_with_contact"], 0);
+    assert_eq!(none["draws_with_contact"], 4);
+    assert!(cbf["d_min"]["min"].as_f64().unwrap() > 6.25);
+    assert!(cbf["max_command"].as_f64().unwrap() <= 20.0 + 1e-9);
+    assert!(none["max_command"].as_f64().unwrap() > 20.0);
+    for a in [cbf, none] {
+        assert_eq!(a["converged"], 4, "{a}");
+        let t = a["convergence_time"]["max"].as_f64().unwrap();
+        assert!(t > 0.0 && t < 60.0, "{t}");
+    }
+    assert!(none.get("draws_with_infeasible").is_none());
+    assert!(cbf["draws_with_infeasible"].as_u64().is_some());
+    assert!(out.join("sweep.png").exists());
+    let csv = read(&out.join("sweep.csv"));
+    assert_eq!(csv.lines().count(), 1 + 8);
+}

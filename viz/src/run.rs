@@ -21,6 +21,8 @@ pub const REFERENCE_FILE: &str = "reference.csv";
 pub const METRICS_FILE: &str = "metrics.csv";
 /// Events file name inside a run folder.
 pub const EVENTS_FILE: &str = "events.jsonl";
+/// The safety filter's per-tick figures (only with `control.safety = "cbf"`).
+pub const SAFETY_FILE: &str = "safety.csv";
 
 /// The scenario parameters the figures and the log need.
 #[derive(Debug, Clone, PartialEq)]
@@ -112,6 +114,22 @@ pub struct Reference {
     pub f: Vec<[f64; 3]>,
 }
 
+/// The safety filter's figures per recorded tick, from `safety.csv`.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Safety {
+    /// Tick numbers, strictly ascending.
+    pub ticks: Vec<u64>,
+    /// Times (s).
+    pub t: Vec<f64>,
+    /// Largest and mean `|u - u_nominal|` over the agents (m/s^2).
+    pub max_correction: Vec<f64>,
+    pub mean_correction: Vec<f64>,
+    /// Constraints binding at the agents' commands, summed over the agents.
+    pub active_constraints: Vec<u64>,
+    /// Agents whose solve was infeasible.
+    pub infeasible_agents: Vec<u64>,
+}
+
 /// The world's metrics per recorded tick (non-finite values are kept).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Metrics {
@@ -165,6 +183,8 @@ pub struct RunData {
     pub metrics: Metrics,
     /// From `events.jsonl` (empty if missing), ordered by tick.
     pub events: Vec<Event>,
+    /// From `safety.csv`; `None` when the run had no safety filter (no file).
+    pub safety: Option<Safety>,
     /// Things tolerated while reading: torn last lines, missing optional files.
     pub warnings: Vec<String>,
 }
@@ -217,6 +237,20 @@ impl RunData {
             "{}: metrics columns have inconsistent lengths",
             self.dir.display()
         );
+        if let Some(s) = &self.safety {
+            let lens = [
+                s.t.len(),
+                s.max_correction.len(),
+                s.mean_correction.len(),
+                s.active_constraints.len(),
+                s.infeasible_agents.len(),
+            ];
+            anyhow::ensure!(
+                lens == [s.ticks.len(); 5],
+                "{}: safety columns have inconsistent lengths",
+                self.dir.display()
+            );
+        }
         Ok(())
     }
 }
@@ -242,6 +276,18 @@ pub fn read_run(dir: &Path) -> anyhow::Result<RunData> {
         Some((path, bytes)) => read_events(&path, &bytes, &mut warnings)?,
         None => Vec::new(),
     };
+    // Absent without the filter: not worth a warning.
+    let safety = match std::fs::read(dir.join(SAFETY_FILE)) {
+        Ok(bytes) => Some(read_safety(&dir.join(SAFETY_FILE), &bytes, &mut warnings)?),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+        Err(source) => {
+            return Err(ReadError::Io {
+                path: dir.join(SAFETY_FILE),
+                source,
+            }
+            .into())
+        }
+    };
     if !scenario.offsets.is_empty() && scenario.offsets.len() != trajectory.agents {
         warnings.push(format!(
             "{}: {} formation offsets for {} agents; offsets ignored",
@@ -257,6 +303,7 @@ pub fn read_run(dir: &Path) -> anyhow::Result<RunData> {
         reference,
         metrics,
         events,
+        safety,
         warnings,
     })
 }
@@ -616,6 +663,39 @@ fn read_metrics(
         out.max_velocity_error.push(row.4);
         out.max_formation_error.push(row.5);
         out.energy.push(row.6);
+    }
+    Ok(out)
+}
+
+fn read_safety(path: &Path, bytes: &[u8], warnings: &mut Vec<String>) -> Result<Safety, ReadError> {
+    let table = Table::parse(path, bytes)?;
+    note_torn(path, table.torn, warnings);
+    let [c_tick, c_t, c_max, c_mean, c_active, c_infeasible] = table.columns([
+        "tick",
+        "t",
+        "max_correction",
+        "mean_correction",
+        "active_constraints",
+        "infeasible_agents",
+    ])?;
+    let mut out = Safety::default();
+    for line in &table.rows {
+        let f = table.fields(line)?;
+        let tick = f.u64(c_tick)?;
+        ascending(path, line.number, out.ticks.last(), tick)?;
+        let row = (
+            f.finite(c_t)?,
+            f.finite(c_max)?,
+            f.finite(c_mean)?,
+            f.u64(c_active)?,
+            f.u64(c_infeasible)?,
+        );
+        out.ticks.push(tick);
+        out.t.push(row.0);
+        out.max_correction.push(row.1);
+        out.mean_correction.push(row.2);
+        out.active_constraints.push(row.3);
+        out.infeasible_agents.push(row.4);
     }
     Ok(out)
 }

@@ -7,6 +7,7 @@
 //! (min-max decimation, see the `decimate` module).
 
 pub mod bench;
+mod safety;
 mod series;
 mod sweep;
 mod trajectories;
@@ -27,7 +28,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use crate::run::{read_run, RunData};
 
-pub use sweep::plot_sweep;
+pub use sweep::{plot_sweep, plot_sweep_arms, SweepArm};
 
 /// Width and height (px) of every figure.
 pub const FIGURE_SIZE: (u32, u32) = (1600, 1200);
@@ -42,6 +43,9 @@ pub const FIGURE_FILES: [&str; 6] = [
     "connectivity.png",
     "energy.png",
 ];
+
+/// The figure of the safety filter, drawn when the run folder has `safety.csv`.
+pub const SAFETY_FIGURE: &str = "safety.png";
 
 /// Reads the run folder `dir` and writes its figures into it.
 ///
@@ -66,6 +70,9 @@ pub fn plot_run_data(run: &RunData, out_dir: &Path) -> anyhow::Result<Vec<PathBu
     if !run.metrics.ticks.is_empty() {
         jobs.push((FIGURE_FILES[4], series::connectivity));
         jobs.push((FIGURE_FILES[5], series::energy));
+    }
+    if run.safety.as_ref().is_some_and(|s| !s.ticks.is_empty()) {
+        jobs.push((SAFETY_FIGURE, safety::safety));
     }
     // The figures are independent: draw them on all cores.
     let results: Vec<anyhow::Result<PathBuf>> = std::thread::scope(|scope| {
