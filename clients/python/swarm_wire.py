@@ -15,6 +15,9 @@ F64x3 = ctypes.c_double * 3
 #: Every iceoryx2 file of run <ID> starts with this prefix + "<ID>_".
 SWARM_PREFIX = "iox2_swarm_"
 
+#: Where the swarm's iceoryx2 keeps its static files (transport/src/node.rs ROOT_PATH).
+ROOT_PATH = "/dev/shm/iceoryx2/"
+
 
 class Reference(ctypes.Structure):
     """Navigator -> world: x_r, v_r, f_r of `tick` (also inside every perception)."""
@@ -71,8 +74,10 @@ class Command(ctypes.Structure):
     _fields_ = [
         ("tick", ctypes.c_uint64),
         ("agent", ctypes.c_uint32),
-        ("_reserved", ctypes.c_uint32),
+        ("active", ctypes.c_uint16),
+        ("infeasible", ctypes.c_uint16),
         ("u", F64x3),
+        ("correction", ctypes.c_double),
         ("perception_published_ns", ctypes.c_uint64),
         ("received_ns", ctypes.c_uint64),
         ("sent_ns", ctypes.c_uint64),
@@ -80,7 +85,7 @@ class Command(ctypes.Structure):
 
     @staticmethod
     def type_name() -> str:
-        return "swarm.Command.v1"
+        return "swarm.Command.v2"
 
 
 class Clock(ctypes.Structure):
@@ -119,16 +124,18 @@ LAYOUTS = [
     (NeighbourSample, 56, 8, {"id": 0, "_reserved": 4, "rel_x": 8, "rel_v": 32}),
     (
         Command,
-        64,
+        72,
         8,
         {
             "tick": 0,
             "agent": 8,
-            "_reserved": 12,
+            "active": 12,
+            "infeasible": 14,
             "u": 16,
-            "perception_published_ns": 40,
-            "received_ns": 48,
-            "sent_ns": 56,
+            "correction": 40,
+            "perception_published_ns": 48,
+            "received_ns": 56,
+            "sent_ns": 64,
         },
     ),
     (Clock, 24, 8, {"tick": 0, "last_tick": 8, "stop": 16, "_reserved": 20}),
@@ -185,8 +192,10 @@ def check_run_id(run_id: str) -> None:
 
 
 def run_config(run_id: str) -> "iox2.config.Config":
-    """The iceoryx2 config of run `run_id`: the 0.10 defaults with the run's file prefix."""
+    """The iceoryx2 config of run `run_id`: the 0.10 defaults with the run's file prefix
+    and the swarm's root path."""
     check_run_id(run_id)
     cfg = iox2.config.default()
     cfg.global_cfg.prefix = iox2.FileName.new(f"{SWARM_PREFIX}{run_id}_")
+    cfg.global_cfg.root_path = iox2.Path.new(ROOT_PATH)
     return cfg

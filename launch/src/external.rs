@@ -40,8 +40,9 @@ pub fn instructions(cfg: &LaunchConfig) -> String {
     s += &format!("  run id         {id}\n");
     s += &format!("  scenario       {}\n", scenario.display());
     s += &format!(
-        "  iceoryx2       0.10, the default config with global.prefix = \"{}\" (docs/wire.md)\n",
-        transport::node::run_prefix(id)
+        "  iceoryx2       0.10, the default config with global.prefix = \"{}\" and root-path = \"{}\" (docs/wire.md)\n",
+        transport::node::run_prefix(id),
+        transport::node::ROOT_PATH
     );
     s += &format!(
         "  mode           {} (wait {}: {})\n",
@@ -127,21 +128,28 @@ impl ExternalWatch {
     /// has been away that long.
     pub fn round(&mut self) -> Option<String> {
         let now = Instant::now();
-        if now < self.next_look {
-            return None;
+        if now >= self.next_look {
+            self.look(now);
         }
+        self.verdict(now)
+    }
+
+    /// Which external agents are there now.
+    fn look(&mut self, now: Instant) {
         let all_seen = self.agents.iter().all(|a| a.seen);
-        self.next_look = now
-            + if all_seen {
-                LOOK_RUNNING
-            } else {
-                LOOK_STARTING
-            };
+        let every = if all_seen {
+            LOOK_RUNNING
+        } else {
+            LOOK_STARTING
+        };
+        self.next_look = now + every;
         if self.node.is_none() {
             // The world may not have created anything yet; try again next round.
             self.node = transport::node::create_node(&self.run_id, "launcher").ok();
         }
-        let node = self.node.as_ref()?;
+        let Some(node) = self.node.as_ref() else {
+            return;
+        };
         if all_seen {
             // A killed agent's ports stay registered until someone removes its dead
             // node; without this its absence would never show.
@@ -172,23 +180,36 @@ impl ExternalWatch {
                 _ => {}
             }
         }
-        let t = self.timeout.as_secs_f64();
+    }
+
+    /// The external agents not seen so far, as the reason a run fails, if any.
+    pub fn never_seen(&self) -> Option<String> {
         let never: Vec<u32> = self
             .agents
             .iter()
-            .filter(|a| !a.seen && now.duration_since(self.started) > self.timeout)
+            .filter(|a| !a.seen)
             .map(|a| a.id)
             .collect();
-        if !never.is_empty() {
-            return Some(format!(
-                "external agent(s) {} never showed up within {t:.0} s (nothing subscribed to {})",
+        (!never.is_empty()).then(|| {
+            format!(
+                "external agent(s) {} never showed up within {:.0} s (nothing subscribed to {})",
                 list(&never),
+                self.timeout.as_secs_f64(),
                 never
                     .iter()
                     .map(|&i| self.names.perception(i))
                     .collect::<Vec<_>>()
                     .join(", ")
-            ));
+            )
+        })
+    }
+
+    /// Why the run must fail now, if it must.
+    fn verdict(&self, now: Instant) -> Option<String> {
+        if now.duration_since(self.started) > self.timeout {
+            if let Some(never) = self.never_seen() {
+                return Some(never);
+            }
         }
         let gone: Vec<u32> = self
             .agents
@@ -202,8 +223,9 @@ impl ExternalWatch {
             .collect();
         (!gone.is_empty()).then(|| {
             format!(
-                "external agent(s) {} left the run and did not come back within {t:.0} s",
-                list(&gone)
+                "external agent(s) {} left the run and did not come back within {:.0} s",
+                list(&gone),
+                self.timeout.as_secs_f64()
             )
         })
     }

@@ -127,6 +127,14 @@ pub fn supervise(
         }
         std::thread::sleep(ROUND);
     }
+    // A world that gave up waiting for its peers before any tick: if an external agent
+    // never connected, that is why (the world's own timer may run out first).
+    if let (Some(f), None) = (&w.failure, &w.last_progress) {
+        let never = external.as_ref().and_then(ExternalWatch::never_seen);
+        if let Some(never) = never.filter(|n| n != f) {
+            w.failure = Some(format!("{never}; {f}"));
+        }
+    }
     let early = w.failure.is_some() || w.signalled.is_some();
     swarm.stop(early);
     // Whatever ended during the stop sequence is the run's end, not a failure.

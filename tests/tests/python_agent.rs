@@ -141,12 +141,25 @@ impl Run {
 
     /// Wait for every process to end with 0, remove the run's iceoryx2 files as `swarm
     /// run` does, and check that nothing of it is left. Returns what each one printed.
+    /// A world that fails ends the test at once, with what the others printed.
     fn finish(self) -> Vec<(String, tests::Output)> {
-        let outs: Vec<(String, tests::Output)> = self
-            .procs
-            .into_iter()
-            .map(|(name, p)| (name, p.wait(LIMIT)))
-            .collect();
+        let mut procs = self.procs.into_iter();
+        let (name, world) = procs.next().expect("the world is the first process");
+        let w = world.wait(LIMIT);
+        if w.code() != 0 {
+            let mut report = format!("{name} exited with {}\n{}", w.code(), w.stderr);
+            for (name, mut p) in procs {
+                // Ended ones say why; the others are killed when dropped.
+                if matches!(p.child.try_wait(), Ok(Some(_))) {
+                    let o = p.wait(LIMIT);
+                    report += &format!("\n--- {name} ({}):\n{}", o.code(), o.stderr);
+                }
+            }
+            let _ = swarm(&["clean", &self.id], LIMIT);
+            panic!("{report}");
+        }
+        let mut outs = vec![(name, w)];
+        outs.extend(procs.map(|(name, p)| (name, p.wait(LIMIT))));
         for (name, o) in &outs {
             assert_eq!(
                 o.code(),

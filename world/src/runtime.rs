@@ -4,6 +4,7 @@
 //! last command of an agent that missed its deadline.
 
 use crate::core::{CommandRules, Offer, TickCore};
+use crate::monitor::SafetyReport;
 use crate::ports::WorldPorts;
 use crate::record::RunSink;
 use anyhow::{anyhow, bail, Context, Result};
@@ -25,6 +26,15 @@ use transport::time::mono_ns;
 use transport::wait::{Wait, Waited, Waiter};
 
 use crate::record::RunWriter;
+
+/// The safety filter's report carried by a command.
+fn report_of(c: &Command) -> SafetyReport {
+    SafetyReport {
+        correction: c.correction,
+        active: u32::from(c.active),
+        infeasible: c.infeasible != 0,
+    }
+}
 
 #[cfg(test)]
 mod tests {
@@ -234,7 +244,7 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
                 let recv = mono_ns();
                 let mut connected = |p| command_publisher_connected(&ports, p);
                 if matches!(
-                    core.offer_from(c.agent, speaker, c.tick, c.u, &mut connected),
+                    core.offer_from(c.agent, speaker, c.tick, c.u, report_of(&c), &mut connected),
                     Offer::Used | Offer::Rejected(_)
                 ) {
                     observer.on_command(&c, recv);

@@ -121,8 +121,10 @@ fn the_pages_type_tables_are_the_rust_layouts() {
                 [
                     tick,
                     agent,
-                    _reserved,
+                    active,
+                    infeasible,
                     u,
+                    correction,
                     perception_published_ns,
                     received_ns,
                     sent_ns
