@@ -52,6 +52,11 @@ impl ServiceNames {
         format!("{}/navigator/wake", self.prefix)
     }
 
+    /// Pub-sub, world → viewers: the swarm's state, for watching (samples may be lost).
+    pub fn state(&self) -> String {
+        format!("{}/state", self.prefix)
+    }
+
     /// Pub-sub and event of the IPC floor benchmark (`swarm bench`): `ping` or `pong`.
     pub fn floor(&self, leg: &str) -> String {
         format!("{}/floor/{leg}", self.prefix)
@@ -79,6 +84,7 @@ mod tests {
             n.reference(),
             n.clock(),
             n.navigator_wake(),
+            n.state(),
             n.floor("ping"),
             n.floor("pong"),
             n.floor_wake("ping"),

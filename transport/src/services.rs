@@ -4,7 +4,9 @@
 use crate::error::{CreateError, OpenError, Transient};
 use crate::Ipc;
 use contract::names::ServiceNames;
-use contract::wire::{Clock, Command, NeighbourSample, PerceptionHeader, Reference};
+use contract::wire::{
+    AgentState, Clock, Command, NeighbourSample, PerceptionHeader, Reference, WorldState,
+};
 use iceoryx2::prelude::*;
 use iceoryx2::service::builder::{event as event_builder, publish_subscribe as pubsub_builder};
 use iceoryx2::service::port_factory::{event, publish_subscribe};
@@ -17,6 +19,7 @@ pub type CommandService = publish_subscribe::PortFactory<Ipc, Command, ()>;
 pub type ReferenceService = publish_subscribe::PortFactory<Ipc, Reference, ()>;
 pub type ClockService = publish_subscribe::PortFactory<Ipc, Clock, ()>;
 pub type EventService = event::PortFactory<Ipc>;
+pub type StateService = publish_subscribe::PortFactory<Ipc, [AgentState], WorldState>;
 
 /// How many ticks ahead of the world's clock the navigator publishes.
 pub const REFERENCE_LEAD: u64 = 2;
@@ -307,6 +310,29 @@ pub fn clock<A: Access>(
     pubsub(node, &names.clock(), &limits, access)
 }
 
+/// World -> viewers: the swarm's state, for watching only. Safe overflow with a buffer of
+/// 2 and no history: a viewer that is slow or gone loses samples, the world never waits
+/// for one; a viewer that connects late starts at the next sample.
+pub fn state<A: Access>(
+    node: &Node<Ipc>,
+    names: &ServiceNames,
+    access: A,
+) -> Result<StateService, A::Error> {
+    let name = names.state();
+    let b = node
+        .service_builder(&service_name::<A>(&name)?)
+        .publish_subscribe::<[AgentState]>()
+        .user_header::<WorldState>();
+    let limits = PubSubLimits {
+        publishers: 2,
+        subscribers: 4,
+        nodes: 8,
+        buffer: 2,
+        history: 0,
+    };
+    access.pubsub(node, &name, b, &limits, |b| b.create(), |b| b.open())
+}
+
 /// An event service of the run; `many` sizes it for every agent as notifier (world wake-up).
 pub fn event<A: Access>(
     node: &Node<Ipc>,
@@ -457,6 +483,42 @@ mod tests {
             other => panic!("expected a time-out on a missing service, got {other:?}"),
         }
         assert!(took >= Duration::from_millis(200), "gave up after {took:?}");
+    }
+
+    #[test]
+    fn a_state_viewer_that_does_not_read_only_loses_samples() {
+        let (_clean, id, names) = run("state");
+        let world = create_node(&id, "world").unwrap();
+        let svc = state(&world, &names, Create).unwrap();
+        let publisher = crate::port::slice_publisher(&svc, 3).unwrap();
+        let viewer = create_node(&id, "viewer").unwrap();
+        let opened = state(&viewer, &names, Open).unwrap();
+        let sub = crate::port::subscriber(&opened).unwrap();
+        // Far more samples than the buffer holds, nobody reading: every send returns.
+        let start = Instant::now();
+        for tick in 0..100u64 {
+            let mut sample = publisher.loan_slice_uninit(3).unwrap();
+            *sample.user_header_mut() = WorldState {
+                tick,
+                agents: 3,
+                ..WorldState::default()
+            };
+            let sample = sample.write_from_fn(|i| AgentState {
+                x: [tick as f64, i as f64, 0.0],
+                ..AgentState::default()
+            });
+            assert_eq!(publisher.send(sample).unwrap(), 1);
+        }
+        assert!(start.elapsed() < Duration::from_secs(2), "{:?}", start.elapsed());
+        // The newest two are kept.
+        let mut got = Vec::new();
+        while let Some(s) = sub.receive().unwrap() {
+            assert_eq!(s.payload().len(), 3);
+            assert_eq!(s.payload()[2].x, [s.user_header().tick as f64, 2.0, 0.0]);
+            got.push(s.user_header().tick);
+        }
+        assert_eq!(got, [98, 99]);
+        assert_eq!(opened.name().as_str(), names.state());
     }
 
     #[test]

@@ -9,8 +9,10 @@ pub mod agent_to_world;
 pub mod navigator_to_agent;
 pub mod world_to_agent;
 pub mod world_to_navigator;
+pub mod world_to_viewer;
 
 pub use agent_to_world::Command;
 pub use navigator_to_agent::Reference;
 pub use world_to_agent::{NeighbourSample, PerceptionHeader};
 pub use world_to_navigator::Clock;
+pub use world_to_viewer::{AgentState, WorldState};
