@@ -8,10 +8,14 @@
 //! the instant the server thread is emptying the slot, is dropped (counted as
 //! `busy`). A server thread takes the newest frame at most [`SCENE_HZ`] times
 //! a second, whatever the producer's rate, and publishes the scene, the
-//! agents' poses and the navigator's pose with the same messages and topics
-//! as `run.mcap` ([`crate::scene`], [`crate::run_log`]). Each viewer gets its
-//! own bounded queue inside the SDK, which drops a slow viewer's oldest
-//! messages rather than wait for it. Log times are simulation times.
+//! agents' poses and commands, the navigator's pose and the metrics with the
+//! same messages and topics as `run.mcap` ([`crate::scene`],
+//! [`crate::run_log`]), and the run's figures so far on [`STATUS_TOPIC`]
+//! (live only). Events ([`LiveServer::log_event`]) bypass the slot, so none
+//! is thinned away. Each viewer gets its own bounded queue inside the SDK,
+//! which drops a slow viewer's oldest messages rather than wait for it. Log
+//! times are simulation times. Every channel of [`LiveOptions::agents`]
+//! agents is advertised from the start.
 //!
 //! The SDK serves the Foxglove WebSocket protocol on its own tokio runtime
 //! (created on first use, process-wide); channels and the server live in a
@@ -26,15 +30,25 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
 use foxglove::messages::{PoseInFrame, SceneUpdate};
-use foxglove::{Channel, Context, WebSocketServerHandle};
+use foxglove::{Channel, Context, PartialMetadata, RawChannel, WebSocketServerHandle};
+use serde::Serialize;
+use serde_json::{json, Value};
 
-use crate::run_log::{agent_pose_topic, NAVIGATOR_TOPIC, SCENE_TOPIC};
+use crate::run_log::{
+    agent_command_schema, agent_command_topic, agent_pose_topic, count, event_schema, json_channel,
+    metrics_schema, nullable, number, object, Command, MetricsMessage, AGENT_COMMAND, EVENT,
+    EVENTS_TOPIC, METRICS, METRICS_TOPIC, NAVIGATOR_TOPIC, SCENE_TOPIC,
+};
 use crate::scene::{self, nanos, Moment};
 
 /// Where the server listens unless told otherwise (Foxglove's default).
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
 /// Scene (and pose) updates per second at most.
 pub const SCENE_HZ: f64 = 30.0;
+/// Topic of the run's figures so far (live only).
+pub const STATUS_TOPIC: &str = "/swarm/status";
+/// Schema name of the status topic.
+pub const STATUS: &str = "swarm.Status";
 
 /// How to serve.
 #[derive(Debug, Clone, PartialEq)]
@@ -49,10 +63,13 @@ pub struct LiveOptions {
     pub sensing_radius: f64,
     /// Messages queued per viewer before its oldest are dropped.
     pub backlog: usize,
+    /// Agents whose pose and command channels are advertised from the start (a frame
+    /// with more agents adds theirs).
+    pub agents: usize,
 }
 
 impl LiveOptions {
-    /// [`DEFAULT_ADDR`], [`SCENE_HZ`] and a backlog of 1024 messages.
+    /// [`DEFAULT_ADDR`], [`SCENE_HZ`], a backlog of 1024 messages, no agents declared.
     pub fn new(body_radius: f64, sensing_radius: f64) -> Self {
         Self {
             addr: DEFAULT_ADDR.parse().expect("a valid default address"),
@@ -60,8 +77,41 @@ impl LiveOptions {
             body_radius,
             sensing_radius,
             backlog: 1024,
+            agents: 0,
         }
     }
+}
+
+/// The run's figures so far, as the world hands them over (`swarm.Status` on
+/// [`STATUS_TOPIC`]; non-finite numbers are written as null).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Status {
+    pub tick: u64,
+    pub last_tick: u64,
+    pub t: f64,
+    pub min_distance_so_far: f64,
+    pub min_distance_tick: u64,
+    pub contacts: u64,
+    pub deadline_misses: u64,
+    pub rejected_commands: u64,
+}
+
+/// JSON Schema of `swarm.Status`.
+pub fn status_schema() -> Value {
+    object(
+        STATUS,
+        "The run's figures up to tick `tick` (live view only)",
+        json!({
+            "tick": count("Tick number"),
+            "last_tick": count("Last tick of the run"),
+            "t": number("Time of the tick (s)"),
+            "min_distance_so_far": nullable("Smallest pairwise distance of the run so far (m)"),
+            "min_distance_tick": count("Tick of that smallest distance"),
+            "contacts": count("Contacts so far (each entry into d <= 2 r_in once)"),
+            "deadline_misses": count("Deadline misses so far, all agents"),
+            "rejected_commands": count("Commands rejected so far"),
+        }),
+    )
 }
 
 /// One moment of the run, as the producer hands it over.
@@ -75,8 +125,14 @@ pub struct Frame {
     pub positions: Vec<[f64; 3]>,
     /// Agent velocities (same length as `positions`; a missing one reads as zero).
     pub velocities: Vec<[f64; 3]>,
+    /// Agent commands `u_i` integrated over the tick (empty: no command messages).
+    pub commands: Vec<[f64; 3]>,
     /// The navigator's position and velocity, if known.
     pub navigator: Option<([f64; 3], [f64; 3])>,
+    /// The last recorded tick's metrics, if any (published once per metrics tick).
+    pub metrics: Option<MetricsMessage>,
+    /// The run's figures so far, if known.
+    pub status: Option<Status>,
 }
 
 /// What happened to the frames offered so far.
@@ -90,6 +146,8 @@ pub struct LiveStats {
     pub busy: u64,
     /// Frames published (scene and poses).
     pub published: u64,
+    /// Events published.
+    pub events: u64,
 }
 
 /// The one-slot hand-over between the producer and the server thread.
@@ -102,6 +160,7 @@ struct Handover {
     replaced: AtomicU64,
     busy: AtomicU64,
     published: AtomicU64,
+    events: AtomicU64,
 }
 
 impl Handover {
@@ -151,7 +210,20 @@ impl Handover {
             replaced: self.replaced.load(Ordering::Relaxed),
             busy: self.busy.load(Ordering::Relaxed),
             published: self.published.load(Ordering::Relaxed),
+            events: self.events.load(Ordering::Relaxed),
         }
+    }
+}
+
+/// Serialises `message` as JSON into `buf` and logs it on `channel` at time `t`, if
+/// some viewer subscribed to it.
+fn log_json<M: Serialize>(channel: &RawChannel, buf: &mut Vec<u8>, t: f64, message: &M) {
+    if !channel.has_sinks() {
+        return;
+    }
+    buf.clear();
+    if serde_json::to_writer(&mut *buf, message).is_ok() {
+        channel.log_with_meta(buf, PartialMetadata::with_log_time(nanos(t)));
     }
 }
 
@@ -160,18 +232,60 @@ struct Publisher {
     ctx: Arc<Context>,
     scene: Channel<SceneUpdate>,
     navigator: Channel<PoseInFrame>,
-    /// Grown on demand: agent `i`'s pose channel exists once a frame has `i + 1` agents.
+    metrics: Arc<RawChannel>,
+    status: Arc<RawChannel>,
+    /// Agent `i`'s pose and command channels: [`LiveOptions::agents`] from the start,
+    /// grown when a frame has more agents.
     poses: Vec<Channel<PoseInFrame>>,
+    commands: Vec<Arc<RawChannel>>,
+    command_schema: Value,
+    /// The metrics tick published last (each metrics row goes out once).
+    metrics_tick: Option<u64>,
+    buf: Vec<u8>,
     body_radius: f64,
     sensing_radius: f64,
 }
 
 impl Publisher {
-    fn publish(&mut self, frame: &Frame) {
-        let time = nanos(frame.t);
-        while self.poses.len() < frame.positions.len() {
+    fn new(ctx: Arc<Context>, options: &LiveOptions) -> anyhow::Result<Self> {
+        let mut p = Self {
+            scene: ctx.channel_builder(SCENE_TOPIC).build(),
+            navigator: ctx.channel_builder(NAVIGATOR_TOPIC).build(),
+            metrics: json_channel(&ctx, METRICS_TOPIC, METRICS, &metrics_schema())?,
+            status: json_channel(&ctx, STATUS_TOPIC, STATUS, &status_schema())?,
+            poses: Vec::new(),
+            commands: Vec::new(),
+            command_schema: agent_command_schema(),
+            metrics_tick: None,
+            buf: Vec::with_capacity(512),
+            ctx,
+            body_radius: options.body_radius,
+            sensing_radius: options.sensing_radius,
+        };
+        p.grow(options.agents)?;
+        Ok(p)
+    }
+
+    /// Pose and command channels for agents `0..agents`.
+    fn grow(&mut self, agents: usize) -> anyhow::Result<()> {
+        while self.poses.len() < agents {
             let topic = agent_pose_topic(self.poses.len());
             self.poses.push(self.ctx.channel_builder(topic).build());
+        }
+        while self.commands.len() < agents {
+            let topic = agent_command_topic(self.commands.len());
+            let channel = json_channel(&self.ctx, &topic, AGENT_COMMAND, &self.command_schema)?;
+            self.commands.push(channel);
+        }
+        Ok(())
+    }
+
+    fn publish(&mut self, frame: &Frame) {
+        let time = nanos(frame.t);
+        let n = frame.positions.len();
+        if let Err(e) = self.grow(n) {
+            // Only a JSON channel can fail to build; the poses exist regardless.
+            eprintln!("viz::live: command channels for {n} agents: {e:#}");
         }
         // Messages are only built for channels some viewer subscribed to.
         if self.scene.has_sinks() {
@@ -191,11 +305,24 @@ impl Publisher {
                 self.poses[i].log_with_time(&scene::pose_in_frame(frame.t, p, v), time);
             }
         }
+        for (i, &u) in frame.commands.iter().enumerate().take(self.commands.len()) {
+            let command = Command::new(frame.tick, frame.t, i, u);
+            log_json(&self.commands[i], &mut self.buf, frame.t, &command);
+        }
         if let Some((x, v)) = frame.navigator {
             if self.navigator.has_sinks() {
                 self.navigator
                     .log_with_time(&scene::pose_in_frame(frame.t, x, v), time);
             }
+        }
+        if let Some(m) = frame.metrics {
+            if self.metrics_tick != Some(m.tick) {
+                self.metrics_tick = Some(m.tick);
+                log_json(&self.metrics, &mut self.buf, m.t, &m);
+            }
+        }
+        if let Some(status) = &frame.status {
+            log_json(&self.status, &mut self.buf, status.t, status);
         }
     }
 }
@@ -203,6 +330,7 @@ impl Publisher {
 /// The running server. Dropping it stops it, like [`LiveServer::stop`].
 pub struct LiveServer {
     handover: Arc<Handover>,
+    events: Arc<RawChannel>,
     worker: Option<JoinHandle<()>>,
     server: Option<WebSocketServerHandle>,
     addr: SocketAddr,
@@ -229,13 +357,16 @@ impl LiveServer {
             .start_blocking()
             .with_context(|| format!("serving Foxglove on {}", options.addr))?;
         let addr = SocketAddr::new(options.addr.ip(), server.port());
-        let mut publisher = Publisher {
-            scene: ctx.channel_builder(SCENE_TOPIC).build(),
-            navigator: ctx.channel_builder(NAVIGATOR_TOPIC).build(),
-            poses: Vec::new(),
-            ctx,
-            body_radius: options.body_radius,
-            sensing_radius: options.sensing_radius,
+        let channels = Publisher::new(Arc::clone(&ctx), options).and_then(|p| {
+            let events = json_channel(&ctx, EVENTS_TOPIC, EVENT, &event_schema())?;
+            Ok((p, events))
+        });
+        let (mut publisher, events) = match channels {
+            Ok(c) => c,
+            Err(e) => {
+                server.stop().wait_blocking();
+                return Err(e.context("declaring the live channels"));
+            }
         };
         let handover = Arc::new(Handover::default());
         let period = Duration::from_secs_f64(1.0 / options.scene_hz);
@@ -253,6 +384,7 @@ impl LiveServer {
         };
         Ok(Self {
             handover,
+            events,
             worker: Some(worker),
             server: Some(server),
             addr,
@@ -267,6 +399,15 @@ impl LiveServer {
     /// Hands a frame to the server; returns at once, whatever the viewers do.
     pub fn offer(&self, frame: Frame) {
         self.handover.offer(frame);
+    }
+
+    /// Publishes one event (a line of `events.jsonl`, a JSON object) at time `t` on
+    /// the events topic, from the caller's thread: events are not thinned like frames.
+    /// Returns at once; a slow viewer's queue drops its oldest messages.
+    pub fn log_event(&self, t: f64, json: &[u8]) {
+        self.handover.events.fetch_add(1, Ordering::Relaxed);
+        self.events
+            .log_with_meta(json, PartialMetadata::with_log_time(nanos(t)));
     }
 
     /// Connected viewers.
@@ -362,15 +503,7 @@ mod tests {
     #[test]
     fn server_thread_publishes_at_most_the_scene_rate_and_the_last_frame() {
         let handover = Arc::new(Handover::default());
-        let ctx = Context::new();
-        let mut publisher = Publisher {
-            scene: ctx.channel_builder(SCENE_TOPIC).build(),
-            navigator: ctx.channel_builder(NAVIGATOR_TOPIC).build(),
-            poses: Vec::new(),
-            ctx,
-            body_radius: 1.0,
-            sensing_radius: 2.0,
-        };
+        let mut publisher = Publisher::new(Context::new(), &LiveOptions::new(1.0, 2.0)).unwrap();
         let shared = Arc::clone(&handover);
         // 20 Hz: one publication per 50 ms at most.
         let worker =

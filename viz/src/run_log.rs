@@ -224,7 +224,8 @@ struct Log {
     buf: RefCell<Vec<u8>>,
 }
 
-fn json_channel(
+/// A JSON channel on `topic` with the JSON Schema `schema` named `name`.
+pub(crate) fn json_channel(
     ctx: &Arc<Context>,
     topic: &str,
     name: &str,
@@ -313,7 +314,6 @@ impl Log {
 
     fn metrics_row(&self, run: &RunData, m: usize) -> anyhow::Result<()> {
         let metrics = &run.metrics;
-        // serde_json writes non-finite floats as null, as the schema says.
         let message = MetricsMessage {
             tick: metrics.ticks[m],
             t: metrics.t[m],
@@ -338,18 +338,7 @@ impl Log {
         for i in 0..traj.agents {
             let pose = scene::pose_in_frame(t, traj.pos(k, i), traj.vel(k, i));
             self.poses[i].log_with_time(&pose, nanos(t));
-            let u = traj.control(k, i);
-            let message = Command {
-                tick: traj.ticks[k],
-                t,
-                agent: i,
-                u: Xyz {
-                    x: u[0],
-                    y: u[1],
-                    z: u[2],
-                },
-                norm: (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt(),
-            };
+            let message = Command::new(traj.ticks[k], t, i, traj.control(k, i));
             self.json(&self.commands[i], t, &message)?;
         }
         Ok(())
@@ -386,8 +375,9 @@ struct Xyz {
     z: f64,
 }
 
+/// One `swarm.AgentCommand` message.
 #[derive(Serialize)]
-struct Command {
+pub(crate) struct Command {
     tick: u64,
     t: f64,
     agent: usize,
@@ -395,31 +385,51 @@ struct Command {
     norm: f64,
 }
 
-#[derive(Serialize)]
-struct MetricsMessage {
-    tick: u64,
-    t: f64,
-    min_distance: f64,
-    laplacian_rank: u32,
-    lambda2: f64,
-    max_velocity_error: f64,
-    max_formation_error: f64,
-    energy: f64,
+impl Command {
+    /// Agent `agent`'s command `u` of tick `tick` at time `t`.
+    pub(crate) fn new(tick: u64, t: f64, agent: usize, u: [f64; 3]) -> Self {
+        Self {
+            tick,
+            t,
+            agent,
+            u: Xyz {
+                x: u[0],
+                y: u[1],
+                z: u[2],
+            },
+            norm: (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt(),
+        }
+    }
 }
 
-fn number(description: &str) -> Value {
+/// One `swarm.Metrics` message: a row of `metrics.csv` (in the file) or the world's
+/// last recorded row (live). serde_json writes non-finite floats as null, as the
+/// schema says.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct MetricsMessage {
+    pub tick: u64,
+    pub t: f64,
+    pub min_distance: f64,
+    pub laplacian_rank: u32,
+    pub lambda2: f64,
+    pub max_velocity_error: f64,
+    pub max_formation_error: f64,
+    pub energy: f64,
+}
+
+pub(crate) fn number(description: &str) -> Value {
     json!({ "type": "number", "description": description })
 }
 
-fn count(description: &str) -> Value {
+pub(crate) fn count(description: &str) -> Value {
     json!({ "type": "integer", "minimum": 0, "description": description })
 }
 
-fn nullable(description: &str) -> Value {
+pub(crate) fn nullable(description: &str) -> Value {
     json!({ "type": ["number", "null"], "description": format!("{description}; null if not finite") })
 }
 
-fn object(title: &str, description: &str, properties: Value) -> Value {
+pub(crate) fn object(title: &str, description: &str, properties: Value) -> Value {
     let required: Vec<&String> = properties
         .as_object()
         .map_or(Vec::new(), |p| p.keys().collect());

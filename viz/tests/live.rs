@@ -1,8 +1,10 @@
 //! The live server through a real WebSocket client speaking the Foxglove
 //! protocol (`foxglove.sdk.v1`): channels are advertised with Foxglove's
-//! schemas, subscribed messages decode to the frames the producer offered,
-//! the scene comes at most at 30 Hz while the producer offers at about
-//! 1 kHz, and a viewer that never reads does not slow the producer.
+//! schemas (every agent's channels before the first frame), subscribed
+//! messages decode to the frames the producer offered (scene, poses,
+//! commands, metrics once per metrics tick, status, every event), the scene
+//! comes at most at 30 Hz while the producer offers at about 1 kHz, and a
+//! viewer that never reads does not slow the producer.
 #![cfg(feature = "live")]
 
 use std::collections::BTreeMap;
@@ -16,20 +18,44 @@ use serde_json::{json, Value};
 use tungstenite::client::IntoClientRequest;
 use tungstenite::http::HeaderValue;
 use tungstenite::{Message, WebSocket};
-use viz::live::{Frame, LiveOptions, LiveServer};
+use viz::live::{Frame, LiveOptions, LiveServer, Status};
+use viz::run_log::MetricsMessage;
 
 const AGENTS: usize = 4;
 const SUBPROTOCOL: &str = "foxglove.sdk.v1";
 
-/// Frame `k`: t = k ms; agent i at (k/100 + 8 i, 5 i, 1), moving along (1, 0.5, 0).
+/// Frame `k`: t = k ms; agent i at (k/100 + 8 i, 5 i, 1), moving along (1, 0.5, 0),
+/// commanded u = (i, -k/1000, 0); metrics of every tenth tick; k contacts so far.
 fn frame(k: u64) -> Frame {
+    let t = k as f64 / 1000.0;
+    let m = k - k % 10;
     Frame {
         tick: k,
-        t: k as f64 / 1000.0,
+        t,
         positions: (0..AGENTS).map(|i| position(k, i)).collect(),
         velocities: vec![[1.0, 0.5, 0.0]; AGENTS],
+        commands: (0..AGENTS).map(|i| command(k, i)).collect(),
         navigator: Some(([k as f64 * 0.01, 0.0, 0.0], [1.0, 0.0, 0.0])),
+        metrics: Some(MetricsMessage {
+            tick: m,
+            t: m as f64 / 1000.0,
+            min_distance: 8.0,
+            laplacian_rank: 3,
+            energy: m as f64,
+            ..MetricsMessage::default()
+        }),
+        status: Some(Status {
+            tick: k,
+            t,
+            contacts: k,
+            min_distance_so_far: f64::INFINITY,
+            ..Status::default()
+        }),
     }
+}
+
+fn command(k: u64, i: usize) -> [f64; 3] {
+    [i as f64, -(k as f64) / 1000.0, 0.0]
 }
 
 fn position(k: u64, i: usize) -> [f64; 3] {
@@ -134,9 +160,41 @@ impl Client {
 fn a_foxglove_client_gets_throttled_frames_that_match_the_producer() {
     let mut options = LiveOptions::new(3.0, 10.0);
     options.addr = "127.0.0.1:0".parse().unwrap();
+    options.agents = AGENTS;
     let server = LiveServer::start(&options).expect("the server starts");
     let addr = server.local_addr();
     assert_ne!(addr.port(), 0);
+
+    // Before the first frame, every channel is advertised.
+    let mut early = Client::connect(addr);
+    let mut all: Vec<String> = ["/swarm/scene", "/navigator/pose", "/metrics", "/events"]
+        .map(String::from)
+        .into();
+    all.push("/swarm/status".into());
+    for i in 0..AGENTS {
+        all.push(format!("/agents/{i}/pose"));
+        all.push(format!("/agents/{i}/command"));
+    }
+    let wanted: Vec<&str> = all.iter().map(String::as_str).collect();
+    early.wait_for(&wanted);
+    assert_eq!(
+        early.channels.len(),
+        wanted.len(),
+        "{:?}",
+        early.channels.keys()
+    );
+    for (topic, name) in [
+        ("/metrics", "swarm.Metrics"),
+        ("/events", "swarm.Event"),
+        ("/swarm/status", "swarm.Status"),
+        ("/agents/2/command", "swarm.AgentCommand"),
+    ] {
+        let ch = &early.channels[topic];
+        assert_eq!(ch["schemaName"], name, "{topic}");
+        assert_eq!(ch["encoding"], "json", "{topic}");
+        assert_eq!(ch["schemaEncoding"], "jsonschema", "{topic}");
+    }
+    // `early` stays connected, subscribed to nothing, until the end.
 
     let stop = AtomicBool::new(false);
     std::thread::scope(|scope| {
@@ -147,6 +205,10 @@ fn a_foxglove_client_gets_throttled_frames_that_match_the_producer() {
                 let f = frame(k);
                 let start = Instant::now();
                 server.offer(f);
+                if k % 100 == 0 {
+                    let event = json!({ "kind": "contact", "tick": k, "t": k as f64 / 1000.0 });
+                    server.log_event(k as f64 / 1000.0, event.to_string().as_bytes());
+                }
                 slowest = slowest.max(start.elapsed());
                 k += 1;
                 std::thread::sleep(Duration::from_millis(1));
@@ -174,12 +236,20 @@ fn a_foxglove_client_gets_throttled_frames_that_match_the_producer() {
             assert_eq!(ch["schemaEncoding"], "protobuf", "{topic}");
             assert!(!ch["schema"].as_str().unwrap().is_empty(), "{topic}");
         }
-        assert_eq!(server.clients(), 2);
-        client.subscribe(&[(1, "/swarm/scene"), (2, "/agents/1/pose")]);
+        assert_eq!(server.clients(), 3);
+        client.subscribe(&[
+            (1, "/swarm/scene"),
+            (2, "/agents/1/pose"),
+            (3, "/agents/1/command"),
+            (4, "/metrics"),
+            (5, "/swarm/status"),
+            (6, "/events"),
+        ]);
 
         let window = Duration::from_millis(1500);
         let start = Instant::now();
         let (mut scenes, mut poses) = (Vec::new(), Vec::new());
+        let mut json_messages: BTreeMap<u32, Vec<(u64, Value)>> = BTreeMap::new();
         while start.elapsed() < window {
             let Incoming::Data {
                 subscription,
@@ -192,6 +262,10 @@ fn a_foxglove_client_gets_throttled_frames_that_match_the_producer() {
             match subscription {
                 1 => scenes.push((log_time, SceneUpdate::decode(&payload[..]).unwrap())),
                 2 => poses.push((log_time, PoseInFrame::decode(&payload[..]).unwrap())),
+                3..=6 => json_messages
+                    .entry(subscription)
+                    .or_default()
+                    .push((log_time, serde_json::from_slice(&payload).unwrap())),
                 other => panic!("unknown subscription {other}"),
             }
         }
@@ -254,6 +328,62 @@ fn a_foxglove_client_gets_throttled_frames_that_match_the_producer() {
         let times: Vec<u64> = scenes.iter().map(|(t, _)| *t).collect();
         assert!(times.windows(2).all(|w| w[0] < w[1]), "scene times ascend");
 
+        // Commands, metrics and status are the frames' too.
+        let json_of = |id: u32| json_messages.get(&id).cloned().unwrap_or_default();
+        let commands = json_of(3);
+        assert!(commands.len() >= 5, "{} commands", commands.len());
+        for (log_time, c) in &commands {
+            let k = log_time / 1_000_000;
+            assert_eq!(c["tick"], k);
+            assert_eq!(c["agent"], 1);
+            let u = command(k, 1);
+            assert_eq!(
+                [&c["u"]["x"], &c["u"]["y"], &c["u"]["z"]],
+                u.map(|x| json!(x)).each_ref()
+            );
+        }
+        let metrics = json_of(4);
+        assert!(metrics.len() >= 5, "{} metrics", metrics.len());
+        let ticks: Vec<u64> = metrics
+            .iter()
+            .map(|(_, m)| m["tick"].as_u64().unwrap())
+            .collect();
+        assert!(
+            ticks.windows(2).all(|w| w[0] < w[1]),
+            "each metrics tick once: {ticks:?}"
+        );
+        for (log_time, m) in &metrics {
+            let tick = m["tick"].as_u64().unwrap();
+            assert_eq!(tick % 10, 0);
+            assert_eq!(*log_time, tick * 1_000_000);
+            assert_eq!(m["energy"], tick as f64);
+            assert_eq!(m["laplacian_rank"], 3);
+        }
+        let status = json_of(5);
+        assert!(status.len() >= 5, "{} status messages", status.len());
+        for (log_time, st) in &status {
+            assert_eq!(st["contacts"], log_time / 1_000_000);
+            assert!(
+                st["min_distance_so_far"].is_null(),
+                "infinite is null: {st}"
+            );
+        }
+        // Every event logged while subscribed arrived, none thinned away.
+        let events = json_of(6);
+        assert!(events.len() >= 5, "{} events", events.len());
+        let event_ticks: Vec<u64> = events
+            .iter()
+            .map(|(_, e)| e["tick"].as_u64().unwrap())
+            .collect();
+        assert!(
+            event_ticks.windows(2).all(|w| w[1] == w[0] + 100),
+            "{event_ticks:?}"
+        );
+        for (log_time, e) in &events {
+            assert_eq!(e["kind"], "contact");
+            assert_eq!(*log_time, e["tick"].as_u64().unwrap() * 1_000_000);
+        }
+
         let stats = server.stats();
         assert_eq!(stats.offered, offered);
         eprintln!(
@@ -262,12 +392,14 @@ fn a_foxglove_client_gets_throttled_frames_that_match_the_producer() {
             poses.len()
         );
     });
+    drop(early);
     let stats = server.stop();
     assert_eq!(
         stats.published + stats.replaced + stats.busy,
         stats.offered,
         "{stats:?}"
     );
+    assert_eq!(stats.events, stats.offered.div_ceil(100), "{stats:?}");
 }
 
 #[test]

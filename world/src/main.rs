@@ -47,6 +47,10 @@ struct Args {
     /// Realtime: wake this many microseconds before a tick is due and spin to its start.
     #[arg(long, default_value_t = 0, value_name = "US")]
     spin_start_us: u64,
+    /// Publish the swarm's state for a viewer (swarm-viewer) on the run's state service,
+    /// at most 60 samples a second; a viewer never delays a tick, it only loses samples.
+    #[arg(long)]
+    state: bool,
     /// Latency benchmark: fill HdrHistograms and write FILE.json and FILE.hlog at the end.
     #[arg(long, value_name = "FILE")]
     bench: Option<PathBuf>,
@@ -114,6 +118,7 @@ fn settings(a: &Args) -> Result<WorldSettings> {
         max_command: a.max_command,
         hosts: a.hosts.0.clone(),
         spin_start: Duration::from_micros(a.spin_start_us),
+        state: a.state,
     })
 }
 

@@ -1,16 +1,21 @@
 //! The world's iceoryx2 ports: it creates every service of the run (it owns them)
-//! and waits until every peer has connected before tick 0.
+//! and waits until every peer has connected before tick 0; [`StatePort`] hands the
+//! state to viewers (only when one was asked for) without ever waiting for them.
 
+use crate::core::TickCore;
 use anyhow::{bail, Context, Result};
 use contract::names::ServiceNames;
-use contract::wire::{Clock, Command, NeighbourSample, PerceptionHeader, Reference};
+use contract::wire::{
+    AgentState, Clock, Command, NeighbourSample, PerceptionHeader, Reference, WorldState,
+};
 use iceoryx2::prelude::{Node, PortFactory};
 use std::time::{Duration, Instant};
 use transport::port::{self, Listener, Notifier, Publisher, Subscriber};
 use transport::services::{
     self, ClockService, CommandService, Create, EventService, PerceptionService, ReferenceService,
-    Sizing,
+    Sizing, StateService,
 };
+use transport::time::mono_ns;
 use transport::Ipc;
 
 pub struct AgentPorts {
@@ -158,4 +163,143 @@ impl WorldPorts {
             std::thread::sleep(Duration::from_millis(5));
         }
     }
+}
+
+/// State samples per second of wall time at most: twice what a viewer shows (30 Hz), so
+/// the viewer's newest sample is never older than about 17 ms.
+pub const STATE_HZ: u64 = 60;
+
+/// The world's publisher of its state for viewers (`swarm-viewer`): at most
+/// [`STATE_HZ`] samples a second of wall time, plus the last tick's. A send never waits
+/// (safe overflow); a failed one is logged and the run goes on without it.
+pub struct StatePort {
+    pub publisher: Publisher<[AgentState], WorldState>,
+    pub service: StateService,
+    period_ns: u64,
+    next_ns: u64,
+    /// Samples sent, the time spent sending them (ns), the longest send (ns).
+    pub sent: u64,
+    pub busy_ns: u64,
+    pub longest_ns: u64,
+    pub failures: u64,
+}
+
+impl StatePort {
+    /// Create the state service of the run on the world's `node` for `n` agents.
+    pub fn create(node: &Node<Ipc>, names: &ServiceNames, n: usize) -> Result<Self> {
+        let service = services::state(node, names, Create)
+            .context("world: creating the state service for viewers")?;
+        let publisher = port::slice_publisher(&service, n.max(1))?;
+        Ok(Self {
+            publisher,
+            service,
+            period_ns: 1_000_000_000 / STATE_HZ,
+            next_ns: 0,
+            sent: 0,
+            busy_ns: 0,
+            longest_ns: 0,
+            failures: 0,
+        })
+    }
+
+    /// After tick `tick` (of `0..=last`) closed, before the step: send its state if a
+    /// sample is due. Costs one clock read when none is.
+    pub fn offer(&mut self, core: &TickCore, tick: u64, t: f64, last: u64, reference: &Reference) {
+        let now = mono_ns();
+        if now < self.next_ns && tick != last {
+            return;
+        }
+        self.next_ns = now + self.period_ns;
+        match self.send(core, tick, t, last, reference) {
+            Ok(()) => {
+                let took = mono_ns().saturating_sub(now);
+                self.sent += 1;
+                self.busy_ns += took;
+                self.longest_ns = self.longest_ns.max(took);
+            }
+            Err(e) => {
+                if self.failures == 0 {
+                    tracing::warn!("state for viewers not sent (the run goes on): {e:#}");
+                }
+                self.failures += 1;
+            }
+        }
+    }
+
+    fn send(
+        &self,
+        core: &TickCore,
+        tick: u64,
+        t: f64,
+        last_tick: u64,
+        reference: &Reference,
+    ) -> Result<()> {
+        let n = core.x.len();
+        let mut sample = self.publisher.loan_slice_uninit(n)?;
+        *sample.user_header_mut() = state_header(core, tick, t, last_tick, reference);
+        let sample = sample.write_from_fn(|i| AgentState {
+            x: core.x[i].into(),
+            v: core.v[i].into(),
+            u: core.u[i].into(),
+        });
+        self.publisher.send(sample)?;
+        Ok(())
+    }
+
+    /// One line for the log: how much the samples cost the world.
+    pub fn report(&self, ticks: u64) {
+        let mean_us = |ns: u64, k: u64| {
+            if k == 0 {
+                0.0
+            } else {
+                ns as f64 / k as f64 / 1e3
+            }
+        };
+        tracing::info!(
+            samples = self.sent,
+            failures = self.failures,
+            mean_us = format!("{:.2}", mean_us(self.busy_ns, self.sent)),
+            max_us = format!("{:.2}", self.longest_ns as f64 / 1e3),
+            per_tick_us = format!("{:.3}", mean_us(self.busy_ns, ticks)),
+            "state for viewers"
+        );
+    }
+}
+
+/// The header of tick `tick`'s state sample: the figures the monitor has so far.
+fn state_header(
+    core: &TickCore,
+    tick: u64,
+    t: f64,
+    last_tick: u64,
+    reference: &Reference,
+) -> WorldState {
+    let m = &core.monitor;
+    let (min_distance_so_far, min_distance_tick) =
+        m.min.map_or((f64::INFINITY, 0), |(d, k, ..)| (d, k));
+    let mut h = WorldState {
+        tick,
+        last_tick,
+        t,
+        agents: core.x.len() as u32,
+        reference: *reference,
+        min_distance_so_far,
+        min_distance_tick,
+        contacts: m.collisions,
+        deadline_misses: core.slots.iter().map(|s| s.misses).sum(),
+        rejected_commands: core.rejected,
+        published_ns: mono_ns(),
+        ..WorldState::default()
+    };
+    if let Some((k, metrics)) = &m.last {
+        h.has_metrics = 1;
+        h.metrics_tick = *k;
+        h.metrics_min_distance = metrics.min_distance;
+        h.metrics_laplacian_rank = metrics.laplacian_rank as u64;
+        h.metrics_lambda2 = metrics.lambda2;
+        h.metrics_max_velocity_error = metrics.max_velocity_error;
+        h.metrics_max_formation_error = metrics.max_formation_error;
+        h.metrics_energy = metrics.energy;
+    }
+    h
 }

@@ -4,7 +4,7 @@
 //! last command of an agent that missed its deadline.
 
 use crate::core::{CommandRules, Offer, TickCore};
-use crate::ports::WorldPorts;
+use crate::ports::{StatePort, WorldPorts};
 use crate::record::RunSink;
 use anyhow::{anyhow, bail, Context, Result};
 use contract::events::Event;
@@ -82,6 +82,8 @@ pub struct WorldSettings {
     /// Realtime: sleep until this long before a tick is due, then spin to its start
     /// (0: sleep to the start).
     pub spin_start: Duration,
+    /// Publish the state for viewers (`swarm-viewer`) on the run's state service.
+    pub state: bool,
 }
 
 /// For each agent: the wake event to notify after its perception, if any (the agent's
@@ -127,6 +129,11 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
     let n = sc.n();
     let names = ServiceNames::new(&s.run_id);
     let mut ports = WorldPorts::create(&s.run_id, &names, n)?;
+    let mut state = if s.state {
+        Some(StatePort::create(&ports.node, &names, n)?)
+    } else {
+        None
+    };
     tracing::info!(agents = n, mode = s.mode.name(), wait = %s.wait, "services created; waiting for peers");
     let mut writer = RunWriter::create(&s.out, sc)?;
     ports.wait_for_peers(s.start_timeout)?;
@@ -245,6 +252,9 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
         observer.on_tick(tick, tick_start, published_ns, complete_ns);
         core.close(&reference.state(), &mut writer);
         writer.tick_done(tick);
+        if let Some(state) = state.as_mut() {
+            state.offer(&core, tick, t, sc.ticks, &reference);
+        }
         completed = Some(tick);
         if s.progress && last_progress.elapsed() >= Duration::from_millis(500) {
             last_progress = Instant::now();
@@ -291,6 +301,9 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
         held_references = references.held,
         "run finished"
     );
+    if let Some(state) = &state {
+        state.report(completed.map_or(0, |k| k + 1));
+    }
     writer
         .finish(&summary)
         .context("finishing the run folder")?;
