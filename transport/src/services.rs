@@ -509,7 +509,11 @@ mod tests {
             });
             assert_eq!(publisher.send(sample).unwrap(), 1);
         }
-        assert!(start.elapsed() < Duration::from_secs(2), "{:?}", start.elapsed());
+        assert!(
+            start.elapsed() < Duration::from_secs(2),
+            "{:?}",
+            start.elapsed()
+        );
         // The newest two are kept.
         let mut got = Vec::new();
         while let Some(s) = sub.receive().unwrap() {

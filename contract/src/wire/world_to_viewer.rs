@@ -66,8 +66,14 @@ mod tests {
         assert_eq!(std::mem::align_of::<AgentState>(), 8);
         let reference = std::mem::size_of::<Reference>();
         assert_eq!(reference, 80);
-        assert_eq!(std::mem::size_of::<WorldState>(), 24 + 8 + reference + 13 * 8);
+        assert_eq!(
+            std::mem::size_of::<WorldState>(),
+            24 + 8 + reference + 13 * 8
+        );
         assert_eq!(std::mem::offset_of!(WorldState, reference), 32);
-        assert_eq!(std::mem::offset_of!(WorldState, published_ns), 32 + 80 + 12 * 8);
+        assert_eq!(
+            std::mem::offset_of!(WorldState, published_ns),
+            32 + 80 + 12 * 8
+        );
     }
 }
