@@ -3,8 +3,9 @@
 //! that every recorded tick is there exactly once, that no non-finite value reached the
 //! state, and works out from the events when each injected fault was recovered.
 
-use crate::chaos::FaultKind;
+use super::plan::FaultKind;
 use contract::events::Event;
+use contract::run_folder::{EVENTS_FILE, METRICS, TRAJECTORY};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
@@ -92,31 +93,43 @@ pub fn analyse(dir: &Path, n: usize, ticks: u64, record_every: u64, window: u64)
         min_distance: f64::INFINITY,
         ..Analysis::default()
     };
-    let record_every = record_every.max(1);
+    read_metrics(dir, ticks, record_every.max(1), &mut a);
+    read_trajectory(dir, n, &mut a);
+    let (bad, raw_faults) = read_events(dir, n, &mut a);
+    pair_faults(&mut a, raw_faults);
+    let end_of_log = a
+        .last_tick
+        .unwrap_or(0)
+        .max(if a.interrupted.is_none() { ticks } else { 0 });
+    find_recoveries(&mut a, &bad, window, end_of_log);
+    a
+}
 
-    // metrics.csv: one line per recorded tick.
+/// metrics.csv: one line per recorded tick.
+fn read_metrics(dir: &Path, ticks: u64, record_every: u64, a: &mut Analysis) {
+    let (columns, min_col) = (METRICS.width(), METRICS.column("min_distance").unwrap_or(2));
     let mut seen = BTreeSet::new();
     let mut header = true;
-    let r = each_line(&dir.join("metrics.csv"), |line| {
+    let r = each_line(&METRICS.path(dir), |line| {
         if std::mem::take(&mut header) {
             return;
         }
         let cols: Vec<&str> = line.split(',').collect();
         let tick = cols.first().and_then(|c| c.parse::<u64>().ok());
         match (tick, cols.len()) {
-            (Some(t), 8) => {
+            (Some(t), c) if c == columns => {
                 if !seen.insert(t) {
                     a.duplicated_ticks.push(t);
                 }
-                if let Ok(d) = cols[2].parse::<f64>() {
+                if let Ok(d) = cols[min_col].parse::<f64>() {
                     a.min_distance = a.min_distance.min(d);
                 }
                 a.records += 1;
             }
-            _ => a.unreadable_lines.push(format!("metrics.csv: {line}")),
+            _ => a.unreadable_lines.push(format!("{}: {line}", METRICS.name)),
         }
     });
-    a.note("metrics.csv", r);
+    a.note(METRICS.name, r);
     a.first_tick = seen.first().copied();
     a.last_tick = seen.last().copied();
     if let Some(last) = a.last_tick {
@@ -125,20 +138,24 @@ pub fn analyse(dir: &Path, n: usize, ticks: u64, record_every: u64, window: u64)
             .filter(|k| !seen.contains(k))
             .collect();
     }
+}
 
-    // trajectory.csv: n lines per recorded tick, every value finite.
+/// trajectory.csv: n lines per recorded tick, every value finite.
+fn read_trajectory(dir: &Path, n: usize, a: &mut Analysis) {
+    let (columns, first_value) = (TRAJECTORY.width(), TRAJECTORY.column("x").unwrap_or(3));
     // Rows per tick, streamed: (tick, rows) of the tick being read.
     let mut current: Option<(u64, usize)> = None;
     let mut bad_ticks = Vec::new();
     let mut header = true;
-    let r = each_line(&dir.join("trajectory.csv"), |line| {
+    let r = each_line(&TRAJECTORY.path(dir), |line| {
         if std::mem::take(&mut header) {
             return;
         }
         let cols: Vec<&str> = line.split(',').collect();
         let tick = cols.first().and_then(|c| c.parse::<u64>().ok());
-        let (Some(t), 12) = (tick, cols.len()) else {
-            a.unreadable_lines.push(format!("trajectory.csv: {line}"));
+        let (Some(t), true) = (tick, cols.len() == columns) else {
+            a.unreadable_lines
+                .push(format!("{}: {line}", TRAJECTORY.name));
             return;
         };
         match &mut current {
@@ -153,25 +170,31 @@ pub fn analyse(dir: &Path, n: usize, ticks: u64, record_every: u64, window: u64)
             }
         }
         a.trajectory_rows += 1;
-        a.non_finite_values += cols[3..]
+        a.non_finite_values += cols[first_value..]
             .iter()
             .filter(|c| !c.parse::<f64>().is_ok_and(f64::is_finite))
             .count();
     });
     // The last tick may be cut short by a SIGKILL between two flushes: not counted.
     a.trajectory_bad_ticks = bad_ticks;
-    a.note("trajectory.csv", r);
+    a.note(TRAJECTORY.name, r);
+}
 
-    // events.jsonl: the world's events and the launcher's faults, in any order.
+/// A `fault` event of the launcher: (tick, fault, target, detail).
+type RawFault = (u64, String, String, String);
+
+/// events.jsonl: the world's events and the launcher's faults, in any order. Returns the
+/// ticks each agent was late or rejected (its bad ticks) and the fault events.
+fn read_events(dir: &Path, n: usize, a: &mut Analysis) -> (Vec<BTreeSet<u64>>, Vec<RawFault>) {
     let mut bad: Vec<BTreeSet<u64>> = vec![BTreeSet::new(); n];
     let mut lost_state: Vec<(u64, bool)> = vec![(0, false); n];
     let mut lost_changes: Vec<(u64, u32, bool)> = Vec::new();
-    let mut raw_faults: Vec<(u64, String, String, String)> = Vec::new();
-    let r = each_line(&dir.join("events.jsonl"), |line| {
+    let mut raw_faults: Vec<RawFault> = Vec::new();
+    let r = each_line(&dir.join(EVENTS_FILE), |line| {
         let e: Event = match serde_json::from_str(line) {
             Ok(e) => e,
             Err(_) => {
-                a.unreadable_lines.push(format!("events.jsonl: {line}"));
+                a.unreadable_lines.push(format!("{EVENTS_FILE}: {line}"));
                 return;
             }
         };
@@ -218,7 +241,7 @@ pub fn analyse(dir: &Path, n: usize, ticks: u64, record_every: u64, window: u64)
             Event::ConnectivityLost { .. } | Event::ConnectivityRegained { .. } => {}
         }
     });
-    a.note("events.jsonl", r);
+    a.note(EVENTS_FILE, r);
     lost_changes.sort();
     for (tick, agent, lost) in lost_changes {
         if let Some(s) = lost_state.get_mut(agent as usize) {
@@ -231,14 +254,12 @@ pub fn analyse(dir: &Path, n: usize, ticks: u64, record_every: u64, window: u64)
         .filter(|(_, s)| s.1)
         .map(|(i, _)| i as u32)
         .collect();
+    (bad, raw_faults)
+}
 
-    // Faults: pair each `begin:` of a stall or slow phase with its `end:`.
+/// Pair each `begin:` of a stall or slow phase with its `end:`.
+fn pair_faults(a: &mut Analysis, mut raw_faults: Vec<RawFault>) {
     raw_faults.sort_by_key(|f| f.0);
-    let end_of_log = a
-        .last_tick
-        .unwrap_or(0)
-        .max(if a.interrupted.is_none() { ticks } else { 0 });
-    let any_bad: BTreeSet<u64> = bad.iter().flatten().copied().collect();
     let mut open: BTreeMap<(FaultKind, Option<u32>), usize> = BTreeMap::new();
     for (tick, fault, target, detail) in raw_faults {
         let Some(kind) = FaultKind::parse(&fault) else {
@@ -263,6 +284,12 @@ pub fn analyse(dir: &Path, n: usize, ticks: u64, record_every: u64, window: u64)
             recovered_tick: None,
         });
     }
+}
+
+/// When the swarm was whole again after each fault (`bad`: each agent's bad ticks).
+fn find_recoveries(a: &mut Analysis, bad: &[BTreeSet<u64>], window: u64, end_of_log: u64) {
+    let n = bad.len();
+    let any_bad: BTreeSet<u64> = bad.iter().flatten().copied().collect();
     for f in &mut a.faults {
         let Some(from) = f.end_tick else { continue };
         f.recovered_tick = match f.kind {
@@ -281,7 +308,6 @@ pub fn analyse(dir: &Path, n: usize, ticks: u64, record_every: u64, window: u64)
             }
         };
     }
-    a
 }
 
 /// The first tick after the run of bad ticks that starts within `window` ticks of

@@ -1,0 +1,325 @@
+//! What `swarm bench` shows of its `bench.json`: the stdout table (every figure with
+//! its floors and the targets met / not met), the change against a baseline run, and
+//! the two PNG figures (percentiles against n, latency distribution).
+
+use anyhow::Result;
+use contract::bench::{Bench, BenchResult, Hop};
+use std::fmt::Write;
+use std::path::{Path, PathBuf};
+use viz::plot::bench::{plot_distribution, plot_percentiles, Distribution, PercentileSeries};
+
+fn us(x: f64) -> String {
+    if x.is_nan() {
+        "-".into()
+    } else if x >= 1000.0 {
+        format!("{x:.0}")
+    } else {
+        format!("{x:.1}")
+    }
+}
+
+/// `n mode wait placement` columns of a result.
+fn config_cols(r: &BenchResult) -> String {
+    format!(
+        "{:>4} {:<8} {:<7} {:<9}",
+        r.agents, r.mode, r.wait, r.placement
+    )
+}
+
+fn floors(s: &mut String, doc: &Bench) {
+    let _ = writeln!(s, "\nfloors (measured in this run):");
+    for (n, v) in &doc.floors.compute_tick_us {
+        let _ = writeln!(s, "  compute (in-process sim)  n={n:<5} {} us/tick", us(*v));
+    }
+    for i in &doc.floors.ipc {
+        let _ = writeln!(
+            s,
+            "  IPC round trip  {:<7} {:<9} p50 {:>6} us  p99 {:>6} us  p99.9 {:>6} us  max {:>6} us",
+            i.wait,
+            i.placement,
+            us(i.rtt_p50_us),
+            us(i.rtt_p99_us),
+            us(i.rtt_p999_us),
+            us(i.rtt_max_us),
+        );
+    }
+}
+
+fn latencies(s: &mut String, doc: &Bench) {
+    let _ = writeln!(
+        s,
+        "\ntick latency (us; lockstep from the first perception, realtime from the scheduled start)"
+    );
+    let _ = writeln!(
+        s,
+        "{:>4} {:<8} {:<7} {:<9} {:>8} {:>7} {:>7} {:>7} {:>7} {:>7} {:>6} | {:>7} {:>7} {:>7} {:>7}",
+        "n", "mode", "wait", "placement", "ticks/s", "p50", "p90", "p99", "p99.9", "max", "miss",
+        "compute", "x comp", "x ipc", "x bound"
+    );
+    for r in &doc.results {
+        let _ = writeln!(
+            s,
+            "{} {:>8.0} {:>7} {:>7} {:>7} {:>7} {:>7} {:>6} | {:>7} {:>7.1} {:>7.2} {:>7.2}",
+            config_cols(r),
+            r.ticks_per_s,
+            us(r.tick_p50_us),
+            us(r.tick_p90_us),
+            us(r.tick_p99_us),
+            us(r.tick_p999_us),
+            us(r.tick_max_us),
+            r.deadline_misses,
+            us(r.floor.compute_tick_us),
+            r.ratio.to_compute,
+            r.ratio.to_ipc_one_way,
+            r.ratio.to_bound,
+        );
+    }
+}
+
+fn hops(s: &mut String, doc: &Bench) {
+    let _ = writeln!(
+        s,
+        "\nhops p50/p99 (us), realtime start jitter, CPU seconds per role"
+    );
+    let _ = writeln!(
+        s,
+        "{:>4} {:<8} {:<7} {:<9} {:>13} {:>13} {:>13} {:>13} | {:>6} {:>6} {:>7} {:>7}",
+        "n",
+        "mode",
+        "wait",
+        "placement",
+        "deliver",
+        "compute",
+        "return",
+        "jitter",
+        "world",
+        "nav",
+        "agents",
+        "wall"
+    );
+    let pair = |h: Option<&Hop>| {
+        h.map_or("-".to_string(), |h| {
+            format!("{}/{}", us(h.p50_us), us(h.p99_us))
+        })
+    };
+    for r in &doc.results {
+        let c = &r.cpu_s;
+        let _ = writeln!(
+            s,
+            "{} {:>13} {:>13} {:>13} {:>13} | {:>6.2} {:>6.2} {:>7.2} {:>7.2}",
+            config_cols(r),
+            pair(Some(&r.hops.deliver)),
+            pair(Some(&r.hops.compute)),
+            pair(Some(&r.hops.ret)),
+            pair(r.jitter.as_ref()),
+            c.world,
+            c.navigator,
+            c.agents_total,
+            r.wall_s,
+        );
+    }
+}
+
+fn targets(s: &mut String, doc: &Bench) {
+    let _ = writeln!(s, "\ntargets:");
+    let mut any = false;
+    for r in &doc.results {
+        for t in &r.targets {
+            any = true;
+            let _ = writeln!(
+                s,
+                "  [{}] {} ({} {} {}): {}",
+                if t.met { "met" } else { "NOT MET" },
+                t.target,
+                r.mode,
+                r.wait,
+                r.placement,
+                t.detail,
+            );
+        }
+    }
+    if !any {
+        let _ = writeln!(
+            s,
+            "  (no configuration of this run is one a target is stated for: n = 6/24/96 lockstep, \
+             6 realtime at 1 kHz, 384 realtime at 100 Hz)"
+        );
+    }
+}
+
+/// The readable table.
+pub fn table(doc: &Bench) -> String {
+    let mut s = String::new();
+    let m = &doc.machine;
+    let _ = writeln!(
+        s,
+        "\nswarm bench on {} ({} cores, kernel {}, load {} -> {})",
+        m.cpu_model, m.cores, m.kernel, m.loadavg_start, m.loadavg_end,
+    );
+    floors(&mut s, doc);
+    latencies(&mut s, doc);
+    hops(&mut s, doc);
+    for r in &doc.failed {
+        let _ = writeln!(s, "FAILED {}: {}", r.label, r.error);
+    }
+    targets(&mut s, doc);
+    s
+}
+
+/// One figure of a result, as compared with a baseline.
+type Figure = fn(&BenchResult) -> f64;
+
+/// The change of every configuration against the same configuration in `old`.
+pub fn compare(doc: &Bench, old: &Bench) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "\nchange against the baseline (new vs old; + is slower for latency)"
+    );
+    let pct = |new: f64, old: f64| {
+        if old > 0.0 && new.is_finite() {
+            format!("{:+.1}%", 100.0 * (new - old) / old)
+        } else {
+            "-".into()
+        }
+    };
+    let mut matched = 0;
+    for r in &doc.results {
+        let Some(o) = old.results.iter().find(|o| o.same_config(r)) else {
+            continue;
+        };
+        matched += 1;
+        let mut line = format!(
+            "  n={:<4} {:<8} {:<7} {:<9}",
+            r.agents, r.mode, r.wait, r.placement
+        );
+        let figures: [(&str, Figure); 5] = [
+            ("p50", |r| r.tick_p50_us),
+            ("p99", |r| r.tick_p99_us),
+            ("p99.9", |r| r.tick_p999_us),
+            ("max", |r| r.tick_max_us),
+            ("ticks/s", |r| r.ticks_per_s),
+        ];
+        for (name, get) in figures {
+            let (n, o) = (get(r), get(o));
+            let _ = write!(line, "  {name} {} -> {} ({})", us(o), us(n), pct(n, o));
+        }
+        let _ = write!(
+            line,
+            "  misses {} -> {}",
+            o.deadline_misses, r.deadline_misses
+        );
+        let _ = writeln!(s, "{line}");
+    }
+    let nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
+    for (name, n, o) in [
+        (
+            "IPC block rtt p50",
+            doc.floors.ipc_rtt_block_p50_us,
+            old.floors.ipc_rtt_block_p50_us,
+        ),
+        (
+            "IPC spin rtt p50",
+            doc.floors.ipc_rtt_spin_p50_us,
+            old.floors.ipc_rtt_spin_p50_us,
+        ),
+    ] {
+        let (n, o) = (nan(n), nan(o));
+        let _ = writeln!(s, "  floor {name}: {o:.1} -> {n:.1} us ({})", pct(n, o));
+    }
+    if matched == 0 {
+        let _ = writeln!(s, "  (no configuration of this run is in the baseline)");
+    }
+    s
+}
+
+/// Write the percentile and distribution figures; returns their paths.
+pub fn plots(doc: &Bench, out: &Path) -> Result<Vec<PathBuf>> {
+    let mut series: Vec<PercentileSeries> = Vec::new();
+    let mut dists = Vec::new();
+    for r in &doc.results {
+        let label = format!("{} {} {}", r.mode, r.wait, r.placement);
+        let point = (
+            r.agents as f64,
+            r.tick_p50_us,
+            r.tick_p99_us,
+            r.tick_p999_us,
+        );
+        match series.iter_mut().find(|s| s.label == label) {
+            Some(s) => s.points.push(point),
+            None => series.push(PercentileSeries {
+                label: label.clone(),
+                points: vec![point],
+            }),
+        }
+        dists.push(Distribution {
+            label: format!("n={} {label}", r.agents),
+            curve: r.distribution.iter().map(|p| (p[0], p[1])).collect(),
+        });
+    }
+    for s in &mut series {
+        s.points.sort_by(|a, b| a.0.total_cmp(&b.0));
+    }
+    let compute: Vec<(f64, f64)> = doc
+        .floors
+        .compute_tick_us
+        .iter()
+        .map(|(&n, &v)| (n as f64, v))
+        .collect();
+    // The bound with the first placement's block floor (the default wait).
+    let block_oneway = doc.floors.ipc_rtt_block_p50_us.unwrap_or(f64::NAN) / 2.0;
+    let bound: Vec<(f64, f64)> = compute
+        .iter()
+        .map(|&(n, c)| (n, c + 1.5 * n * block_oneway))
+        .collect();
+    let a = plot_percentiles(
+        &out.join("tick_latency_vs_n.png"),
+        &series,
+        &compute,
+        &bound,
+    )?;
+    let b = plot_distribution(&out.join("latency_distribution.png"), &dists)?;
+    Ok(vec![a, b])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn recorded() -> Bench {
+        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/bench/bench.json");
+        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+    }
+
+    #[test]
+    fn the_table_shows_every_configuration_and_target() {
+        let b = recorded();
+        let t = table(&b);
+        assert!(
+            t.contains("compute (in-process sim)  n=6     5.4 us/tick"),
+            "{t}"
+        );
+        assert!(
+            t.contains("   6 lockstep block   default       6669 "),
+            "{t}"
+        );
+        let targets: usize = b.results.iter().map(|r| r.targets.len()).sum();
+        assert_eq!(
+            t.matches("  [met] ").count() + t.matches("  [NOT MET] ").count(),
+            targets
+        );
+        // Lockstep has no start jitter; realtime does.
+        assert_eq!(t.matches("   - |").count(), 9, "{t}");
+    }
+
+    #[test]
+    fn a_comparison_with_itself_matches_every_configuration_unchanged() {
+        let b = recorded();
+        let c = compare(&b, &b);
+        assert_eq!(c.matches("(+0.0%)").count(), b.results.len() * 5 + 2, "{c}");
+        assert!(!c.contains("no configuration of this run is in the baseline"));
+        let mut other = b.clone();
+        other.results.iter_mut().for_each(|r| r.rate_hz = 100.0);
+        assert!(compare(&b, &other).contains("no configuration of this run is in the baseline"));
+    }
+}
