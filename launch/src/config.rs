@@ -1,8 +1,10 @@
 //! What a run is started with: the run id, the scenario file, the mode, the wait
-//! strategy, the placement, and the options of the world and of the agents.
+//! strategy, the placement, the options of the world and of the agents, and the live
+//! viewer if one is wanted.
 
 use crate::placement::Placement;
 use crate::run_id::RunId;
+use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::str::FromStr;
 use std::time::Duration;
@@ -97,6 +99,13 @@ pub struct AgentOptions {
     pub slow_us: Option<u64>,
 }
 
+/// The live Foxglove view of the run (`swarm run --foxglove`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ViewerOptions {
+    /// Where the viewer serves the Foxglove WebSocket protocol.
+    pub addr: SocketAddr,
+}
+
 /// How to start the processes of a run.
 #[derive(Debug, Clone)]
 pub struct LaunchConfig {
@@ -115,6 +124,8 @@ pub struct LaunchConfig {
     pub start_timeout: Duration,
     pub world: WorldOptions,
     pub agents: AgentOptions,
+    /// Start a live viewer too (and have the world publish its state for it).
+    pub viewer: Option<ViewerOptions>,
 }
 
 #[cfg(test)]

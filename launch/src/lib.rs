@@ -1,5 +1,5 @@
 //! Starting, supervising and stopping the processes of one multi-process run: the
-//! world, the navigator and one process per agent. `swarm run`, `bench` and `soak` all
+//! world, the navigator, one process per agent and, if asked for, the live viewer. `swarm run`, `bench` and `soak` all
 //! launch through [`supervise::supervise`]; the children's own command line is [`child`].
 
 pub mod child;
@@ -17,7 +17,7 @@ pub mod summary;
 pub mod supervise;
 pub mod swarm;
 
-pub use config::{AgentOptions, LaunchConfig, Mode, WaitChoice, WorldOptions};
+pub use config::{AgentOptions, LaunchConfig, Mode, ViewerOptions, WaitChoice, WorldOptions};
 pub use placement::{Placement, PlacementKind};
 pub use role::{describe, Role};
 pub use run_id::RunId;

@@ -12,6 +12,8 @@ pub struct Cpu {
     pub navigator: f64,
     /// All agents together (restarted ones included).
     pub agents: f64,
+    /// The live viewer, if there was one.
+    pub viewer: f64,
 }
 
 impl Cpu {
@@ -20,6 +22,7 @@ impl Cpu {
             Role::World => self.world += seconds,
             Role::Navigator => self.navigator += seconds,
             Role::Agent(_) => self.agents += seconds,
+            Role::Viewer => self.viewer += seconds,
         }
     }
 }

@@ -1,5 +1,5 @@
-//! The processes of a run (world, navigator, one per agent) and how a process's end is
-//! described in messages.
+//! The processes of a run (world, navigator, one per agent, and the live viewer if one
+//! was asked for) and how a process's end is described in messages.
 
 use std::os::unix::process::ExitStatusExt;
 use std::process::ExitStatus;
@@ -10,15 +10,18 @@ pub enum Role {
     World,
     Navigator,
     Agent(u32),
+    /// The live Foxglove view (`swarm-viewer`): off the tick path, never needed by the run.
+    Viewer,
 }
 
 impl Role {
-    /// `world`, `navigator` or `agent` (as in `processes.json` and the events).
+    /// `world`, `navigator`, `agent` or `viewer` (as in `processes.json` and the events).
     pub fn name(self) -> &'static str {
         match self {
             Role::World => "world",
             Role::Navigator => "navigator",
             Role::Agent(_) => "agent",
+            Role::Viewer => "viewer",
         }
     }
 
@@ -30,7 +33,7 @@ impl Role {
         }
     }
 
-    /// `world`, `navigator` or `agent 3`.
+    /// `world`, `navigator`, `agent 3` or `viewer`.
     pub fn label(self) -> String {
         match self {
             Role::Agent(i) => format!("agent {i}"),
@@ -58,6 +61,8 @@ mod tests {
     fn roles_and_ends_read_as_in_messages() {
         assert_eq!(Role::Agent(3).label(), "agent 3");
         assert_eq!(Role::Navigator.label(), "navigator");
+        assert_eq!(Role::Viewer.label(), "viewer");
+        assert_eq!(Role::Viewer.id(), None);
         assert_eq!(Role::Agent(3).id(), Some(3));
         assert_eq!(Role::World.id(), None);
         assert_eq!(describe(ExitStatus::from_raw(3 << 8)), "exited with code 3");

@@ -55,6 +55,8 @@ pub fn command_line(cfg: &LaunchConfig, role: Role) -> CommandLine {
             &p.agents,
             logs.join(format!("agent-{i}.log")),
         ),
+        // Off the world's CPU when the placement gives it one of its own.
+        Role::Viewer => ("swarm-viewer", &p.agents, logs.join("viewer.log")),
     };
     let mut a = Vec::new();
     push(&mut a, "--scenario", cfg.scenario_file.display());
@@ -78,6 +80,9 @@ pub fn command_line(cfg: &LaunchConfig, role: Role) -> CommandLine {
             if let Some(b) = &w.bench {
                 push(&mut a, "--bench", b.display());
             }
+            if cfg.viewer.is_some() {
+                a.push("--state".into());
+            }
         }
         Role::Navigator => {}
         Role::Agent(i) => {
@@ -87,6 +92,12 @@ pub fn command_line(cfg: &LaunchConfig, role: Role) -> CommandLine {
             }
             if let Some(us) = cfg.agents.slow_us {
                 push(&mut a, "--slow-us", us);
+            }
+        }
+        Role::Viewer => {
+            push(&mut a, "--out", cfg.out.display());
+            if let Some(v) = &cfg.viewer {
+                push(&mut a, "--addr", v.addr);
             }
         }
     }
@@ -171,6 +182,7 @@ mod tests {
                 delay_us: vec![(1, 500)],
                 slow_us: Some(3000),
             },
+            viewer: None,
         }
     }
 
@@ -193,5 +205,26 @@ mod tests {
         let nav = command_line(&c, Role::Navigator);
         assert_eq!(nav.binary, "swarm-navigator");
         assert!(!nav.args.contains(&"--id".to_string()));
+    }
+
+    #[test]
+    fn a_viewer_follows_the_run_folder_and_makes_the_world_publish_its_state() {
+        let mut c = cfg();
+        assert!(!command_line(&c, Role::World)
+            .args
+            .contains(&"--state".into()));
+        c.viewer = Some(crate::config::ViewerOptions {
+            addr: "127.0.0.1:9001".parse().unwrap(),
+        });
+        let w = command_line(&c, Role::World).args.join(" ");
+        assert!(w.ends_with("--bench /r/b --state"), "{w}");
+        let v = command_line(&c, Role::Viewer);
+        assert_eq!(v.binary, "swarm-viewer");
+        assert_eq!(
+            v.args.join(" "),
+            "--scenario /r/scenario.toml --run-id t-1 --wait block --start-timeout 60 \
+             --cpus 1-3 --out /r --addr 127.0.0.1:9001 --log-file /r/logs/viewer.log"
+        );
+        assert_eq!(v.log, PathBuf::from("/r/logs/viewer.log"));
     }
 }

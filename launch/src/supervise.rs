@@ -182,6 +182,17 @@ impl Watch {
         if e.status.success() || self.stopping() {
             return; // ended with the run
         }
+        if e.role == Role::Viewer {
+            // Watching is not part of the run: it goes on without its viewer.
+            let log = crate::spawn::command_line(&swarm.cfg, Role::Viewer).log;
+            tracing::warn!(pid = e.pid, status = %what, "viewer ended; the run goes on");
+            eprintln!(
+                "swarm: viewer (pid {}) {what}; the run goes on without it (see {})",
+                e.pid,
+                log.display()
+            );
+            return;
+        }
         tracing::warn!(role = e.role.label(), pid = e.pid, status = %what, "process ended during the run");
         if !sup.on_exit(swarm, e, &what) {
             self.fail(format!("{} (pid {}) {what}", e.role.label(), e.pid));

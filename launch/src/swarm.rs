@@ -55,8 +55,12 @@ impl Swarm {
         // at once instead of retrying (hundreds of retrying processes starve the world
         // that creates them), and so that a world that cannot start (a run id in use)
         // takes nobody else with it.
-        let roles = [Role::World, Role::Navigator]
+        // The viewer right after the world: it serves at once and follows from the start.
+        let viewer = s.cfg.viewer.map(|_| Role::Viewer);
+        let roles = [Role::World]
             .into_iter()
+            .chain(viewer)
+            .chain([Role::Navigator])
             .chain((0..s.cfg.n as u32).map(Role::Agent));
         for role in roles {
             let started = s.spawn_one(role).and_then(|_| match role {

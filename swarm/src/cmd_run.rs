@@ -82,6 +82,8 @@ pub fn run(a: &RunArgs) -> CmdResult {
         progress: (!json).then(|| Progress::new(&format!("run [{}]", a.mode))),
         ticks: s.ticks,
     };
+    launching::announce_viewer(&cfg);
+    let viewer = cfg.viewer.is_some();
     let o = supervise(cfg, &mut view, None)?;
     let (summary, code) = finish::finish(&o, &out, &s, a.mode)?;
     if json {
@@ -89,8 +91,9 @@ pub fn run(a: &RunArgs) -> CmdResult {
     } else {
         println!("{}", summary.human());
         println!(
-            "  processes      {} (world, navigator, {} agents)",
+            "  processes      {} (world, navigator, {}{} agents)",
             summary.processes.as_ref().map_or(0, Vec::len),
+            if viewer { "viewer, " } else { "" },
             s.n()
         );
         println!("  run folder     {}", out.display());

@@ -34,6 +34,7 @@ fn settings(a: &SoakArgs) -> Result<Settings, Failure> {
         .clone()
         .unwrap_or_else(|| load::default_out("soak", &s.name));
     let launch = launching::launch_config(&a.common, Mode::Realtime, &s, &out)?;
+    launching::announce_viewer(&launch);
     Ok(Settings {
         scenario: s,
         chaos: a.chaos.clone(),

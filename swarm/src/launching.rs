@@ -1,12 +1,12 @@
 //! From the option groups `swarm run` and `swarm soak` share to a [`LaunchConfig`]
-//! (checked before anything starts), and the run folder the processes read their
-//! scenario from.
+//! (checked before anything starts), the run folder the processes read their scenario
+//! from, and where to watch the run live.
 
 use crate::cli::RunOptions;
 use crate::Failure;
 use anyhow::{anyhow, Context, Result};
 use contract::run_folder::SCENARIO_FILE;
-use launch::{AgentOptions, LaunchConfig, Mode, Placement, RunId, WorldOptions};
+use launch::{AgentOptions, LaunchConfig, Mode, Placement, RunId, ViewerOptions, WorldOptions};
 use shared::scenario::Scenario;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -39,7 +39,19 @@ pub fn launch_config(
             bench: None,
         },
         agents: AgentOptions::default(),
+        viewer: o.live.foxglove.map(|addr| ViewerOptions { addr }),
     })
+}
+
+/// Say where to watch the run live, if a viewer is started (on stderr: stdout may be
+/// the summary's JSON).
+pub fn announce_viewer(cfg: &LaunchConfig) {
+    if let Some(v) = &cfg.viewer {
+        eprintln!(
+            "swarm: live view: open Foxglove and connect to ws://{} (Foxglove WebSocket)",
+            v.addr
+        );
+    }
 }
 
 /// Write the resolved scenario where every process reads it; returns its path.

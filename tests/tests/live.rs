@@ -1,8 +1,9 @@
-//! The live view of real runs through the real binaries: a realtime run with a viewer
-//! serves the Foxglove WebSocket protocol to a real client while it goes on (scene,
-//! poses, metrics, each exactly the run folder's row of the tick it carries), and a
-//! lockstep run with a viewer, a connected client, and the viewer frozen for a while
-//! stays byte-identical to `swarm sim`: the world never waits for a viewer.
+//! The live view of real runs (`swarm run --foxglove`) through the real binaries: a
+//! realtime run serves the Foxglove WebSocket protocol to a real client while it goes
+//! on (scene, poses, metrics, each exactly the run folder's row of the tick it
+//! carries); a lockstep run with a connected client, and its viewer frozen for a while,
+//! stays byte-identical to `swarm sim`: the world never waits for a viewer; and a
+//! viewer that cannot serve leaves the run alone.
 
 use foxglove::messages::{PoseInFrame, SceneUpdate};
 use nix::sys::signal::Signal;
@@ -13,6 +14,11 @@ use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use tests::{arg, assert_clean, cmd, json, read, run_id, swarm, tmp, wait_until, Proc, WATCHDOG};
+
+/// The viewer's log of the run in `dir` (its stderr goes there too).
+fn viewer_log(dir: &Path) -> String {
+    read(&dir.join("logs/viewer.log"))
+}
 use tungstenite::client::IntoClientRequest;
 use tungstenite::http::HeaderValue;
 use tungstenite::{Message, WebSocket};
@@ -117,79 +123,62 @@ impl Client {
     }
 }
 
-/// A run of paper-triangle with a live viewer on `addr`, started as a user would.
+/// `swarm run paper-triangle --foxglove ADDR`, as a user starts it.
 struct Running {
-    id: String,
-    procs: Vec<Proc>,
-    viewer_pid: i32,
+    swarm: Proc,
+    dir: PathBuf,
 }
 
 /// Start `paper-triangle` for `duration` s in `mode` into `dir` with its viewer on `addr`.
 fn start(dir: &Path, id: &str, mode: &str, duration: &str, addr: SocketAddr) -> Running {
-    std::fs::create_dir_all(dir.join("logs")).unwrap();
-    let o = swarm(
-        &[
-            "check",
-            "paper-triangle",
-            "--set",
-            &format!("run.duration={duration}"),
-            "--resolved",
-        ],
-        WATCHDOG,
-    );
-    o.ok();
-    let scenario = dir.join("scenario.toml");
-    std::fs::write(&scenario, &o.stdout).unwrap();
-    let (scenario, out) = (arg(&scenario), arg(dir));
-    let common = |extra: &[&str]| -> Vec<String> {
-        let mut v: Vec<String> = ["--scenario", &scenario, "--run-id", id, "--wait", "block"]
-            .map(String::from)
-            .into();
-        v.extend(extra.iter().map(|s| s.to_string()));
-        v
-    };
-    let spawn = |name: &str, args: Vec<String>| {
-        let args: Vec<&str> = args.iter().map(String::as_str).collect();
-        Proc::spawn(cmd(name, &args))
-    };
-    let log = |name: &str| arg(&dir.join("logs").join(name));
-    let mut procs = vec![spawn(
-        "swarm-world",
-        common(&["--out", &out, "--mode", mode, "--state"]),
-    )];
-    let viewer = spawn(
-        "swarm-viewer",
-        common(&["--out", &out, "--addr", &addr.to_string()]),
-    );
-    let viewer_pid = viewer.pid();
-    procs.push(viewer);
-    procs.push(spawn(
-        "swarm-navigator",
-        common(&["--log-file", &log("navigator.log")]),
-    ));
-    for i in 0..AGENTS {
-        let i = i.to_string();
-        let file = log(&format!("agent-{i}.log"));
-        procs.push(spawn(
-            "swarm-agent",
-            common(&["--id", &i, "--log-file", &file]),
-        ));
-    }
+    let (out, addr) = (arg(dir), addr.to_string());
+    let args = [
+        "run",
+        "paper-triangle",
+        "--mode",
+        mode,
+        "--duration",
+        duration,
+        "--foxglove",
+        &addr,
+        "--out",
+        &out,
+        "--run-id",
+        id,
+        "--no-plots",
+    ];
     Running {
-        id: id.to_string(),
-        procs,
-        viewer_pid,
+        swarm: Proc::spawn(cmd("swarm", &args)),
+        dir: dir.to_path_buf(),
     }
 }
 
 impl Running {
-    /// Wait for every process (each must end with code 0), then remove the run's
-    /// iceoryx2 files as the launcher does.
-    fn finish(self) {
-        for p in self.procs {
-            p.wait(WATCHDOG).ok();
-        }
-        swarm(&["clean", &self.id, "--now"], WATCHDOG).ok();
+    /// The viewer's pid, once the launcher has written `processes.json`.
+    fn viewer_pid(&self) -> i32 {
+        let path = self.dir.join("processes.json");
+        let mut pid = None;
+        let found = wait_until(Duration::from_secs(60), || {
+            pid = std::fs::read_to_string(&path)
+                .ok()
+                .and_then(|t| serde_json::from_str::<Value>(&t).ok())
+                .and_then(|v| {
+                    v.as_array()?
+                        .iter()
+                        .find(|p| p["role"] == "viewer")
+                        .and_then(|p| p["pid"].as_i64())
+                });
+            pid.is_some()
+        });
+        assert!(found, "no viewer in {}", path.display());
+        pid.unwrap() as i32
+    }
+
+    /// Wait for the launcher: the run must end with code 0.
+    fn finish(self) -> tests::Output {
+        let o = self.swarm.wait(WATCHDOG);
+        o.ok();
+        o
     }
 }
 
@@ -282,10 +271,27 @@ fn a_realtime_run_serves_live_frames_equal_to_its_rows() {
         .map(|t| t.lines().count())
         .unwrap_or(0);
     drop(client);
-    run.finish();
+    let o = run.finish();
+    assert!(
+        o.stderr.contains(&format!("connect to ws://{addr}")),
+        "the launcher says where to connect: {}",
+        o.stderr
+    );
     assert_clean(&id);
 
     let summary = json(&dir.join("summary.json"));
+    let roles: Vec<&str> = summary["processes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["role"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        roles.iter().filter(|r| **r == "viewer").count(),
+        1,
+        "{roles:?}"
+    );
+    assert_eq!(roles.len(), AGENTS + 3, "{roles:?}");
     assert_eq!(summary["interrupted"], false);
     assert_eq!(summary["ticks"], 800);
     let last_row = 801 * AGENTS + 1;
@@ -386,7 +392,7 @@ fn a_lockstep_run_with_a_viewer_equals_sim_and_never_waits_for_it() {
     }
     // Freeze the viewer: the world goes on without it.
     let traj = dir.join("trajectory.csv");
-    let viewer = nix::unistd::Pid::from_raw(run.viewer_pid);
+    let viewer = nix::unistd::Pid::from_raw(run.viewer_pid());
     nix::sys::signal::kill(viewer, Signal::SIGSTOP).unwrap();
     let before = lines(&traj);
     let advanced = wait_until(Duration::from_secs(60), || {
@@ -426,4 +432,32 @@ fn a_lockstep_run_with_a_viewer_equals_sim_and_never_waits_for_it() {
     assert_eq!(s["interrupted"], false);
     let log = read(&dir.join("logs/world.log"));
     assert!(log.contains("state for viewers"), "{log}");
+    let log = viewer_log(&dir);
+    assert!(log.contains("viewer done end=Stopped"), "{log}");
+}
+
+#[test]
+fn a_viewer_that_cannot_serve_leaves_the_run_alone() {
+    let d = tmp();
+    let dir = d.path().join("run");
+    let id = run_id("live-taken");
+    // Someone else listens on the address: the viewer cannot bind it.
+    let taken = TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = taken.local_addr().unwrap();
+    let o = start(&dir, &id, "lockstep", "5", addr).finish();
+    assert_clean(&id);
+    assert!(
+        o.stderr.contains("the run goes on without it"),
+        "{}",
+        o.stderr
+    );
+    let log = viewer_log(&dir);
+    assert!(log.contains(&addr.to_string()), "{log}");
+    let s = json(&dir.join("summary.json"));
+    assert_eq!(s["interrupted"], false);
+    assert_eq!(s["ticks"], 500);
+    assert_eq!(
+        read(&dir.join("trajectory.csv")).lines().count(),
+        501 * AGENTS + 1
+    );
 }

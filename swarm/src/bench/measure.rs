@@ -74,6 +74,7 @@ pub fn run_config(c: &Config<'_>) -> Result<Measured> {
             ..WorldOptions::default()
         },
         agents: AgentOptions::default(),
+        viewer: None,
     };
     // Start-up (n processes) may take long on a loaded machine; then ten times the nominal.
     let limit = Duration::from_secs(90) + Duration::from_secs_f64(10.0 * s.ticks as f64 * s.dt);

@@ -1,10 +1,11 @@
 //! The option groups several commands share, each defined once and flattened into its
-//! commands: the scenario, the processes of a run, the failsafe, the output, the figures
-//! (and [`RunOptions`], the last four together for `run` and `soak`).
+//! commands: the scenario, the processes of a run, the failsafe, the output, the figures,
+//! the live view (and [`RunOptions`], the last five together for `run` and `soak`).
 
 use super::values::{self, Seconds};
 use clap::Args;
 use launch::{PlacementKind, RunId, WaitChoice};
+use std::net::SocketAddr;
 use std::path::PathBuf;
 
 /// Which scenario, and changes to it.
@@ -93,6 +94,19 @@ pub struct FigureArgs {
     pub no_mcap: bool,
 }
 
+/// Watching the run live in Foxglove.
+#[derive(Args, Debug, Clone, Copy)]
+#[command(next_help_heading = "Live view")]
+pub struct LiveArgs {
+    /// Also start the live viewer: serve the run over the Foxglove WebSocket protocol on
+    /// ADDR (default 127.0.0.1:8765; connect Foxglove to ws://ADDR). The world never
+    /// waits for it. Put it after the scenario (`swarm run paper-triangle --foxglove`),
+    /// or give the address as --foxglove=ADDR.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765",
+          value_parser = values::live_addr)]
+    pub foxglove: Option<SocketAddr>,
+}
+
 /// What every multi-process run takes (`swarm run`, `swarm soak`).
 #[derive(Args, Debug, Clone)]
 pub struct RunOptions {
@@ -104,4 +118,6 @@ pub struct RunOptions {
     pub output: OutputArgs,
     #[command(flatten)]
     pub figures: FigureArgs,
+    #[command(flatten)]
+    pub live: LiveArgs,
 }

@@ -1,5 +1,5 @@
 //! The typed values of the command line and their parsers: durations, seconds, run ids,
-//! wait strategies, log levels. clap calls them, so a bad value exits 2 naming its
+//! wait strategies, log levels, the live view's address. clap calls them, so a bad value exits 2 naming its
 //! option before anything starts.
 
 use crate::duration::parse_duration;
@@ -57,6 +57,18 @@ pub fn log_level(s: &str) -> Result<String, String> {
         .map_err(|e| format!("log level `{s}`: {e}"))
 }
 
+/// `--foxglove ADDR`: an IP address and a port other than 0 (the address the launcher
+/// prints is the one the viewer serves on).
+pub fn live_addr(s: &str) -> Result<std::net::SocketAddr, String> {
+    let a: std::net::SocketAddr = s
+        .parse()
+        .map_err(|_| format!("`{s}` is not an address like 127.0.0.1:8765"))?;
+    if a.port() == 0 {
+        return Err(format!("`{s}`: give a port other than 0"));
+    }
+    Ok(a)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -78,6 +90,13 @@ mod tests {
         assert!(wait("hybrid:20").is_ok() && wait("auto").is_err());
         assert_eq!(wait_choice("auto"), Ok(WaitChoice::Auto));
         assert!(log_level("debug").is_ok());
+        assert_eq!(live_addr("0.0.0.0:9000").unwrap().port(), 9000);
+        assert!(live_addr("127.0.0.1:0")
+            .unwrap_err()
+            .contains("other than 0"));
+        assert!(live_addr("paper-triangle")
+            .unwrap_err()
+            .contains("not an address"));
         assert!(log_level("world=loud").is_err());
         assert!(run_id("Bad_Id").unwrap_err().contains("run id `Bad_Id`"));
         assert!(run_id_prefix(&"a".repeat(35)).is_err() && run_id(&"a".repeat(35)).is_ok());
