@@ -86,7 +86,12 @@ fn the_layout_shows_what_the_log_and_the_live_view_publish() {
             assert!(fields(topic).is_some(), "{id}: unknown topic {topic}");
             shown.insert(topic.to_string());
         }
-        for topic in panel["topics"].as_object().into_iter().flatten().map(|t| t.0) {
+        for topic in panel["topics"]
+            .as_object()
+            .into_iter()
+            .flatten()
+            .map(|t| t.0)
+        {
             assert!(
                 [SCENE_TOPIC, NAVIGATOR_TOPIC].contains(&topic.as_str()),
                 "{id}: the 3-D panel shows {topic}"
