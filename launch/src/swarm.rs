@@ -57,11 +57,12 @@ impl Swarm {
         // takes nobody else with it.
         // The viewer right after the world: it serves at once and follows from the start.
         let viewer = s.cfg.viewer.map(|_| Role::Viewer);
+        let hosts = s.cfg.agent_processes();
         let roles = [Role::World]
             .into_iter()
             .chain(viewer)
             .chain([Role::Navigator])
-            .chain((0..s.cfg.n as u32).map(Role::Agent));
+            .chain(hosts.iter().map(|r| Role::Agent(*r.start())));
         for role in roles {
             let started = s.spawn_one(role).and_then(|_| match role {
                 Role::World => s.wait_for_world(),

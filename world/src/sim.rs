@@ -2,30 +2,42 @@
 //! law called in place of processes, so every lockstep run agrees with it bit for bit.
 
 use crate::core::{CommandRules, TickCore};
-use crate::monitor::Monitor;
+use crate::monitor::{Monitor, SafetyReport};
 use crate::record::RunSink;
-use shared::control::control;
+use shared::safety::safe_control;
+use shared::safety::Filtered;
 use shared::scenario::Scenario;
 use shared::Vec3;
 
 /// Run the scenario; records go to `sink`. Returns the monitor holding the figures.
 /// The agents are function calls here; everything else is the world's tick core.
 pub fn simulate(s: &Scenario, sink: &mut dyn RunSink) -> Monitor {
+    simulate_with(s, sink, None)
+}
+
+/// [`simulate`], with agent `stalled` (if any) ignoring its control law and braking to a
+/// hover, `u = -2 v` within `a_max` (the safety filter's, else 20 m/s^2): a neighbour
+/// that does not do its share (`swarm sweep --stall`).
+pub fn simulate_with(s: &Scenario, sink: &mut dyn RunSink, stalled: Option<usize>) -> Monitor {
     let n = s.n();
+    let brake_limit = s.safety.as_ref().map_or(20.0, |c| c.max_accel);
     let mut core = TickCore::new(s, CommandRules::default());
-    let mut u = vec![Vec3::zeros(); n];
+    let mut u = vec![Filtered::unfiltered(Vec3::zeros()); n];
     for tick in 0..=s.ticks {
         let t = s.time(tick);
         let r = s.trajectory.eval(t);
         core.perceive(tick, t);
         let lists = &core.perception().lists;
         for (i, ui) in u.iter_mut().enumerate() {
-            *ui = control(
-                i, core.x[i], core.v[i], &lists[i], &s.offsets, &r, &s.params,
-            );
+            let (l, o, p) = (&lists[i], &s.offsets, &s.params);
+            *ui = if stalled == Some(i) {
+                Filtered::unfiltered(hover_brake(core.v[i], brake_limit))
+            } else {
+                safe_control(i, core.x[i], core.v[i], l, o, &r, p, s.safety.as_ref())
+            };
         }
-        for (i, ui) in u.iter().enumerate() {
-            core.offer(i as u32, tick, (*ui).into());
+        for (i, f) in u.iter().enumerate() {
+            core.offer(i as u32, tick, f.u.into(), report(f));
         }
         core.close(&r, sink);
         if !sink.tick_done(tick) {
@@ -34,6 +46,26 @@ pub fn simulate(s: &Scenario, sink: &mut dyn RunSink) -> Monitor {
         core.step();
     }
     core.monitor
+}
+
+/// A stalled agent's command: brake to a hover with `-2 v`, at most `limit`.
+fn hover_brake(v: Vec3, limit: f64) -> Vec3 {
+    let b = -v * 2.0;
+    let norm = b.norm();
+    if norm > limit {
+        b * (limit / norm)
+    } else {
+        b
+    }
+}
+
+/// The report an agent sends with its command: the wire's precision (`u16` counts).
+fn report(f: &Filtered) -> SafetyReport {
+    SafetyReport {
+        correction: f.correction,
+        active: f.active.min(u32::from(u16::MAX)),
+        infeasible: f.infeasible,
+    }
 }
 
 #[cfg(test)]
@@ -75,6 +107,49 @@ mod tests {
         let sum = run("paper-hexagon-no-potential", &[]);
         assert!(sum.min_distance < 6.0, "{}", sum.min_distance);
         assert!(sum.collisions > 0);
+    }
+
+    #[test]
+    fn the_safety_filter_keeps_the_paper_scenarios_contact_free_and_converging() {
+        for name in ["paper-triangle", "paper-hexagon"] {
+            let sum = run(name, &["control.safety=cbf"]);
+            assert_eq!(sum.collisions, 0, "{name}");
+            assert!(sum.min_distance > 6.25, "{name}: {}", sum.min_distance);
+            assert!(
+                sum.final_formation_error < 1e-2,
+                "{name}: {}",
+                sum.final_formation_error
+            );
+        }
+        // Without the filter the hexagon's start order forces contacts.
+        assert!(run("paper-hexagon", &[]).collisions > 0);
+    }
+
+    #[test]
+    fn a_symmetric_swap_does_not_stand_off() {
+        // Two agents at rest swap places along one line: every term of the nominal
+        // command is on that line, so the filter alone would stop them face to face at
+        // D_s; the keep-right tie-break lets them pass.
+        let text = r#"
+            name = "swap"
+            [formation]
+            offsets = [[15.0, 0.0], [-15.0, 0.0]]
+            [navigator]
+            trajectory = "hover"
+            [initial]
+            positions = [[-15.0, 0.0], [15.0, 0.0]]
+            [control]
+            safety = "cbf"
+        "#;
+        let s = Scenario::parse(text, &[]).unwrap();
+        let sum = simulate(&s, &mut NullSink).summary(&s, "sim");
+        assert_eq!(sum.collisions, 0);
+        assert!(sum.min_distance > 6.25, "{}", sum.min_distance);
+        assert!(
+            sum.final_formation_error < 1e-2,
+            "{}",
+            sum.final_formation_error
+        );
     }
 
     #[test]
