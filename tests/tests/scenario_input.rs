@@ -220,6 +220,36 @@ fn sim_is_repeatable_from_its_resolved_scenario() {
     assert_eq!(read(&resolved), read(&b.join("scenario.toml")));
 }
 
+/// `swarm sim --record-every K` changes the run: the run folder's scenario.toml must
+/// say so, or rerunning it records every tick instead.
+#[test]
+fn sim_record_every_is_in_the_resolved_scenario() {
+    let d = tmp();
+    let (a, b) = (d.path().join("a"), d.path().join("b"));
+    let sim = |args: &[&str]| swarm(args, WATCHDOG).ok().stdout.clone();
+    sim(&[
+        "sim",
+        "--duration",
+        "5",
+        "--record-every",
+        "10",
+        "--no-plots",
+        "--out",
+        &arg(&a),
+    ]);
+    let resolved = a.join("scenario.toml");
+    assert!(
+        read(&resolved).contains("record_every = 10"),
+        "{}",
+        read(&resolved)
+    );
+    sim(&["sim", &arg(&resolved), "--no-plots", "--out", &arg(&b)]);
+    let ta = read(&a.join("trajectory.csv"));
+    // Ticks 0, 10, ..., 500 for 6 agents plus the header.
+    assert_eq!(ta.lines().count(), 6 * 51 + 1);
+    assert!(ta == read(&b.join("trajectory.csv")), "the rerun differs");
+}
+
 #[test]
 fn built_ins_are_listed_and_all_valid() {
     let o = swarm(&["scenarios"], WATCHDOG);

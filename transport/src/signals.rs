@@ -37,11 +37,6 @@ pub fn stop_requested() -> bool {
     received().is_some()
 }
 
-/// Ask this process's loops to stop (as if signalled).
-pub fn request_stop(sig: i32) {
-    SIGNAL.store(sig, Ordering::SeqCst);
-}
-
 /// Name of a signal number for messages.
 pub fn name(sig: i32) -> String {
     nix::sys::signal::Signal::try_from(sig)
