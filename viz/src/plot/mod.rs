@@ -7,6 +7,7 @@
 //! (min-max decimation, see the `decimate` module).
 
 pub mod bench;
+mod distances;
 mod safety;
 mod series;
 mod sweep;
@@ -63,7 +64,7 @@ pub fn plot_run_data(run: &RunData, out_dir: &Path) -> anyhow::Result<Vec<PathBu
     type Figure = fn(&RunData, &Path) -> anyhow::Result<()>;
     let mut jobs: Vec<(&str, Figure)> = vec![
         (FIGURE_FILES[0], trajectories::trajectories),
-        (FIGURE_FILES[1], series::distances),
+        (FIGURE_FILES[1], distances::distances),
         (FIGURE_FILES[2], series::velocities),
         (FIGURE_FILES[3], series::controls),
     ];
