@@ -19,7 +19,7 @@
 //! (`b < 0`). A speed row keeps `|v_i| <= v_max`, so that pairs meet at the sensing radius
 //! with `h >= 0`. The rows and `|u| <= a_max` go to an incremental exact solver (RVO2's
 //! linear programs with the projection objective: 2-D on lines, 3-D on planes), with a
-//! least-violation fallback when they have no common point. `docs/safety.md` derives it
+//! least-violation fallback when they have no common point. `docs/model.md` (Safety filter) derives it
 //! and gives the measurements behind the defaults.
 
 mod solver;
