@@ -1,8 +1,10 @@
 //! What a run is started with: the run id, the scenario file, the mode, the wait
-//! strategy, the placement, and the options of the world and of the agents.
+//! strategy, the placement, the options of the world and of the agents, and the live
+//! viewer if one is wanted.
 
 use crate::placement::Placement;
 use crate::run_id::RunId;
+use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::str::FromStr;
 use std::time::Duration;
@@ -100,6 +102,13 @@ pub struct AgentOptions {
     pub per_process: usize,
 }
 
+/// The live Foxglove view of the run (`swarm run --foxglove`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ViewerOptions {
+    /// Where the viewer serves the Foxglove WebSocket protocol.
+    pub addr: SocketAddr,
+}
+
 /// How to start the processes of a run.
 #[derive(Debug, Clone)]
 pub struct LaunchConfig {
@@ -121,6 +130,8 @@ pub struct LaunchConfig {
     /// Agents the launcher does not start: processes from outside take their place
     /// (`--external`; docs/wire.md). Ascending, each below `n`.
     pub external: Vec<u32>,
+    /// Start a live viewer too (and have the world publish its state for it).
+    pub viewer: Option<ViewerOptions>,
 }
 
 impl LaunchConfig {
@@ -188,6 +199,7 @@ mod tests {
                 ..AgentOptions::default()
             },
             external: Vec::new(),
+            viewer: None,
         };
         assert_eq!(c.agent_processes(), vec![0..=2, 3..=5, 6..=6]);
         c.external = vec![1, 5];

@@ -253,6 +253,7 @@ mod tests {
             world: WorldOptions::default(),
             agents: AgentOptions::default(),
             external: vec![1, 4],
+            viewer: None,
         };
         let s = instructions(&cfg);
         assert!(

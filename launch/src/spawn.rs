@@ -55,6 +55,8 @@ pub fn command_line(cfg: &LaunchConfig, role: Role) -> CommandLine {
             &p.agents,
             logs.join(format!("agent-{i}.log")),
         ),
+        // Off the world's CPU when the placement gives it one of its own.
+        Role::Viewer => ("swarm-viewer", &p.agents, logs.join("viewer.log")),
     };
     let mut a = Vec::new();
     push(&mut a, "--scenario", cfg.scenario_file.display());
@@ -87,6 +89,9 @@ pub fn command_line(cfg: &LaunchConfig, role: Role) -> CommandLine {
             if !shared.is_empty() {
                 push(&mut a, "--hosts", shared.join(","));
             }
+            if cfg.viewer.is_some() {
+                a.push("--state".into());
+            }
         }
         Role::Navigator => {}
         Role::Agent(i) => {
@@ -105,6 +110,12 @@ pub fn command_line(cfg: &LaunchConfig, role: Role) -> CommandLine {
             }
             if let Some(us) = cfg.agents.slow_us {
                 push(&mut a, "--slow-us", us);
+            }
+        }
+        Role::Viewer => {
+            push(&mut a, "--out", cfg.out.display());
+            if let Some(v) = &cfg.viewer {
+                push(&mut a, "--addr", v.addr);
             }
         }
     }
@@ -191,6 +202,7 @@ mod tests {
                 per_process: 1,
             },
             external: Vec::new(),
+            viewer: None,
         }
     }
 
@@ -213,6 +225,27 @@ mod tests {
         let nav = command_line(&c, Role::Navigator);
         assert_eq!(nav.binary, "swarm-navigator");
         assert!(!nav.args.contains(&"--id".to_string()));
+    }
+
+    #[test]
+    fn a_viewer_follows_the_run_folder_and_makes_the_world_publish_its_state() {
+        let mut c = cfg();
+        assert!(!command_line(&c, Role::World)
+            .args
+            .contains(&"--state".into()));
+        c.viewer = Some(crate::config::ViewerOptions {
+            addr: "127.0.0.1:9001".parse().unwrap(),
+        });
+        let w = command_line(&c, Role::World).args.join(" ");
+        assert!(w.ends_with("--bench /r/b --state"), "{w}");
+        let v = command_line(&c, Role::Viewer);
+        assert_eq!(v.binary, "swarm-viewer");
+        assert_eq!(
+            v.args.join(" "),
+            "--scenario /r/scenario.toml --run-id t-1 --wait block --start-timeout 60 \
+             --cpus 1-3 --out /r --addr 127.0.0.1:9001 --log-file /r/logs/viewer.log"
+        );
+        assert_eq!(v.log, PathBuf::from("/r/logs/viewer.log"));
     }
 
     #[test]

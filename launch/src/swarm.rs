@@ -56,9 +56,13 @@ impl Swarm {
         // at once instead of retrying (hundreds of retrying processes starve the world
         // that creates them), and so that a world that cannot start (a run id in use)
         // takes nobody else with it. External agents are started by someone else.
+        // The viewer right after the world: it serves at once and follows from the start.
+        let viewer = s.cfg.viewer.map(|_| Role::Viewer);
         let hosts = s.cfg.agent_processes();
-        let roles = [Role::World, Role::Navigator]
+        let roles = [Role::World]
             .into_iter()
+            .chain(viewer)
+            .chain([Role::Navigator])
             .chain(hosts.iter().map(|r| Role::Agent(*r.start())));
         for role in roles {
             let started = s.spawn_one(role).and_then(|_| match role {

@@ -5,7 +5,7 @@
 
 use crate::core::{CommandRules, Offer, TickCore};
 use crate::monitor::SafetyReport;
-use crate::ports::WorldPorts;
+use crate::ports::{StatePort, WorldPorts};
 use crate::record::RunSink;
 use anyhow::{anyhow, bail, Context, Result};
 use contract::events::Event;
@@ -94,6 +94,8 @@ pub struct WorldSettings {
     /// Realtime: sleep until this long before a tick is due, then spin to its start
     /// (0: sleep to the start).
     pub spin_start: Duration,
+    /// Publish the state for viewers (`swarm-viewer`) on the run's state service.
+    pub state: bool,
 }
 
 /// For each agent: the wake event to notify after its perception, if any (the agent's
@@ -139,6 +141,11 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
     let n = sc.n();
     let names = ServiceNames::new(&s.run_id);
     let mut ports = WorldPorts::create(&s.run_id, &names, n)?;
+    let mut state = if s.state {
+        Some(StatePort::create(&ports.node, &names, n)?)
+    } else {
+        None
+    };
     tracing::info!(agents = n, mode = s.mode.name(), wait = %s.wait, "services created; waiting for peers");
     if s.progress {
         let ready = Ready {
@@ -267,6 +274,9 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
         observer.on_tick(tick, tick_start, published_ns, complete_ns);
         core.close(&reference.state(), &mut writer);
         writer.tick_done(tick);
+        if let Some(state) = state.as_mut() {
+            state.offer(&core, tick, t, sc.ticks, &reference);
+        }
         completed = Some(tick);
         if s.progress && last_progress.elapsed() >= Duration::from_millis(500) {
             last_progress = Instant::now();
@@ -313,6 +323,9 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
         held_references = references.held,
         "run finished"
     );
+    if let Some(state) = &state {
+        state.report(completed.map_or(0, |k| k + 1));
+    }
     writer
         .finish(&summary)
         .context("finishing the run folder")?;

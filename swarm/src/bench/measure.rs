@@ -77,6 +77,7 @@ pub fn run_config(c: &Config<'_>) -> Result<Measured> {
         },
         agents: AgentOptions::default(),
         external: c.external.to_vec(),
+        viewer: None,
     };
     // Start-up (n processes) may take long on a loaded machine; then ten times the nominal.
     let limit = Duration::from_secs(90) + Duration::from_secs_f64(10.0 * s.ticks as f64 * s.dt);
