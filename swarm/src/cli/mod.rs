@@ -158,7 +158,7 @@ pub struct SoakArgs {
     pub rate: Option<f64>,
     /// Faults: none, all, or a comma list of KIND, KIND=EVERY (about once per EVERY, e.g.
     /// kill-agent=30s) and KIND@TIME (once, e.g. kill-world@50s).
-    #[arg(long, default_value = "none", value_name = "SPEC")]
+    #[arg(long, default_value = "none", value_name = "FAULTS")]
     pub chaos: String,
     /// Seed of the fault schedule (same seed, same faults: a failing soak can be replayed).
     #[arg(long, default_value_t = 1)]
