@@ -237,6 +237,35 @@ pub fn event_named<A: Access>(
     access.event(node, name, b, limits)
 }
 
+/// The limits of a world -> reader slice service (perception, state): the world (and a
+/// restarted one) publishes, a few readers; a buffer of 2 and no history, so a reader that
+/// is slow or late starts at the next sample and the world never waits for one.
+const WORLD_SLICES: PubSubLimits = PubSubLimits {
+    publishers: 2,
+    subscribers: 4,
+    nodes: 8,
+    buffer: 2,
+    history: 0,
+};
+
+/// A slice service of `T` with the user header `H`, named `name`, sized [`WORLD_SLICES`].
+fn world_slices<T, H, A>(
+    node: &Node<Ipc>,
+    name: &str,
+    access: A,
+) -> Result<publish_subscribe::PortFactory<Ipc, [T], H>, A::Error>
+where
+    T: Debug + IceoryxSend + ZeroCopySend,
+    H: Debug + ZeroCopySend,
+    A: Access,
+{
+    let b = node
+        .service_builder(&service_name::<A>(name)?)
+        .publish_subscribe::<[T]>()
+        .user_header::<H>();
+    access.pubsub(node, name, b, &WORLD_SLICES, |b| b.create(), |b| b.open())
+}
+
 /// World -> agent `id`: the agent's perception (its own state and its neighbours).
 pub fn perception<A: Access>(
     node: &Node<Ipc>,
@@ -244,19 +273,7 @@ pub fn perception<A: Access>(
     id: u32,
     access: A,
 ) -> Result<PerceptionService, A::Error> {
-    let name = names.perception(id);
-    let b = node
-        .service_builder(&service_name::<A>(&name)?)
-        .publish_subscribe::<[NeighbourSample]>()
-        .user_header::<PerceptionHeader>();
-    let limits = PubSubLimits {
-        publishers: 2,
-        subscribers: 4,
-        nodes: 8,
-        buffer: 2,
-        history: 0,
-    };
-    access.pubsub(node, &name, b, &limits, |b| b.create(), |b| b.open())
+    world_slices(node, &names.perception(id), access)
 }
 
 /// Every agent -> world: the commands.
@@ -310,27 +327,14 @@ pub fn clock<A: Access>(
     pubsub(node, &names.clock(), &limits, access)
 }
 
-/// World -> viewers: the swarm's state, for watching only. Safe overflow with a buffer of
-/// 2 and no history: a viewer that is slow or gone loses samples, the world never waits
-/// for one; a viewer that connects late starts at the next sample.
+/// World -> viewers: the swarm's state, for watching only (a viewer that is slow or gone
+/// loses samples; see [`WORLD_SLICES`]).
 pub fn state<A: Access>(
     node: &Node<Ipc>,
     names: &ServiceNames,
     access: A,
 ) -> Result<StateService, A::Error> {
-    let name = names.state();
-    let b = node
-        .service_builder(&service_name::<A>(&name)?)
-        .publish_subscribe::<[AgentState]>()
-        .user_header::<WorldState>();
-    let limits = PubSubLimits {
-        publishers: 2,
-        subscribers: 4,
-        nodes: 8,
-        buffer: 2,
-        history: 0,
-    };
-    access.pubsub(node, &name, b, &limits, |b| b.create(), |b| b.open())
+    world_slices(node, &names.state(), access)
 }
 
 /// An event service of the run; `many` sizes it for every agent as notifier (world wake-up).
