@@ -2,7 +2,7 @@
 //! consistency; a torn last line (a run killed mid-write) is dropped with a warning.
 
 use super::*;
-use crate::csv::{read_bytes, split_lines, Table};
+use crate::csv::{read_bytes, split_lines, Fields, Table};
 use crate::error::ReadError;
 use std::path::Path;
 
@@ -279,30 +279,58 @@ pub(super) fn ascending(
     }
 }
 
+/// Reads a per-tick table (reference, metrics, safety): its torn last line noted, the
+/// `tick` and `t` columns checked (ticks strictly ascending, t finite), and `row` given
+/// each line's tick, t and fields with the columns `columns` looked up.
+fn each_tick<C>(
+    path: &Path,
+    bytes: &[u8],
+    warnings: &mut Vec<String>,
+    columns: impl FnOnce(&Table) -> Result<C, ReadError>,
+    mut row: impl FnMut(u64, f64, &Fields, &C) -> Result<(), ReadError>,
+) -> Result<(), ReadError> {
+    let table = Table::parse(path, bytes)?;
+    note_torn(path, table.torn, warnings);
+    let [c_tick, c_t] = table.columns(["tick", "t"])?;
+    let c = columns(&table)?;
+    let mut last = None;
+    for line in &table.rows {
+        let f = table.fields(line)?;
+        let tick = f.u64(c_tick)?;
+        ascending(path, line.number, last.as_ref(), tick)?;
+        last = Some(tick);
+        row(tick, f.finite(c_t)?, &f, &c)?;
+    }
+    Ok(())
+}
+
 pub(super) fn read_reference(
     path: &Path,
     bytes: &[u8],
     warnings: &mut Vec<String>,
 ) -> Result<Reference, ReadError> {
-    let table = Table::parse(path, bytes)?;
-    note_torn(path, table.torn, warnings);
-    let [c_tick, c_t] = table.columns(["tick", "t"])?;
-    let cx = table.columns(["x", "y", "z"])?;
-    let cv = table.columns(["vx", "vy", "vz"])?;
-    let cf = table.columns(["fx", "fy", "fz"])?;
     let mut out = Reference::default();
-    for line in &table.rows {
-        let f = table.fields(line)?;
-        let tick = f.u64(c_tick)?;
-        ascending(path, line.number, out.ticks.last(), tick)?;
-        let t = f.finite(c_t)?;
-        let (x, v, fr) = (f.vec3(cx)?, f.vec3(cv)?, f.vec3(cf)?);
-        out.ticks.push(tick);
-        out.t.push(t);
-        out.x.push(x);
-        out.v.push(v);
-        out.f.push(fr);
-    }
+    each_tick(
+        path,
+        bytes,
+        warnings,
+        |table| {
+            Ok([
+                table.columns(["x", "y", "z"])?,
+                table.columns(["vx", "vy", "vz"])?,
+                table.columns(["fx", "fy", "fz"])?,
+            ])
+        },
+        |tick, t, f, [cx, cv, cf]| {
+            let (x, v, fr) = (f.vec3(*cx)?, f.vec3(*cv)?, f.vec3(*cf)?);
+            out.ticks.push(tick);
+            out.t.push(t);
+            out.x.push(x);
+            out.v.push(v);
+            out.f.push(fr);
+            Ok(())
+        },
+    )?;
     Ok(out)
 }
 
@@ -311,41 +339,41 @@ pub(super) fn read_metrics(
     bytes: &[u8],
     warnings: &mut Vec<String>,
 ) -> Result<Metrics, ReadError> {
-    let table = Table::parse(path, bytes)?;
-    note_torn(path, table.torn, warnings);
-    let [c_tick, c_t, c_min, c_rank, c_l2, c_ve, c_fe, c_e] = table.columns([
-        "tick",
-        "t",
-        "min_distance",
-        "laplacian_rank",
-        "lambda2",
-        "max_velocity_error",
-        "max_formation_error",
-        "energy",
-    ])?;
     let mut out = Metrics::default();
-    for line in &table.rows {
-        let f = table.fields(line)?;
-        let tick = f.u64(c_tick)?;
-        ascending(path, line.number, out.ticks.last(), tick)?;
-        let row = (
-            f.finite(c_t)?,
-            f.f64(c_min)?,
-            f.count(c_rank)?,
-            f.f64(c_l2)?,
-            f.f64(c_ve)?,
-            f.f64(c_fe)?,
-            f.f64(c_e)?,
-        );
-        out.ticks.push(tick);
-        out.t.push(row.0);
-        out.min_distance.push(row.1);
-        out.laplacian_rank.push(row.2);
-        out.lambda2.push(row.3);
-        out.max_velocity_error.push(row.4);
-        out.max_formation_error.push(row.5);
-        out.energy.push(row.6);
-    }
+    each_tick(
+        path,
+        bytes,
+        warnings,
+        |table| {
+            table.columns([
+                "min_distance",
+                "laplacian_rank",
+                "lambda2",
+                "max_velocity_error",
+                "max_formation_error",
+                "energy",
+            ])
+        },
+        |tick, t, f, &[c_min, c_rank, c_l2, c_ve, c_fe, c_e]| {
+            let row = (
+                f.f64(c_min)?,
+                f.count(c_rank)?,
+                f.f64(c_l2)?,
+                f.f64(c_ve)?,
+                f.f64(c_fe)?,
+                f.f64(c_e)?,
+            );
+            out.ticks.push(tick);
+            out.t.push(t);
+            out.min_distance.push(row.0);
+            out.laplacian_rank.push(row.1);
+            out.lambda2.push(row.2);
+            out.max_velocity_error.push(row.3);
+            out.max_formation_error.push(row.4);
+            out.energy.push(row.5);
+            Ok(())
+        },
+    )?;
     Ok(out)
 }
 
@@ -354,35 +382,35 @@ pub(super) fn read_safety(
     bytes: &[u8],
     warnings: &mut Vec<String>,
 ) -> Result<Safety, ReadError> {
-    let table = Table::parse(path, bytes)?;
-    note_torn(path, table.torn, warnings);
-    let [c_tick, c_t, c_max, c_mean, c_active, c_infeasible] = table.columns([
-        "tick",
-        "t",
-        "max_correction",
-        "mean_correction",
-        "active_constraints",
-        "infeasible_agents",
-    ])?;
     let mut out = Safety::default();
-    for line in &table.rows {
-        let f = table.fields(line)?;
-        let tick = f.u64(c_tick)?;
-        ascending(path, line.number, out.ticks.last(), tick)?;
-        let row = (
-            f.finite(c_t)?,
-            f.finite(c_max)?,
-            f.finite(c_mean)?,
-            f.u64(c_active)?,
-            f.u64(c_infeasible)?,
-        );
-        out.ticks.push(tick);
-        out.t.push(row.0);
-        out.max_correction.push(row.1);
-        out.mean_correction.push(row.2);
-        out.active_constraints.push(row.3);
-        out.infeasible_agents.push(row.4);
-    }
+    each_tick(
+        path,
+        bytes,
+        warnings,
+        |table| {
+            table.columns([
+                "max_correction",
+                "mean_correction",
+                "active_constraints",
+                "infeasible_agents",
+            ])
+        },
+        |tick, t, f, &[c_max, c_mean, c_active, c_infeasible]| {
+            let row = (
+                f.finite(c_max)?,
+                f.finite(c_mean)?,
+                f.u64(c_active)?,
+                f.u64(c_infeasible)?,
+            );
+            out.ticks.push(tick);
+            out.t.push(t);
+            out.max_correction.push(row.0);
+            out.mean_correction.push(row.1);
+            out.active_constraints.push(row.2);
+            out.infeasible_agents.push(row.3);
+            Ok(())
+        },
+    )?;
     Ok(out)
 }
 
