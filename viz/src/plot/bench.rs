@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use anyhow::bail;
 use plotters::prelude::*;
 
-use super::{agent_color, builder, dashed, line, render, side_legend, split_legend, titled, Entry};
+use super::{agent_color, builder, dash, line, render, side_legend, split_legend, titled, Entry};
 
 /// One configuration's percentiles at each agent count.
 pub struct PercentileSeries {
@@ -106,7 +106,7 @@ pub fn plot_percentiles(
                 s.points.iter().map(|p| (lg(p.0), lg(f(p)))).collect()
             };
             line(&mut c, pick(|p| p.1), color, 3, None)?;
-            dashed(&mut c, pick(|p| p.2), color, 2, None)?;
+            line(&mut c, pick(|p| p.2), dash(color), 2, None)?;
             c.draw_series(
                 pick(|p| p.3)
                     .into_iter()
@@ -124,7 +124,7 @@ pub fn plot_percentiles(
         entries.push(Entry::solid("compute floor (sim)", BLACK));
         let bound: Vec<(f64, f64)> = floor_bound.iter().map(|p| (lg(p.0), lg(p.1))).collect();
         let grey = RGBColor(120, 120, 120);
-        dashed(&mut c, bound, grey, 2, None)?;
+        line(&mut c, bound, dash(grey), 2, None)?;
         entries.push(Entry::dashed("target: compute + 1.5 n IPC", grey));
         side_legend(&strip, &entries)?;
         Ok(())

@@ -7,7 +7,7 @@ use plotters::prelude::*;
 
 use super::series::*;
 use super::{
-    chart, clip_y, dashed, line, render, side_legend, split_legend, time_range, titled, Entry,
+    chart, clip_y, dash, line, render, side_legend, split_legend, time_range, titled, Entry,
     CONTACT_RED, LINK_GREY,
 };
 use crate::decimate::series;
@@ -181,7 +181,7 @@ pub(super) fn distances(run: &RunData, path: &Path) -> anyhow::Result<()> {
             ];
             for (level, color, width) in levels {
                 if let Some(level) = level.filter(|l| y.contains(l)) {
-                    dashed(chart, hline(tr, level), color, width, None)?;
+                    line(chart, hline(tr, level), dash(color), width, None)?;
                 }
             }
             Ok(())

@@ -369,11 +369,36 @@ where
     Ok(())
 }
 
-/// A solid line, with a legend entry when `label` is given.
+/// How a line is drawn: its colour, solid or dashed (a bare colour is solid).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Pen {
+    color: RGBColor,
+    dashed: bool,
+}
+
+impl From<RGBColor> for Pen {
+    fn from(color: RGBColor) -> Pen {
+        Pen {
+            color,
+            dashed: false,
+        }
+    }
+}
+
+/// A dashed pen of `color`.
+pub(crate) fn dash(color: RGBColor) -> Pen {
+    Pen {
+        color,
+        dashed: true,
+    }
+}
+
+/// A line drawn with `pen` (a colour, or [`dash`] of one), with a legend entry when
+/// `label` is given.
 pub(crate) fn line<'b, X, Y>(
     chart: &mut ChartContext<'_, BitMapBackend<'b>, Cartesian2d<X, Y>>,
     points: Vec<(f64, f64)>,
-    color: RGBColor,
+    pen: impl Into<Pen>,
     width: u32,
     label: Option<&str>,
 ) -> anyhow::Result<()>
@@ -381,40 +406,25 @@ where
     X: Ranged<ValueType = f64>,
     Y: Ranged<ValueType = f64>,
 {
+    let Pen { color, dashed } = pen.into();
     let style = color.stroke_width(width);
-    let anno = chart.draw_series(LineSeries::new(points, style))?;
-    if let Some(label) = label {
-        anno.label(label).legend(move |(x, y)| {
-            PathElement::new(vec![(x, y), (x + 28, y)], color.stroke_width(width.max(3)))
-        });
-    }
-    Ok(())
-}
-
-/// A dashed line, with a legend entry when `label` is given.
-pub(crate) fn dashed<'b, X, Y>(
-    chart: &mut ChartContext<'_, BitMapBackend<'b>, Cartesian2d<X, Y>>,
-    points: Vec<(f64, f64)>,
-    color: RGBColor,
-    width: u32,
-    label: Option<&str>,
-) -> anyhow::Result<()>
-where
-    X: Ranged<ValueType = f64>,
-    Y: Ranged<ValueType = f64>,
-{
-    let style = color.stroke_width(width);
-    let anno = chart.draw_series(DashedLineSeries::new(points, 14, 8, style))?;
-    if let Some(label) = label {
-        anno.label(label).legend(move |(x, y)| {
-            DashedPathElement::new(
-                vec![(x, y), (x + 28, y)],
-                8,
-                4,
-                color.stroke_width(width.max(2)),
-            )
-        });
-    }
+    let anno = match dashed {
+        false => chart.draw_series(LineSeries::new(points, style))?,
+        true => chart.draw_series(DashedLineSeries::new(points, 14, 8, style))?,
+    };
+    let Some(label) = label else {
+        return Ok(());
+    };
+    let anno = anno.label(label);
+    let sample = move |(x, y): (i32, i32)| vec![(x, y), (x + 28, y)];
+    match dashed {
+        false => {
+            anno.legend(move |p| PathElement::new(sample(p), color.stroke_width(width.max(3))))
+        }
+        true => anno.legend(move |p| {
+            DashedPathElement::new(sample(p), 8, 4, color.stroke_width(width.max(2)))
+        }),
+    };
     Ok(())
 }
 

@@ -8,6 +8,7 @@ use std::path::Path;
 use anyhow::Context;
 use plotters::prelude::*;
 
+use super::series::{event_times, TIME};
 use super::{
     chart, extent, line, padded, render, side_legend, split_legend, time_range, titled, Entry,
     CONTACT_RED,
@@ -15,9 +16,6 @@ use super::{
 use crate::decimate::series;
 use crate::run::RunData;
 
-const TIME: &str = "time t (s)";
-/// Upper bound on vertical event markers per kind.
-const MAX_EVENT_MARKERS: usize = 60;
 const MAX_BLUE: RGBColor = RGBColor(31, 119, 180);
 const MEAN_ORANGE: RGBColor = RGBColor(255, 127, 14);
 const ACTIVE_GREEN: RGBColor = RGBColor(44, 160, 44);
@@ -32,15 +30,10 @@ pub(super) fn safety(run: &RunData, path: &Path) -> anyhow::Result<()> {
     let tr = time_range(&s.t);
     let active: Vec<f64> = s.active_constraints.iter().map(|&k| k as f64).collect();
     let infeasible: Vec<f64> = s.infeasible_agents.iter().map(|&k| k as f64).collect();
-    let markers = |kind: &str| -> Vec<f64> {
-        run.events
-            .iter()
-            .filter(|e| e.kind == kind)
-            .take(MAX_EVENT_MARKERS)
-            .map(|e| e.t)
-            .collect()
-    };
-    let (entries_t, contacts_t) = (markers("safety_infeasible"), markers("contact"));
+    let (entries_t, contacts_t) = (
+        event_times(run, "safety_infeasible"),
+        event_times(run, "contact"),
+    );
     let peak = s.max_correction.iter().copied().fold(0.0, f64::max);
     let worst = s.infeasible_agents.iter().copied().max().unwrap_or(0);
     let title = format!(

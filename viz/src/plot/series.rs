@@ -10,7 +10,7 @@ use std::path::Path;
 use plotters::prelude::*;
 
 use super::{
-    agent_color, agent_entries, chart, dashed, extent, line, mesh, padded, render, side_legend,
+    agent_color, agent_entries, chart, dash, extent, line, mesh, padded, render, side_legend,
     split_legend, time_range, titled, Entry, AXES, LINK_GREY, NAVIGATOR,
 };
 use crate::decimate::{minmax_indices, series, MAX_POINTS};
@@ -23,6 +23,16 @@ pub(super) const MAX_PAIR_AGENTS: usize = 12;
 pub(super) const MAX_PAIR_EVALUATIONS: f64 = 1e8;
 /// Upper bound on vertical event markers per kind.
 pub(super) const MAX_EVENT_MARKERS: usize = 60;
+
+/// The times of the first [`MAX_EVENT_MARKERS`] events of `kind` (for marker lines).
+pub(super) fn event_times(run: &RunData, kind: &str) -> Vec<f64> {
+    run.events
+        .iter()
+        .filter(|e| e.kind == kind)
+        .take(MAX_EVENT_MARKERS)
+        .map(|e| e.t)
+        .collect()
+}
 
 /// tab20, for pair distances.
 pub(super) const PAIR_COLORS: [RGBColor; 20] = [
@@ -120,7 +130,13 @@ pub(super) fn velocities(run: &RunData, path: &Path) -> anyhow::Result<()> {
             }
             if !reference.ticks.is_empty() {
                 let vr: Vec<f64> = reference.v.iter().map(|v| v[axis]).collect();
-                dashed(&mut chart, series(&reference.t, &vr), NAVIGATOR, 3, None)?;
+                line(
+                    &mut chart,
+                    series(&reference.t, &vr),
+                    dash(NAVIGATOR),
+                    3,
+                    None,
+                )?;
             }
         }
         // |v_i - v_r| where the reference of the same tick is known.
@@ -218,17 +234,9 @@ pub(super) fn connectivity(run: &RunData, path: &Path) -> anyhow::Result<()> {
     let n = run.agents();
     let tr = time_range(&m.t);
     let rank: Vec<f64> = m.laplacian_rank.iter().map(|&r| f64::from(r)).collect();
-    let markers = |kind: &str| -> Vec<f64> {
-        run.events
-            .iter()
-            .filter(|e| e.kind == kind)
-            .take(MAX_EVENT_MARKERS)
-            .map(|e| e.t)
-            .collect()
-    };
     let (lost, regained) = (
-        markers("connectivity_lost"),
-        markers("connectivity_regained"),
+        event_times(run, "connectivity_lost"),
+        event_times(run, "connectivity_regained"),
     );
     let green = RGBColor(44, 160, 44);
 
@@ -257,10 +265,10 @@ pub(super) fn connectivity(run: &RunData, path: &Path) -> anyhow::Result<()> {
             }
         }
         line(&mut c, steps(&m.t, &rank), RGBColor(31, 119, 180), 3, None)?;
-        dashed(
+        line(
             &mut c,
             hline(&tr, n.saturating_sub(1) as f64),
-            green,
+            dash(green),
             2,
             None,
         )?;
@@ -274,7 +282,7 @@ pub(super) fn connectivity(run: &RunData, path: &Path) -> anyhow::Result<()> {
             TIME,
             "λ₂",
         )?;
-        dashed(&mut c, hline(&tr, 0.0), LINK_GREY, 2, None)?;
+        line(&mut c, hline(&tr, 0.0), dash(LINK_GREY), 2, None)?;
         line(
             &mut c,
             series(&m.t, &m.lambda2),

@@ -11,7 +11,7 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::{
-    builder, chart, dashed, render, side_legend, split_legend, titled, Entry, CONTACT_RED,
+    builder, chart, dash, line, render, side_legend, split_legend, titled, Entry, CONTACT_RED,
 };
 
 /// One arm of a sweep: the same seeds run one way (e.g. with or without the safety
@@ -218,10 +218,10 @@ pub fn plot_sweep_arms(
             }
         }
         let top = max_count as f64 * 1.1;
-        dashed(
+        line(
             &mut h,
             vec![(contact_distance, 0.0), (contact_distance, top)],
-            CONTACT_RED,
+            dash(CONTACT_RED),
             3,
             None,
         )?;

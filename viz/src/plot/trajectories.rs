@@ -15,7 +15,7 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::{
-    agent_color, builder, dashed, extent, legend, line, mesh, padded, render, titled, Area, AXES,
+    agent_color, builder, dash, extent, legend, line, mesh, padded, render, titled, Area, AXES,
     CONTACT_RED, FONT, LINK_GREY, NAVIGATOR, PANEL_TITLE_SIZE, TICK_SIZE,
 };
 use crate::decimate::{stride_indices, MAX_POINTS};
@@ -217,10 +217,10 @@ fn projection(
             .into_iter()
             .map(|k| (reference.x[k][a], reference.x[k][b]))
             .collect();
-        dashed(
+        line(
             &mut chart,
             points,
-            NAVIGATOR,
+            dash(NAVIGATOR),
             2,
             with_legend.then_some("navigator x_r"),
         )?;
