@@ -5,7 +5,7 @@ use anyhow::{Context, Result};
 use contract::names::ServiceNames;
 use contract::wire::{Command, PerceptionHeader};
 use iceoryx2::prelude::PortFactory;
-use shared::control::{Neighbour, RefState};
+use shared::control::{control_terms, Neighbour, RefState};
 use shared::safety::safe_control;
 use shared::scenario::Scenario;
 use shared::Vec3;
@@ -166,16 +166,9 @@ impl Agent {
             v: Vec3::from(r.v),
             f: Vec3::from(r.f),
         };
-        let filtered = safe_control(
-            self.id as usize,
-            Vec3::from(h.x),
-            Vec3::from(h.v),
-            &self.neighbours,
-            &s.offsets,
-            &reference,
-            &s.params,
-            s.safety.as_ref(),
-        );
+        let (i, x, v) = (self.id as usize, Vec3::from(h.x), Vec3::from(h.v));
+        let u_nom = control_terms(i, x, v, &self.neighbours, &s.offsets, &reference, &s.params);
+        let filtered = safe_control(u_nom.total(), i, v, &self.neighbours, s.safety.as_ref());
         let mut u = filtered.u;
         if !faults.delay.is_zero() {
             std::thread::sleep(faults.delay);

@@ -6,45 +6,26 @@
 use divan::{black_box, Bencher};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use shared::control::{control, Neighbour, RefState};
+use shared::control::{control_terms, Neighbour, RefState};
 use shared::neighbours::Perception;
 use shared::safety::{filter, CbfParams};
-use shared::scenario::{builtin, Scenario};
+use shared::scenario::grow;
 use shared::Vec3;
 
 fn main() {
     divan::main();
 }
 
-fn scenario(n: usize) -> Scenario {
-    let box_size = (13.0 * (n as f64).sqrt()).max(30.0);
-    let sets = vec![
-        format!("initial.count={n}"),
-        format!("initial.box_size={box_size:?}"),
-        "run.duration=1.0".to_string(),
-    ];
-    Scenario::parse(builtin("lattice-50").expect("built-in"), &sets).expect("valid scenario")
-}
-
 /// Positions at the lattice's density (about 6 neighbours each), zero velocities.
 fn swarm(n: usize) -> (Vec<Vec3>, Vec<Vec3>) {
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let side = 13.0 * (n as f64).sqrt();
-    let x = (0..n)
-        .map(|_| {
-            Vec3::new(
-                rng.random_range(0.0..side),
-                rng.random_range(0.0..side),
-                0.0,
-            )
-        })
-        .collect();
-    (x, vec![Vec3::zeros(); n])
+    (grow::scatter(&mut rng, n, side), vec![Vec3::zeros(); n])
 }
 
 #[divan::bench(args = [0, 1, 2, 4, 6, 8, 16, 32])]
 fn control_law_per_agent(bencher: Bencher, k: usize) {
-    let s = scenario(2);
+    let s = grow::lattice(2, 1.0);
     let mut rng = ChaCha8Rng::seed_from_u64(k as u64);
     // Neighbours between the avoidance radius and R, so every term is active.
     let nbrs: Vec<Neighbour> = (0..k)
@@ -65,7 +46,7 @@ fn control_law_per_agent(bencher: Bencher, k: usize) {
         f: Vec3::zeros(),
     };
     bencher.bench_local(|| {
-        control(
+        control_terms(
             0,
             black_box(Vec3::new(0.5, 0.5, 0.0)),
             black_box(Vec3::zeros()),
@@ -74,6 +55,7 @@ fn control_law_per_agent(bencher: Bencher, k: usize) {
             &r,
             &s.params,
         )
+        .total()
     });
 }
 

@@ -10,6 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use shared::metrics::{laplacian_spectrum_dense, laplacian_spectrum_sparse};
 use shared::neighbours::for_each_pair_within;
 use shared::potential::ControlParams;
+use shared::scenario::grow;
 use shared::Vec3;
 
 fn main() {
@@ -43,16 +44,7 @@ fn lattice(n: usize) -> Vec<(usize, usize, f64)> {
 fn scattered(n: usize) -> Vec<(usize, usize, f64)> {
     let mut rng = ChaCha8Rng::seed_from_u64(6);
     let side = 400.0 * (n as f64 / 1000.0).sqrt();
-    let x: Vec<Vec3> = (0..n)
-        .map(|_| {
-            Vec3::new(
-                rng.random_range(0.0..side),
-                rng.random_range(0.0..side),
-                0.0,
-            )
-        })
-        .collect();
-    pairs(&x)
+    pairs(&grow::scatter(&mut rng, n, side))
 }
 
 fn pairs(x: &[Vec3]) -> Vec<(usize, usize, f64)> {

@@ -38,7 +38,7 @@ impl ControlTerms {
     }
 }
 
-/// The control terms of agent `i`. `neighbours` must be in ascending id order and
+/// The control terms of agent `i`; their sum `.total()` is its control `u_i` (eq. 10). `neighbours` must be in ascending id order and
 /// hold exactly the agents with `d < R`, so every caller sums in the same order.
 pub fn control_terms(
     i: usize,
@@ -74,19 +74,6 @@ pub fn control_terms(
         formation: u_fo,
         navigation: u_tr,
     }
-}
-
-/// The control `u_i` of eq. 10.
-pub fn control(
-    i: usize,
-    x_i: Vec3,
-    v_i: Vec3,
-    neighbours: &[Neighbour],
-    offsets: &[Vec3],
-    r: &RefState,
-    p: &ControlParams,
-) -> Vec3 {
-    control_terms(i, x_i, v_i, neighbours, offsets, r, p).total()
 }
 
 /// The exact step of a double integrator under a command held for `dt` (zero-order hold).

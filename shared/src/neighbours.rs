@@ -270,11 +270,6 @@ impl Perception {
             }
         }
     }
-
-    /// The most neighbours any agent has this tick.
-    pub fn max_degree(&self) -> usize {
-        self.lists.iter().map(Vec::len).max().unwrap_or(0)
-    }
 }
 
 #[cfg(test)]

@@ -6,7 +6,7 @@
 //! The Python environment comes from `scripts/python-env` (`.venv/`, or the interpreter
 //! in $SWARM_PYTHON); without it every test here prints `SKIPPED: ...` and returns.
 
-use shared::control::{control, Neighbour, RefState};
+use shared::control::{control_terms, Neighbour, RefState};
 use shared::neighbours::Perception;
 use shared::potential::{Barrier, ControlParams};
 use shared::scenario::Scenario;
@@ -438,7 +438,7 @@ fn the_python_control_law_is_the_rust_one_to_the_bit() {
         perception.update(&x, &v, p.r_sense);
         for i in 0..n {
             let nb: &[Neighbour] = &perception.lists[i];
-            let u = control(i, x[i], v[i], nb, &offsets, &r, &p);
+            let u = control_terms(i, x[i], v[i], nb, &offsets, &r, &p).total();
             want.push([u.x, u.y, u.z]);
             let row = |w: Vec3| vec![w.x, w.y, w.z];
             cases.push(serde_json::json!({

@@ -4,6 +4,7 @@
 use crate::core::{CommandRules, TickCore};
 use crate::monitor::{Monitor, SafetyReport};
 use crate::record::RunSink;
+use shared::control::control_terms;
 use shared::safety::safe_control;
 use shared::safety::Filtered;
 use shared::scenario::Scenario;
@@ -19,33 +20,68 @@ pub fn simulate(s: &Scenario, sink: &mut dyn RunSink) -> Monitor {
 /// hover, `u = -2 v` within `a_max` (the safety filter's, else 20 m/s^2): a neighbour
 /// that does not do its share (`swarm sweep --stall`).
 pub fn simulate_with(s: &Scenario, sink: &mut dyn RunSink, stalled: Option<usize>) -> Monitor {
-    let n = s.n();
-    let brake_limit = s.safety.as_ref().map_or(20.0, |c| c.max_accel);
-    let mut core = TickCore::new(s, CommandRules::default());
-    let mut u = vec![Filtered::unfiltered(Vec3::zeros()); n];
-    for tick in 0..=s.ticks {
+    let mut sim = Sim::new(s, stalled);
+    while sim.next_tick() <= s.ticks && sim.tick(sink) {}
+    sim.core.monitor
+}
+
+/// The simulator between ticks: the tick core and every agent's last command.
+pub struct Sim<'s> {
+    s: &'s Scenario,
+    pub core: TickCore,
+    u: Vec<Filtered>,
+    stalled: Option<usize>,
+    brake_limit: f64,
+    next: u64,
+}
+
+impl<'s> Sim<'s> {
+    /// At tick 0 of `s`, agent `stalled` (if any) braking instead of its control law.
+    pub fn new(s: &'s Scenario, stalled: Option<usize>) -> Self {
+        Self {
+            s,
+            core: TickCore::new(s, CommandRules::default()),
+            u: vec![Filtered::unfiltered(Vec3::zeros()); s.n()],
+            stalled,
+            brake_limit: s.safety.as_ref().map_or(20.0, |c| c.max_accel),
+            next: 0,
+        }
+    }
+
+    /// The tick [`Sim::tick`] runs next.
+    pub fn next_tick(&self) -> u64 {
+        self.next
+    }
+
+    /// One tick: perceive, every agent's command, close (records to `sink`), step.
+    /// Returns false, without stepping, when `sink` asks to stop.
+    pub fn tick(&mut self, sink: &mut dyn RunSink) -> bool {
+        let (s, tick) = (self.s, self.next);
         let t = s.time(tick);
         let r = s.trajectory.eval(t);
+        let core = &mut self.core;
         core.perceive(tick, t);
         let lists = &core.perception().lists;
-        for (i, ui) in u.iter_mut().enumerate() {
+        for (i, ui) in self.u.iter_mut().enumerate() {
             let (l, o, p) = (&lists[i], &s.offsets, &s.params);
-            *ui = if stalled == Some(i) {
-                Filtered::unfiltered(hover_brake(core.v[i], brake_limit))
+            *ui = if self.stalled == Some(i) {
+                Filtered::unfiltered(hover_brake(core.v[i], self.brake_limit))
             } else {
-                safe_control(i, core.x[i], core.v[i], l, o, &r, p, s.safety.as_ref())
+                let u_nom = control_terms(i, core.x[i], core.v[i], l, o, &r, p).total();
+                safe_control(u_nom, i, core.v[i], l, s.safety.as_ref())
             };
         }
-        for (i, f) in u.iter().enumerate() {
+        for (i, f) in self.u.iter().enumerate() {
             core.offer(i as u32, tick, f.u.into(), report(f));
         }
         core.close(&r, sink);
         if !sink.tick_done(tick) {
-            break;
+            return false;
         }
         core.step();
+        self.next += 1;
+        true
     }
-    core.monitor
 }
 
 /// A stalled agent's command: brake to a hover with `-2 v`, at most `limit`.

@@ -84,15 +84,7 @@ fn random_graph(
     let n = rng.random_range(2..160);
     // Side from dense (connected) to sparse (many components).
     let side = p.r_sense * (n as f64).sqrt() * rng.random_range(0.3..1.6);
-    let x: Vec<Vec3> = (0..n)
-        .map(|_| {
-            Vec3::new(
-                rng.random_range(0.0..side),
-                rng.random_range(0.0..side),
-                0.0,
-            )
-        })
-        .collect();
+    let x = crate::scenario::grow::scatter(rng, n, side);
     let mut pairs = Vec::new();
     crate::neighbours::for_each_pair_within(&x, p.r_sense, |i, j, d| pairs.push((i, j, d)));
     (pairs, n)

@@ -24,8 +24,7 @@
 
 mod solver;
 
-use crate::control::{control, Neighbour, RefState};
-use crate::potential::ControlParams;
+use crate::control::Neighbour;
 use crate::Vec3;
 use serde::{Deserialize, Serialize};
 use solver::{least_violation, solve, Half, Objective};
@@ -114,21 +113,16 @@ impl Filtered {
     }
 }
 
-/// The command of agent `i`: the control law of eq. 10, then the safety filter when one
-/// is configured. The agent processes and the in-process simulator both call this, so
-/// they agree bit for bit; with `safety = None` the result is `control(...)` unchanged.
-#[allow(clippy::too_many_arguments)]
+/// The command of agent `i` from its control law's `u_nom` (`control_terms(..).total()`,
+/// eq. 10): the safety filter when one is configured, else `u_nom` unchanged. The agent
+/// processes and the in-process simulator both call this, so they agree bit for bit.
 pub fn safe_control(
+    u_nom: Vec3,
     i: usize,
-    x_i: Vec3,
     v_i: Vec3,
     neighbours: &[Neighbour],
-    offsets: &[Vec3],
-    r: &RefState,
-    p: &ControlParams,
     safety: Option<&CbfParams>,
 ) -> Filtered {
-    let u_nom = control(i, x_i, v_i, neighbours, offsets, r, p);
     match safety {
         None => Filtered::unfiltered(u_nom),
         Some(s) => filter(i as u32, v_i, neighbours, u_nom, s),

@@ -226,23 +226,11 @@ fn rows_that_do_not_bind_leave_the_nominal_command_unchanged() {
     let u_nom = Vec3::new(3.0, -4.0, 0.0);
     let f = filter(0, Vec3::new(0.5, 0.0, 0.0), &nbrs, u_nom, &p);
     assert_eq!(f, Filtered::unfiltered(u_nom));
-    // Without the filter, safe_control is the control law bit for bit.
-    let cp = ControlParams::paper();
-    let offsets = [
-        Vec3::zeros(),
-        Vec3::new(8.0, 0.0, 0.0),
-        Vec3::new(0.0, -8.0, 0.0),
-    ];
-    let r = RefState {
-        x: Vec3::new(1.0, 2.0, 0.0),
-        v: Vec3::new(1.0, 0.0, 0.0),
-        f: Vec3::zeros(),
-    };
-    let (x, v) = (Vec3::new(0.5, 0.5, 0.0), Vec3::new(0.2, -0.1, 0.0));
-    let want = control(0, x, v, &nbrs, &offsets, &r, &cp);
+    // Without a filter configured, safe_control passes the nominal command through.
+    let v = Vec3::new(0.5, 0.0, 0.0);
     assert_eq!(
-        safe_control(0, x, v, &nbrs, &offsets, &r, &cp, None),
-        Filtered::unfiltered(want)
+        safe_control(u_nom, 0, v, &nbrs, None),
+        Filtered::unfiltered(u_nom)
     );
 }
 

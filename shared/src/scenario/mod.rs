@@ -3,10 +3,12 @@
 //!
 //! `file` holds the serde structs, `text` the TOML text in and out (overrides, error
 //! lines, the resolved file), `validate` the checks that turn a file into a `Scenario`,
-//! `navigator` the trajectory section, `builtins` the scenarios embedded in the binary.
+//! `navigator` the trajectory section, `builtins` the scenarios embedded in the binary,
+//! `grow` swarms of any size for measurement.
 
 mod builtins;
 mod file;
+pub mod grow;
 mod navigator;
 mod text;
 mod validate;
