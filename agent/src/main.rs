@@ -71,7 +71,7 @@ impl Args {
     }
 }
 
-fn run(a: &Args) -> Result<i32> {
+fn run(a: &Args) -> Result<u8> {
     let c = a.common.start(None)?;
     let sc = &c.scenario;
     let n = sc.n();
@@ -162,12 +162,5 @@ fn run(a: &Args) -> Result<i32> {
 
 fn main() -> ExitCode {
     let a = Args::parse();
-    match run(&a) {
-        Ok(code) => ExitCode::from(code as u8),
-        Err(e) => {
-            tracing::error!("{e:#}");
-            eprintln!("swarm-agent {}: error: {e:#}", a.ids().start());
-            ExitCode::from(1)
-        }
-    }
+    transport::exit::exit_code(&format!("swarm-agent {}", a.ids().start()), run(&a))
 }

@@ -25,7 +25,7 @@ struct Args {
     common: CommonArgs,
 }
 
-fn run(a: &Args) -> Result<i32> {
+fn run(a: &Args) -> Result<u8> {
     let c = a.common.start(None)?;
     let sc = &c.scenario;
     let names = ServiceNames::new(&c.run_id);
@@ -101,12 +101,5 @@ fn run(a: &Args) -> Result<i32> {
 
 fn main() -> ExitCode {
     let a = Args::parse();
-    match run(&a) {
-        Ok(code) => ExitCode::from(code as u8),
-        Err(e) => {
-            tracing::error!("{e:#}");
-            eprintln!("swarm-navigator: error: {e:#}");
-            ExitCode::from(1)
-        }
-    }
+    transport::exit::exit_code("swarm-navigator", run(&a))
 }

@@ -5,6 +5,7 @@
 
 pub mod clean;
 pub mod error;
+pub mod exit;
 pub mod floor;
 pub mod logging;
 pub mod node;

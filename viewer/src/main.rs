@@ -110,12 +110,5 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    match run(&s, &options) {
-        Ok(code) => ExitCode::from(code),
-        Err(e) => {
-            tracing::error!("{e:#}");
-            eprintln!("swarm-viewer: error: {e:#}");
-            ExitCode::from(1)
-        }
-    }
+    transport::exit::exit_code("swarm-viewer", run(&s, &options))
 }

@@ -146,13 +146,6 @@ fn main() -> ExitCode {
             return ExitCode::from(1);
         }
     }
-    match result {
-        Ok(o) if o.interrupted => ExitCode::from(130),
-        Ok(_) => ExitCode::SUCCESS,
-        Err(e) => {
-            tracing::error!("{e:#}");
-            eprintln!("swarm-world: error: {e:#}");
-            ExitCode::from(1)
-        }
-    }
+    let code = result.map(|o| if o.interrupted { 130 } else { 0 });
+    transport::exit::exit_code("swarm-world", code)
 }
