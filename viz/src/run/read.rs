@@ -281,18 +281,18 @@ pub(super) fn ascending(
 
 /// Reads a per-tick table (reference, metrics, safety): its torn last line noted, the
 /// `tick` and `t` columns checked (ticks strictly ascending, t finite), and `row` given
-/// each line's tick, t and fields with the columns `columns` looked up.
-fn each_tick<C>(
+/// each line's tick, t and fields with the indices of `columns`.
+fn each_tick<const N: usize>(
     path: &Path,
     bytes: &[u8],
     warnings: &mut Vec<String>,
-    columns: impl FnOnce(&Table) -> Result<C, ReadError>,
-    mut row: impl FnMut(u64, f64, &Fields, &C) -> Result<(), ReadError>,
+    columns: [&str; N],
+    mut row: impl FnMut(u64, f64, &Fields, &[usize; N]) -> Result<(), ReadError>,
 ) -> Result<(), ReadError> {
     let table = Table::parse(path, bytes)?;
     note_torn(path, table.torn, warnings);
     let [c_tick, c_t] = table.columns(["tick", "t"])?;
-    let c = columns(&table)?;
+    let c = table.columns(columns)?;
     let mut last = None;
     for line in &table.rows {
         let f = table.fields(line)?;
@@ -314,15 +314,13 @@ pub(super) fn read_reference(
         path,
         bytes,
         warnings,
-        |table| {
-            Ok([
-                table.columns(["x", "y", "z"])?,
-                table.columns(["vx", "vy", "vz"])?,
-                table.columns(["fx", "fy", "fz"])?,
-            ])
-        },
-        |tick, t, f, [cx, cv, cf]| {
-            let (x, v, fr) = (f.vec3(*cx)?, f.vec3(*cv)?, f.vec3(*cf)?);
+        ["x", "y", "z", "vx", "vy", "vz", "fx", "fy", "fz"],
+        |tick, t, f, &[x, y, z, vx, vy, vz, fx, fy, fz]| {
+            let (x, v, fr) = (
+                f.vec3([x, y, z])?,
+                f.vec3([vx, vy, vz])?,
+                f.vec3([fx, fy, fz])?,
+            );
             out.ticks.push(tick);
             out.t.push(t);
             out.x.push(x);
@@ -344,16 +342,14 @@ pub(super) fn read_metrics(
         path,
         bytes,
         warnings,
-        |table| {
-            table.columns([
-                "min_distance",
-                "laplacian_rank",
-                "lambda2",
-                "max_velocity_error",
-                "max_formation_error",
-                "energy",
-            ])
-        },
+        [
+            "min_distance",
+            "laplacian_rank",
+            "lambda2",
+            "max_velocity_error",
+            "max_formation_error",
+            "energy",
+        ],
         |tick, t, f, &[c_min, c_rank, c_l2, c_ve, c_fe, c_e]| {
             let row = (
                 f.f64(c_min)?,
@@ -387,14 +383,12 @@ pub(super) fn read_safety(
         path,
         bytes,
         warnings,
-        |table| {
-            table.columns([
-                "max_correction",
-                "mean_correction",
-                "active_constraints",
-                "infeasible_agents",
-            ])
-        },
+        [
+            "max_correction",
+            "mean_correction",
+            "active_constraints",
+            "infeasible_agents",
+        ],
         |tick, t, f, &[c_max, c_mean, c_active, c_infeasible]| {
             let row = (
                 f.finite(c_max)?,
