@@ -74,40 +74,53 @@ pub struct EventLimits {
     pub nodes: usize,
 }
 
+/// Why iceoryx2 refused a service name.
+pub type NameError = iceoryx2::service::service_name::ServiceNameError;
+
+/// One publish-subscribe service to create or open: its builder, the limits the owner
+/// gives it, and the builder's own `create` / `open` (which differ between sized and
+/// slice payloads, so the caller names them: `|b| b.create()`, `|b| b.open()`).
+pub struct PubSubCall<'a, P: Debug + IceoryxSend + ?Sized, H: Debug + ZeroCopySend, F> {
+    pub node: &'a Node<Ipc>,
+    pub service: &'a str,
+    pub builder: pubsub_builder::Builder<P, H, Ipc>,
+    pub limits: &'a PubSubLimits,
+    pub create: CreateFn<P, H, F>,
+    pub open: OpenFn<P, H, F>,
+}
+
+/// One event service to create or open: its builder and the limits the owner gives it.
+pub struct EventCall<'a> {
+    pub node: &'a Node<Ipc>,
+    pub service: &'a str,
+    pub builder: event_builder::Builder<Ipc>,
+    pub limits: &'a EventLimits,
+}
+
+/// A publish-subscribe builder's `create`.
+pub type CreateFn<P, H, F> = fn(
+    pubsub_builder::Builder<P, H, Ipc>,
+) -> Result<F, pubsub_builder::PublishSubscribeCreateError>;
+/// A publish-subscribe builder's `open`.
+pub type OpenFn<P, H, F> =
+    fn(pubsub_builder::Builder<P, H, Ipc>) -> Result<F, pubsub_builder::PublishSubscribeOpenError>;
+
 /// Whether a call creates a service (the world, its owner) or opens one (everyone
 /// else): [`Create`] fails with a [`CreateError`], [`Open`] with an [`OpenError`].
 pub trait Access: Copy {
     type Error: std::error::Error + Transient + Send + Sync + 'static;
 
     /// The error for a service name iceoryx2 does not accept.
-    fn invalid_name(
-        service: &str,
-        cause: iceoryx2::service::service_name::ServiceNameError,
-    ) -> Self::Error;
+    fn invalid_name(service: &str, cause: NameError) -> Self::Error;
 
-    /// Create the publish-subscribe service `b` of `node` with `limits`, or open it.
+    /// Create the publish-subscribe service `call.builder` with `call.limits`, or open it.
     fn pubsub<P: Debug + IceoryxSend + ?Sized, H: Debug + ZeroCopySend, F>(
         self,
-        node: &Node<Ipc>,
-        service: &str,
-        b: pubsub_builder::Builder<P, H, Ipc>,
-        limits: &PubSubLimits,
-        create: impl FnOnce(
-            pubsub_builder::Builder<P, H, Ipc>,
-        ) -> Result<F, pubsub_builder::PublishSubscribeCreateError>,
-        open: impl FnOnce(
-            pubsub_builder::Builder<P, H, Ipc>,
-        ) -> Result<F, pubsub_builder::PublishSubscribeOpenError>,
+        call: PubSubCall<'_, P, H, F>,
     ) -> Result<F, Self::Error>;
 
-    /// Create the event service `b` of `node` with `limits`, or open it.
-    fn event(
-        self,
-        node: &Node<Ipc>,
-        service: &str,
-        b: event_builder::Builder<Ipc>,
-        limits: &EventLimits,
-    ) -> Result<EventService, Self::Error>;
+    /// Create the event service `call.builder` with `call.limits`, or open it.
+    fn event(self, call: EventCall<'_>) -> Result<EventService, Self::Error>;
 }
 
 /// Create the service (the owner).
@@ -127,10 +140,7 @@ fn others(node: &Node<Ipc>) -> usize {
 impl Access for Create {
     type Error = CreateError;
 
-    fn invalid_name(
-        service: &str,
-        cause: iceoryx2::service::service_name::ServiceNameError,
-    ) -> CreateError {
+    fn invalid_name(service: &str, cause: NameError) -> CreateError {
         CreateError::InvalidName {
             service: service.to_string(),
             cause,
@@ -139,42 +149,26 @@ impl Access for Create {
 
     fn pubsub<P: Debug + IceoryxSend + ?Sized, H: Debug + ZeroCopySend, F>(
         self,
-        node: &Node<Ipc>,
-        service: &str,
-        b: pubsub_builder::Builder<P, H, Ipc>,
-        limits: &PubSubLimits,
-        create: impl FnOnce(
-            pubsub_builder::Builder<P, H, Ipc>,
-        ) -> Result<F, pubsub_builder::PublishSubscribeCreateError>,
-        _open: impl FnOnce(
-            pubsub_builder::Builder<P, H, Ipc>,
-        ) -> Result<F, pubsub_builder::PublishSubscribeOpenError>,
+        c: PubSubCall<'_, P, H, F>,
     ) -> Result<F, CreateError> {
-        create(limits.apply(b)).map_err(|e| CreateError::new(service, e, || others(node)))
+        (c.create)(c.limits.apply(c.builder))
+            .map_err(|e| CreateError::new(c.service, e, || others(c.node)))
     }
 
-    fn event(
-        self,
-        node: &Node<Ipc>,
-        service: &str,
-        b: event_builder::Builder<Ipc>,
-        limits: &EventLimits,
-    ) -> Result<EventService, CreateError> {
-        b.max_notifiers(limits.notifiers)
-            .max_listeners(limits.listeners)
-            .max_nodes(limits.nodes)
+    fn event(self, c: EventCall<'_>) -> Result<EventService, CreateError> {
+        c.builder
+            .max_notifiers(c.limits.notifiers)
+            .max_listeners(c.limits.listeners)
+            .max_nodes(c.limits.nodes)
             .create()
-            .map_err(|e| CreateError::new(service, e, || others(node)))
+            .map_err(|e| CreateError::new(c.service, e, || others(c.node)))
     }
 }
 
 impl Access for Open {
     type Error = OpenError;
 
-    fn invalid_name(
-        service: &str,
-        cause: iceoryx2::service::service_name::ServiceNameError,
-    ) -> OpenError {
+    fn invalid_name(service: &str, cause: NameError) -> OpenError {
         OpenError::InvalidName {
             service: service.to_string(),
             cause,
@@ -183,28 +177,13 @@ impl Access for Open {
 
     fn pubsub<P: Debug + IceoryxSend + ?Sized, H: Debug + ZeroCopySend, F>(
         self,
-        _node: &Node<Ipc>,
-        service: &str,
-        b: pubsub_builder::Builder<P, H, Ipc>,
-        _limits: &PubSubLimits,
-        _create: impl FnOnce(
-            pubsub_builder::Builder<P, H, Ipc>,
-        ) -> Result<F, pubsub_builder::PublishSubscribeCreateError>,
-        open: impl FnOnce(
-            pubsub_builder::Builder<P, H, Ipc>,
-        ) -> Result<F, pubsub_builder::PublishSubscribeOpenError>,
+        c: PubSubCall<'_, P, H, F>,
     ) -> Result<F, OpenError> {
-        open(b).map_err(|e| OpenError::new(service, e))
+        (c.open)(c.builder).map_err(|e| OpenError::new(c.service, e))
     }
 
-    fn event(
-        self,
-        _node: &Node<Ipc>,
-        service: &str,
-        b: event_builder::Builder<Ipc>,
-        _limits: &EventLimits,
-    ) -> Result<EventService, OpenError> {
-        b.open().map_err(|e| OpenError::new(service, e))
+    fn event(self, c: EventCall<'_>) -> Result<EventService, OpenError> {
+        c.builder.open().map_err(|e| OpenError::new(c.service, e))
     }
 }
 
@@ -223,7 +202,14 @@ pub fn pubsub<P: Debug + IceoryxSend + ZeroCopySend, A: Access>(
     let b = node
         .service_builder(&service_name::<A>(name)?)
         .publish_subscribe::<P>();
-    access.pubsub(node, name, b, limits, |b| b.create(), |b| b.open())
+    access.pubsub(PubSubCall {
+        node,
+        service: name,
+        builder: b,
+        limits,
+        create: |b| b.create(),
+        open: |b| b.open(),
+    })
 }
 
 /// An event service named `name`.
@@ -234,7 +220,12 @@ pub fn event_named<A: Access>(
     access: A,
 ) -> Result<EventService, A::Error> {
     let b = node.service_builder(&service_name::<A>(name)?).event();
-    access.event(node, name, b, limits)
+    access.event(EventCall {
+        node,
+        service: name,
+        builder: b,
+        limits,
+    })
 }
 
 /// The limits of a world -> reader slice service (perception, state): the world (and a
@@ -263,7 +254,14 @@ where
         .service_builder(&service_name::<A>(name)?)
         .publish_subscribe::<[T]>()
         .user_header::<H>();
-    access.pubsub(node, name, b, &WORLD_SLICES, |b| b.create(), |b| b.open())
+    access.pubsub(PubSubCall {
+        node,
+        service: name,
+        builder: b,
+        limits: &WORLD_SLICES,
+        create: |b| b.create(),
+        open: |b| b.open(),
+    })
 }
 
 /// World -> agent `id`: the agent's perception (its own state and its neighbours).
@@ -276,6 +274,18 @@ pub fn perception<A: Access>(
     world_slices(node, &names.perception(id), access)
 }
 
+/// The limits of a service one side of which is every agent (and everyone else): its
+/// nodes are its ports plus spares for observers.
+fn fan(publishers: usize, subscribers: usize, buffer: usize, history: usize) -> PubSubLimits {
+    PubSubLimits {
+        publishers,
+        subscribers,
+        nodes: publishers.max(subscribers) + 4,
+        buffer,
+        history,
+    }
+}
+
 /// Every agent -> world: the commands.
 pub fn commands<A: Access>(
     node: &Node<Ipc>,
@@ -283,14 +293,7 @@ pub fn commands<A: Access>(
     sz: Sizing,
     access: A,
 ) -> Result<CommandService, A::Error> {
-    let limits = PubSubLimits {
-        publishers: sz.many(),
-        subscribers: 4,
-        nodes: sz.many() + 4,
-        buffer: 8,
-        history: 0,
-    };
-    pubsub(node, &names.commands(), &limits, access)
+    pubsub(node, &names.commands(), &fan(sz.many(), 4, 8, 0), access)
 }
 
 /// Navigator -> world and agents: the reference, a few ticks ahead.
@@ -300,14 +303,13 @@ pub fn reference<A: Access>(
     sz: Sizing,
     access: A,
 ) -> Result<ReferenceService, A::Error> {
-    let limits = PubSubLimits {
-        publishers: 4,
-        subscribers: sz.many(),
-        nodes: sz.many() + 4,
-        buffer: REFERENCE_LEAD as usize + 8,
-        history: REFERENCE_LEAD as usize + 4,
-    };
-    pubsub(node, &names.reference(), &limits, access)
+    let lead = REFERENCE_LEAD as usize;
+    pubsub(
+        node,
+        &names.reference(),
+        &fan(4, sz.many(), lead + 8, lead + 4),
+        access,
+    )
 }
 
 /// World -> everyone: the clock (tick, last tick, stop).
@@ -317,14 +319,7 @@ pub fn clock<A: Access>(
     sz: Sizing,
     access: A,
 ) -> Result<ClockService, A::Error> {
-    let limits = PubSubLimits {
-        publishers: 2,
-        subscribers: sz.many(),
-        nodes: sz.many() + 4,
-        buffer: 4,
-        history: 1,
-    };
-    pubsub(node, &names.clock(), &limits, access)
+    pubsub(node, &names.clock(), &fan(2, sz.many(), 4, 1), access)
 }
 
 /// World -> viewers: the swarm's state, for watching only (a viewer that is slow or gone
