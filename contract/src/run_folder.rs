@@ -20,6 +20,10 @@ pub const SUMMARY_FILE: &str = "summary.json";
 pub const PROCESSES_FILE: &str = "processes.json";
 /// Multi-process runs: one log per process (`world.log`, `navigator.log`, `agent-<i>.log`).
 pub const LOGS_DIR: &str = "logs";
+/// Multi-process runs: the run's iceoryx2 config (prefix and root path) as TOML. Under
+/// `config/` because iceoryx2 0.10 reads `config/iceoryx2.toml` of the working directory
+/// first: `cd RUN_DIR && iox2 service list` lists the run's services.
+pub const IOX2_CONFIG_FILE: &str = "config/iceoryx2.toml";
 
 /// A CSV file of the run folder: its name and its header line, the column names.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -8,6 +8,7 @@
 
 use crate::config::LaunchConfig;
 use contract::names::ServiceNames;
+use contract::run_folder::IOX2_CONFIG_FILE;
 use iceoryx2::prelude::{Node, PortFactory};
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -43,6 +44,15 @@ pub fn instructions(cfg: &LaunchConfig) -> String {
         "  iceoryx2       0.10, the default config with global.prefix = \"{}\" and root-path = \"{}\" (docs/wire.md)\n",
         transport::node::run_prefix(id),
         transport::node::ROOT_PATH
+    );
+    let out = std::path::absolute(&cfg.out).unwrap_or_else(|_| cfg.out.clone());
+    s += &format!(
+        "  config file    {} (the same, as TOML)\n",
+        out.join(IOX2_CONFIG_FILE).display()
+    );
+    s += &format!(
+        "  inspect        cd {} && iox2 service list && iox2 node list   (iceoryx2-cli 0.10 on PATH: scripts/iox2-cli)\n",
+        shell_word(&out)
     );
     s += &format!(
         "  mode           {} (wait {}: {})\n",
@@ -261,6 +271,14 @@ mod tests {
             "{s}"
         );
         assert!(s.contains("global.prefix = \"iox2_swarm_r-7_\""), "{s}");
+        assert!(
+            s.contains("  config file    /runs/a b/config/iceoryx2.toml (the same, as TOML)\n"),
+            "{s}"
+        );
+        assert!(
+            s.contains("  inspect        cd '/runs/a b' && iox2 service list && iox2 node list "),
+            "{s}"
+        );
         assert!(s.contains("mode           realtime (wait block"), "{s}");
         assert!(
             s.contains("SWARM_RUN_ID=r-7 SWARM_SCENARIO='/runs/a b/scenario.toml' .venv/bin/python clients/python/swarm_agent.py --id 4\n"),

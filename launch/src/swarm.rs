@@ -8,7 +8,7 @@ use crate::role::Role;
 use crate::spawn::spawn;
 use anyhow::{anyhow, Context, Result};
 use contract::progress::Progress;
-use contract::run_folder::PROCESSES_FILE;
+use contract::run_folder::{IOX2_CONFIG_FILE, PROCESSES_FILE};
 use contract::summary::ProcessInfo;
 use nix::sys::signal::{kill, Signal};
 use nix::unistd::Pid;
@@ -57,6 +57,7 @@ impl Swarm {
         // that creates them), and so that a world that cannot start (a run id in use)
         // takes nobody else with it. External agents are started by someone else.
         // The viewer right after the world: it serves at once and follows from the start.
+        s.write_iox2_config()?;
         let viewer = s.cfg.viewer.map(|_| Role::Viewer);
         let hosts = s.cfg.agent_processes();
         let roles = [Role::World]
@@ -147,6 +148,17 @@ impl Swarm {
             .context("writing processes.json")?;
         std::fs::rename(&tmp, &p).context("writing processes.json")?;
         Ok(())
+    }
+
+    /// `config/iceoryx2.toml`: the run's iceoryx2 config, the one its processes use, where
+    /// iceoryx2's own tools find it when started in the run folder.
+    fn write_iox2_config(&self) -> Result<()> {
+        let p = self.cfg.out.join(IOX2_CONFIG_FILE);
+        let text = transport::node::run_config_toml(self.cfg.run_id.as_str())?;
+        if let Some(dir) = p.parent() {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
+        std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))
     }
 
     /// Every process that took part, in start order.

@@ -43,6 +43,15 @@ pub fn run_config(id: &str) -> Result<Config, InvalidRunId> {
     Ok(c)
 }
 
+/// The iceoryx2 config of run `id` ([`run_config`]) as the TOML iceoryx2 0.10 reads
+/// (`Config::from_file`, and the `config/iceoryx2.toml` that its tools pick up in their
+/// working directory), serialized the way `iox2 config show current` prints one.
+pub fn run_config_toml(id: &str) -> anyhow::Result<String> {
+    let cfg = run_config(id)?;
+    toml::to_string_pretty(&cfg)
+        .map_err(|e| anyhow::anyhow!("writing the iceoryx2 config of run {id} as TOML: {e}"))
+}
+
 /// Where iceoryx2 keeps the static files of the run's services and nodes: on tmpfs.
 /// iceoryx2's default, `/tmp/iceoryx2/`, is on disk here, and it fsyncs every service's
 /// static config as it creates it: measured (perf, a 384-agent start) as most of the
@@ -88,4 +97,31 @@ pub fn other_live_nodes(node: &Node<crate::Ipc>) -> Option<usize> {
     })
     .ok()?;
     Some(live)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_run_config_toml_reads_back_as_the_run_config() {
+        let id = format!("cfg-{}", std::process::id());
+        let text = run_config_toml(&id).unwrap();
+        assert!(
+            text.contains(&format!("prefix = \"iox2_swarm_{id}_\"")),
+            "{text}"
+        );
+        assert!(
+            text.contains("root-path = \"/dev/shm/iceoryx2/\""),
+            "{text}"
+        );
+        // Read back by iceoryx2 itself, from a file, as its tools do.
+        let path = std::env::temp_dir().join(format!("swarm-{id}-iceoryx2.toml"));
+        std::fs::write(&path, &text).unwrap();
+        let file = FilePath::new(path.to_str().unwrap().as_bytes()).unwrap();
+        let read = Config::from_file(&file);
+        std::fs::remove_file(&path).unwrap();
+        assert_eq!(read.unwrap(), run_config(&id).unwrap());
+        assert!(run_config_toml("Bad_Id").is_err());
+    }
 }
