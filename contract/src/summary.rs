@@ -117,26 +117,30 @@ impl Summary {
             self.dt,
             self.final_tick as f64 * self.dt
         );
-        s += &format!(
-            "  min distance   {:.4} m at t = {:.2} s (agents {} and {}); contact at 2 r_in = {}: {}\n",
-            self.min_distance, self.min_distance_time, self.min_distance_pair[0], self.min_distance_pair[1], self.contact_distance,
-            ok(self.min_distance > self.contact_distance)
-        );
-        s += &format!("  contacts       {}\n", self.collisions);
-        s += &format!(
-            "  final rank     {} of {} (lambda2 = {:.4})\n",
-            self.final_laplacian_rank,
-            self.agents.saturating_sub(1),
-            self.final_lambda2
-        );
-        s += &format!(
-            "  velocity error {:.3e} m/s   formation error {:.3e} m\n",
-            self.final_velocity_error, self.final_formation_error
-        );
-        s += &format!(
-            "  energy         {:.4} -> {:.4e}\n",
-            self.energy_initial, self.energy_final
-        );
+        if self.ticks_completed == 0 {
+            s += "  no tick completed: no distance, rank, error or energy to report\n";
+        } else {
+            s += &format!(
+                "  min distance   {:.4} m at t = {:.2} s (agents {} and {}); contact at 2 r_in = {}: {}\n",
+                self.min_distance, self.min_distance_time, self.min_distance_pair[0], self.min_distance_pair[1], self.contact_distance,
+                ok(self.min_distance > self.contact_distance)
+            );
+            s += &format!("  contacts       {}\n", self.collisions);
+            s += &format!(
+                "  final rank     {} of {} (lambda2 = {:.4})\n",
+                self.final_laplacian_rank,
+                self.agents.saturating_sub(1),
+                self.final_lambda2
+            );
+            s += &format!(
+                "  velocity error {:.3e} m/s   formation error {:.3e} m\n",
+                self.final_velocity_error, self.final_formation_error
+            );
+            s += &format!(
+                "  energy         {:.4} -> {:.4e}\n",
+                self.energy_initial, self.energy_final
+            );
+        }
         if let (Some(c), Some(k)) = (self.max_correction, self.infeasible_ticks) {
             s += &format!("  safety filter  max correction {c:.3} m/s^2, {k} ticks with an infeasible solve\n");
         }
