@@ -335,3 +335,13 @@ pub fn read(path: &Path) -> String {
 pub fn arg(p: &Path) -> String {
     p.display().to_string()
 }
+
+/// A run folder for a test to read: `swarm sim SCENARIO ARGS.. --no-plots --out OUT`,
+/// which must succeed.
+pub fn sim_folder(out: &Path, scenario: &str, args: &[&str]) {
+    let out = arg(out);
+    let mut all = vec!["sim", scenario];
+    all.extend_from_slice(args);
+    all.extend(["--no-plots", "--out", &out]);
+    swarm(&all, WATCHDOG).ok();
+}

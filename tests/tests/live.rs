@@ -13,7 +13,9 @@ use std::collections::BTreeMap;
 use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-use tests::{arg, assert_clean, cmd, json, read, run_id, swarm, tmp, wait_until, Proc, WATCHDOG};
+use tests::{
+    arg, assert_clean, cmd, json, read, run_id, sim_folder, tmp, wait_until, Proc, WATCHDOG,
+};
 
 /// The viewer's log of the run in `dir` (its stderr goes there too).
 fn viewer_log(dir: &Path) -> String {
@@ -409,17 +411,7 @@ fn a_lockstep_run_with_a_viewer_equals_sim_and_never_waits_for_it() {
     drop(client);
     assert_clean(&id);
 
-    swarm(
-        &[
-            "sim",
-            &arg(&dir.join("scenario.toml")),
-            "--no-plots",
-            "--out",
-            &arg(&sim),
-        ],
-        WATCHDOG,
-    )
-    .ok();
+    sim_folder(&sim, &arg(&dir.join("scenario.toml")), &[]);
     let (a, b) = (read(&traj), read(&sim.join("trajectory.csv")));
     assert_eq!(a.lines().count(), 10_001 * AGENTS + 1);
     assert!(

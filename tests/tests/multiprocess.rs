@@ -5,7 +5,8 @@ use nix::sys::signal::Signal;
 use std::path::Path;
 use std::time::Duration;
 use tests::{
-    arg, assert_clean, cmd, json, read, run_id, shm_files, swarm, tmp, wait_until, Proc, WATCHDOG,
+    arg, assert_clean, cmd, json, read, run_id, shm_files, sim_folder, swarm, tmp, wait_until,
+    Proc, WATCHDOG,
 };
 
 /// `swarm run` of `scenario` with `extra` args into `out` under run id `id`.
@@ -42,17 +43,7 @@ fn lockstep_in_processes_matches_sim(
     )
     .ok();
     assert_clean(&id);
-    swarm(
-        &[
-            "sim",
-            &arg(&run.join("scenario.toml")),
-            "--no-plots",
-            "--out",
-            &arg(&sim),
-        ],
-        WATCHDOG,
-    )
-    .ok();
+    sim_folder(&sim, &arg(&run.join("scenario.toml")), &[]);
     let (a, b) = (
         read(&run.join("trajectory.csv")),
         read(&sim.join("trajectory.csv")),
@@ -167,17 +158,7 @@ fn realtime_without_misses_equals_lockstep() {
             );
             continue;
         }
-        swarm(
-            &[
-                "sim",
-                &arg(&run.join("scenario.toml")),
-                "--no-plots",
-                "--out",
-                &arg(&sim),
-            ],
-            WATCHDOG,
-        )
-        .ok();
+        sim_folder(&sim, &arg(&run.join("scenario.toml")), &[]);
         assert!(
             read(&run.join("trajectory.csv")) == read(&sim.join("trajectory.csv")),
             "a realtime run without misses differs from lockstep"
@@ -435,19 +416,7 @@ fn two_swarms_at_once_do_not_interfere() {
     assert_clean(&ib);
     for (dir, name) in [(&a, "paper-triangle"), (&b, "paper-hexagon")] {
         let sim = d.path().join(format!("sim-{name}"));
-        swarm(
-            &[
-                "sim",
-                name,
-                "--duration",
-                "30",
-                "--no-plots",
-                "--out",
-                &arg(&sim),
-            ],
-            WATCHDOG,
-        )
-        .ok();
+        sim_folder(&sim, name, &["--duration", "30"]);
         assert!(
             read(&dir.join("trajectory.csv")) == read(&sim.join("trajectory.csv")),
             "{name} run next to another differs from sim"

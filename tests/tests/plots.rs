@@ -6,7 +6,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use tests::{arg, assert_clean, read, run_id, swarm, tmp, WATCHDOG};
+use tests::{arg, assert_clean, read, run_id, sim_folder, swarm, tmp, WATCHDOG};
 
 const FIGURES: [&str; 6] = [
     "trajectories.png",
@@ -588,11 +588,7 @@ fn multi_process_run_gets_its_figures_and_log() {
 fn report_compares_paper_runs_with_the_paper() {
     let dir = tmp();
     let out = dir.path().join("triangle");
-    swarm(
-        &["sim", "paper-triangle", "--no-plots", "--out", &arg(&out)],
-        WATCHDOG,
-    )
-    .ok();
+    sim_folder(&out, "paper-triangle", &[]);
     let o = swarm(&["report", &arg(&out)], WATCHDOG);
     o.ok();
     let text = &o.stdout;
@@ -613,17 +609,7 @@ fn report_compares_paper_runs_with_the_paper() {
     assert!(!text.contains("DIFFERS"), "{text}");
 
     let out = dir.path().join("hexagon");
-    swarm(
-        &[
-            "sim",
-            "paper-hexagon-no-potential",
-            "--no-plots",
-            "--out",
-            &arg(&out),
-        ],
-        WATCHDOG,
-    )
-    .ok();
+    sim_folder(&out, "paper-hexagon-no-potential", &[]);
     let o = swarm(&["report", &arg(&out)], WATCHDOG);
     o.ok();
     assert!(
@@ -635,21 +621,11 @@ fn report_compares_paper_runs_with_the_paper() {
 
     // A changed parameter is named as a difference from the paper.
     let out = dir.path().join("changed");
-    swarm(
-        &[
-            "sim",
-            "paper-triangle",
-            "--duration",
-            "2",
-            "--set",
-            "control.k=0.05",
-            "--no-plots",
-            "--out",
-            &arg(&out),
-        ],
-        WATCHDOG,
-    )
-    .ok();
+    sim_folder(
+        &out,
+        "paper-triangle",
+        &["--duration", "2", "--set", "control.k=0.05"],
+    );
     let o = swarm(&["report", &arg(&out)], WATCHDOG);
     o.ok();
     assert!(
@@ -664,19 +640,7 @@ fn report_compares_paper_runs_with_the_paper() {
 fn report_of_another_scenario_says_there_is_nothing_to_compare() {
     let dir = tmp();
     let out = dir.path().join("run");
-    swarm(
-        &[
-            "sim",
-            "octahedron-helix",
-            "--duration",
-            "1",
-            "--no-plots",
-            "--out",
-            &arg(&out),
-        ],
-        WATCHDOG,
-    )
-    .ok();
+    sim_folder(&out, "octahedron-helix", &["--duration", "1"]);
     let o = swarm(&["report", &arg(&out)], WATCHDOG);
     o.ok();
     assert!(
@@ -691,19 +655,7 @@ fn report_of_another_scenario_says_there_is_nothing_to_compare() {
 fn torn_run_without_summary_still_plots_and_reports() {
     let dir = tmp();
     let out = dir.path().join("run");
-    swarm(
-        &[
-            "sim",
-            "paper-triangle",
-            "--duration",
-            "2",
-            "--no-plots",
-            "--out",
-            &arg(&out),
-        ],
-        WATCHDOG,
-    )
-    .ok();
+    sim_folder(&out, "paper-triangle", &["--duration", "2"]);
     // What a killed writer leaves: no summary, a last line cut in half.
     std::fs::remove_file(out.join("summary.json")).unwrap();
     for file in ["trajectory.csv", "metrics.csv"] {
@@ -755,19 +707,7 @@ fn plot_and_report_of_a_missing_folder_exit_2_naming_it() {
     );
     // A malformed line names the file and line.
     let out = dir.path().join("run");
-    swarm(
-        &[
-            "sim",
-            "paper-triangle",
-            "--duration",
-            "1",
-            "--no-plots",
-            "--out",
-            &arg(&out),
-        ],
-        WATCHDOG,
-    )
-    .ok();
+    sim_folder(&out, "paper-triangle", &["--duration", "1"]);
     let path = out.join("trajectory.csv");
     let text = read(&path).replacen("\n0,0,3,", "\n0,0,3,oops", 1);
     std::fs::write(&path, text).unwrap();
@@ -808,19 +748,7 @@ fn sweep_draws_its_contact_rate_and_d_min_distribution() {
 fn report_falls_back_to_the_files_when_the_summary_holds_a_null() {
     let dir = tmp();
     let out = dir.path().join("run");
-    swarm(
-        &[
-            "sim",
-            "paper-triangle",
-            "--duration",
-            "2",
-            "--no-plots",
-            "--out",
-            &arg(&out),
-        ],
-        WATCHDOG,
-    )
-    .ok();
+    sim_folder(&out, "paper-triangle", &["--duration", "2"]);
     // summary.json writes a non-finite figure as null.
     let path = out.join("summary.json");
     let mut summary = tests::json(&path);

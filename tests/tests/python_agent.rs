@@ -641,9 +641,22 @@ fn an_external_agent_that_never_connects_is_named_and_the_run_fails() {
     );
     o.expect_code(1);
     // No tick ran: the summary says so instead of NaN distances, and no figure is tried.
-    assert!(o.stdout.contains("  no tick completed: no distance"), "{}", o.stdout);
-    assert!(o.stdout.contains("  figures        none (no tick completed)"), "{}", o.stdout);
-    assert!(!o.stdout.contains("NaN") && !o.stdout.contains("VIOLATED"), "{}", o.stdout);
+    assert!(
+        o.stdout.contains("  no tick completed: no distance"),
+        "{}",
+        o.stdout
+    );
+    assert!(
+        o.stdout
+            .contains("  figures        none (no tick completed)"),
+        "{}",
+        o.stdout
+    );
+    assert!(
+        !o.stdout.contains("NaN") && !o.stdout.contains("VIOLATED"),
+        "{}",
+        o.stdout
+    );
     assert!(!o.stderr.contains("figures failed"), "{}", o.stderr);
     assert!(
         o.stderr.contains(&format!(

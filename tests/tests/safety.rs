@@ -3,7 +3,7 @@
 //! the scenario checks that refuse what it cannot save.
 
 use std::path::Path;
-use tests::{arg, assert_clean, json, read, run_id, swarm, tmp, WATCHDOG};
+use tests::{arg, assert_clean, json, read, run_id, sim_folder, swarm, tmp, WATCHDOG};
 
 /// The rows of a CSV file as numbers, after its header (checked against `header`).
 fn rows(path: &Path, header: &str) -> Vec<Vec<f64>> {
@@ -22,19 +22,7 @@ const SAFETY_HEADER: &str =
 fn the_filtered_hexagon_makes_no_contact_and_never_commands_more_than_max_accel() {
     let d = tmp();
     let out = d.path().join("hex");
-    swarm(
-        &[
-            "sim",
-            "paper-hexagon",
-            "--set",
-            "control.safety=cbf",
-            "--no-plots",
-            "--out",
-            &arg(&out),
-        ],
-        WATCHDOG,
-    )
-    .ok();
+    sim_folder(&out, "paper-hexagon", &["--set", "control.safety=cbf"]);
     let s = json(&out.join("summary.json"));
     assert_eq!(s["collisions"], 0);
     assert!(s["min_distance"].as_f64().unwrap() > 6.25, "{s}");
@@ -84,19 +72,7 @@ fn the_filtered_hexagon_makes_no_contact_and_never_commands_more_than_max_accel(
 fn without_the_filter_the_run_folder_has_no_safety_figures() {
     let d = tmp();
     let out = d.path().join("tri");
-    swarm(
-        &[
-            "sim",
-            "paper-triangle",
-            "--duration",
-            "2",
-            "--no-plots",
-            "--out",
-            &arg(&out),
-        ],
-        WATCHDOG,
-    )
-    .ok();
+    sim_folder(&out, "paper-triangle", &["--duration", "2"]);
     assert!(!out.join("safety.csv").exists());
     let s = json(&out.join("summary.json"));
     for key in ["safety", "max_correction", "infeasible_ticks"] {
@@ -128,17 +104,7 @@ fn lockstep_with_the_filter_equals_the_simulator_byte_for_byte() {
     )
     .ok();
     assert_clean(&id);
-    swarm(
-        &[
-            "sim",
-            &arg(&run.join("scenario.toml")),
-            "--no-plots",
-            "--out",
-            &arg(&sim),
-        ],
-        WATCHDOG,
-    )
-    .ok();
+    sim_folder(&sim, &arg(&run.join("scenario.toml")), &[]);
     for f in [
         "trajectory.csv",
         "metrics.csv",
@@ -225,7 +191,7 @@ fn the_safe_builtins_make_no_contact() {
     let d = tmp();
     for name in ["paper-hexagon-safe", "lattice-1000-safe"] {
         let out = d.path().join(name);
-        swarm(&["sim", name, "--no-plots", "--out", &arg(&out)], WATCHDOG).ok();
+        sim_folder(&out, name, &[]);
         let s = json(&out.join("summary.json"));
         assert_eq!(s["safety"], "cbf", "{name}");
         assert_eq!(s["collisions"], 0, "{name}");
@@ -235,19 +201,7 @@ fn the_safe_builtins_make_no_contact() {
     assert_eq!(s["agents"], 1000);
     // The hexagon is the paper's with the filter: the same trajectory as the override.
     let over = d.path().join("override");
-    swarm(
-        &[
-            "sim",
-            "paper-hexagon",
-            "--set",
-            "control.safety=cbf",
-            "--no-plots",
-            "--out",
-            &arg(&over),
-        ],
-        WATCHDOG,
-    )
-    .ok();
+    sim_folder(&over, "paper-hexagon", &["--set", "control.safety=cbf"]);
     assert!(
         read(&over.join("trajectory.csv"))
             == read(&d.path().join("paper-hexagon-safe/trajectory.csv")),
@@ -260,19 +214,7 @@ fn plot_draws_safety_png_only_when_the_run_has_safety_csv() {
     let d = tmp();
     for (name, wanted) in [("paper-hexagon-safe", true), ("paper-hexagon", false)] {
         let out = d.path().join(name);
-        swarm(
-            &[
-                "sim",
-                name,
-                "--duration",
-                "10",
-                "--no-plots",
-                "--out",
-                &arg(&out),
-            ],
-            WATCHDOG,
-        )
-        .ok();
+        sim_folder(&out, name, &["--duration", "10"]);
         swarm(&["plot", &arg(&out)], WATCHDOG).ok();
         let png = out.join("safety.png");
         assert_eq!(png.exists(), wanted, "{name}");
