@@ -36,6 +36,16 @@ pub enum Event {
         t: f64,
         agent: u32,
     },
+    /// Realtime: the world began `tick` more than a tick period after it was due (the
+    /// machine or the world stalled), so it skipped the tick's exchange: no perception
+    /// went out, every agent's command was held (a `deadline_miss` each) and the tick was
+    /// integrated at once, to catch up instead of running late ticks back to back.
+    TickSkipped {
+        tick: u64,
+        t: f64,
+        /// How late the tick began, ms.
+        late_ms: f64,
+    },
     /// A command that was not used: non-finite, absurd, or of the wrong tick.
     RejectedCommand {
         tick: u64,
@@ -96,6 +106,7 @@ impl Event {
             | Event::ConnectivityLost { tick, .. }
             | Event::ConnectivityRegained { tick, .. }
             | Event::DeadlineMiss { tick, .. }
+            | Event::TickSkipped { tick, .. }
             | Event::RejectedCommand { tick, .. }
             | Event::AgentLost { tick, .. }
             | Event::AgentRecovered { tick, .. }

@@ -47,6 +47,10 @@ pub struct Summary {
     pub deadline_misses: Option<u64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub deadline_misses_per_agent: Option<Vec<u64>>,
+    /// Realtime: ticks whose exchange the world skipped because it began them more than a
+    /// tick late (`tick_skipped` events; every agent misses such a tick).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ticks_skipped: Option<u64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rejected_commands: Option<u64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -94,6 +98,7 @@ impl Summary {
             processes: None,
             deadline_misses: None,
             deadline_misses_per_agent: None,
+            ticks_skipped: None,
             rejected_commands: None,
             interrupted: None,
             interrupt_reason: None,
@@ -146,6 +151,9 @@ impl Summary {
         }
         if let Some(m) = self.deadline_misses {
             s += &format!("  deadline misses {m}\n");
+        }
+        if let Some(k) = self.ticks_skipped.filter(|&k| k > 0) {
+            s += &format!("  ticks skipped  {k} (the world began them more than a tick late)\n");
         }
         if self.interrupted == Some(true) {
             s += &format!(

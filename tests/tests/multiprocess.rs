@@ -493,3 +493,65 @@ fn a_crashed_runs_resources_are_cleaned_at_the_next_start() {
     }
     assert_clean(&next);
 }
+
+/// A world stopped for 0.3 s (SIGSTOP: what a stall of the machine does to it) skips the
+/// ticks it fell behind by instead of running them late back to back: each is a
+/// `tick_skipped` event, counted in summary.json, every agent misses it, and the run
+/// still records every tick.
+#[test]
+fn a_world_that_falls_behind_skips_the_late_ticks_and_says_so() {
+    let d = tmp();
+    let id = run_id("skip");
+    let p = start_realtime(d.path(), &id, "3");
+    let world = pids(d.path())
+        .into_iter()
+        .find(|(label, _)| label == "world")
+        .expect("the world in processes.json")
+        .1;
+    let world = nix::unistd::Pid::from_raw(world as i32);
+    nix::sys::signal::kill(world, Signal::SIGSTOP).unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    nix::sys::signal::kill(world, Signal::SIGCONT).unwrap();
+    let o = p.wait(WATCHDOG);
+    o.ok();
+    let events = read(&d.path().join("events.jsonl"));
+    let skipped: Vec<(u64, f64)> = events
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+        .filter(|e| e["kind"] == "tick_skipped")
+        .map(|e| (e["tick"].as_u64().unwrap(), e["late_ms"].as_f64().unwrap()))
+        .collect();
+    // The stop is at least 30 periods: one run of at least 25 consecutive skipped ticks,
+    // the first of them begun more than a period (10 ms) late.
+    let mut longest = (0, 0);
+    let mut run = (0, 0);
+    for (k, &(tick, _)) in skipped.iter().enumerate() {
+        run = match k > 0 && skipped[k - 1].0 + 1 == tick {
+            true => (run.0, run.1 + 1),
+            false => (k, 1),
+        };
+        if run.1 > longest.1 {
+            longest = run;
+        }
+    }
+    assert!(
+        longest.1 >= 25,
+        "longest run of skipped ticks {longest:?} in {skipped:?}"
+    );
+    assert!(skipped[longest.0].1 > 10.0, "{skipped:?}");
+    let summary = json(&d.path().join("summary.json"));
+    assert_eq!(
+        summary["ticks_skipped"].as_u64(),
+        Some(skipped.len() as u64)
+    );
+    let misses = summary["deadline_misses"].as_u64().unwrap();
+    assert!(misses >= 6 * skipped.len() as u64, "{misses} misses");
+    assert!(
+        o.stdout
+            .contains(&format!("  ticks skipped  {}", skipped.len())),
+        "{}",
+        o.stdout
+    );
+    assert_eq!(assert_trajectory_whole(d.path(), 6), 301);
+    assert_clean(&id);
+}

@@ -194,6 +194,7 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
         Waited::Stopped => interrupted = Some(stopped("before", 0)),
     }
     let start_ns = mono_ns() + 2_000_000;
+    let (mut ticks_skipped, mut skipped_in_a_row) = (0u64, 0u64);
 
     for tick in 0..=sc.ticks {
         if interrupted.is_some() {
@@ -212,7 +213,16 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
             interrupted = Some(stopped("before", tick));
             break;
         }
-        send_clock(&ports, tick, sc.ticks, false, notify)?;
+        // Realtime: a tick begun more than a period late has no window left for the
+        // agents; skip its exchange (every agent's command held) to catch up.
+        let late_ns = match s.mode {
+            Mode::Realtime => mono_ns().saturating_sub(tick_start),
+            Mode::Lockstep => 0,
+        };
+        let skip = late_ns > dt_ns;
+        if !skip {
+            send_clock(&ports, tick, sc.ticks, false, notify)?;
+        }
         // This tick's reference: lockstep waits for it; realtime holds the last one
         // while the navigator is late (it is normally published ticks ahead).
         let reference = match s.mode {
@@ -229,48 +239,73 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
             }),
         };
         core.perceive(tick, t);
-        let published_ns = publish_perceptions(
-            &ports,
-            &core,
-            tick,
-            tick_start,
-            &reference,
-            notify.then_some(&wake[..]),
-        )?;
+        let (published_ns, complete_ns) = if skip {
+            let late_ms = late_ns as f64 / 1e6;
+            if skipped_in_a_row == 0 {
+                tracing::warn!(
+                    tick,
+                    late_ms,
+                    "the world is more than a tick behind: skipping"
+                );
+            }
+            skipped_in_a_row += 1;
+            ticks_skipped += 1;
+            writer.event(&Event::TickSkipped { tick, t, late_ms });
+            core.miss_unanswered();
+            (mono_ns(), None)
+        } else {
+            skipped_in_a_row = 0;
+            let published_ns = publish_perceptions(
+                &ports,
+                &core,
+                tick,
+                tick_start,
+                &reference,
+                notify.then_some(&wake[..]),
+            )?;
 
-        // Collect the commands of this tick.
-        let mut complete_ns = None;
-        let deadline = match s.mode {
-            Mode::Realtime => Some(tick_start + dt_ns),
-            Mode::Lockstep => None,
+            // Collect the commands of this tick.
+            let mut complete_ns = None;
+            let deadline = match s.mode {
+                Mode::Realtime => Some(tick_start + dt_ns),
+                Mode::Lockstep => None,
+            };
+            let outcome = waiter.wait(deadline, || {
+                while let Some(sample) = ports.commands.receive()? {
+                    let c = *sample.payload();
+                    let speaker = sample.header().publisher_id().value();
+                    let recv = mono_ns();
+                    let mut connected = |p| command_publisher_connected(&ports, p);
+                    if matches!(
+                        core.offer_from(
+                            c.agent,
+                            speaker,
+                            c.tick,
+                            c.u,
+                            report_of(&c),
+                            &mut connected
+                        ),
+                        Offer::Used | Offer::Rejected(_)
+                    ) {
+                        observer.on_command(&c, recv);
+                    }
+                    if core.all_answered() {
+                        complete_ns = Some(recv);
+                        return Ok(Some(()));
+                    }
+                }
+                Ok(None)
+            })?;
+            match outcome {
+                Waited::Got(()) => {}
+                Waited::Stopped => {
+                    interrupted = Some(stopped("during", tick));
+                    break;
+                }
+                Waited::Timeout => core.miss_unanswered(),
+            }
+            (published_ns, complete_ns)
         };
-        let outcome = waiter.wait(deadline, || {
-            while let Some(sample) = ports.commands.receive()? {
-                let c = *sample.payload();
-                let speaker = sample.header().publisher_id().value();
-                let recv = mono_ns();
-                let mut connected = |p| command_publisher_connected(&ports, p);
-                if matches!(
-                    core.offer_from(c.agent, speaker, c.tick, c.u, report_of(&c), &mut connected),
-                    Offer::Used | Offer::Rejected(_)
-                ) {
-                    observer.on_command(&c, recv);
-                }
-                if core.all_answered() {
-                    complete_ns = Some(recv);
-                    return Ok(Some(()));
-                }
-            }
-            Ok(None)
-        })?;
-        match outcome {
-            Waited::Got(()) => {}
-            Waited::Stopped => {
-                interrupted = Some(stopped("during", tick));
-                break;
-            }
-            Waited::Timeout => core.miss_unanswered(),
-        }
         observer.on_tick(tick, tick_start, published_ns, complete_ns);
         core.close(&reference.state(), &mut writer);
         writer.tick_done(tick);
@@ -315,6 +350,9 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
     let misses = core.misses();
     summary.deadline_misses = Some(misses.iter().sum());
     summary.deadline_misses_per_agent = Some(misses);
+    if s.mode == Mode::Realtime {
+        summary.ticks_skipped = Some(ticks_skipped);
+    }
     summary.rejected_commands = Some(core.rejected);
     summary.interrupted = Some(interrupted.is_some());
     summary.interrupt_reason = interrupted.clone();

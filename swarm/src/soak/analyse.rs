@@ -238,9 +238,11 @@ fn read_events(dir: &Path, n: usize, a: &mut Analysis) -> (Vec<BTreeSet<u64>>, V
                 ..
             } => raw_faults.push((tick, fault, target, detail)),
             Event::Interrupted { reason, .. } => a.interrupted = Some(reason),
+            // A skipped tick's misses are its deadline_miss events, counted above.
             Event::ConnectivityLost { .. }
             | Event::ConnectivityRegained { .. }
-            | Event::SafetyInfeasible { .. } => {}
+            | Event::SafetyInfeasible { .. }
+            | Event::TickSkipped { .. } => {}
         }
     });
     a.note(EVENTS_FILE, r);
