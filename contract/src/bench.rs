@@ -174,6 +174,53 @@ pub struct BenchResult {
     /// The tick latency's `[quantile, latency_us]` curve.
     pub distribution: Vec<[f64; 2]>,
     pub targets: Vec<Target>,
+    /// Realtime: the machine probe's timer wake-ups over the configuration's ticks.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub probe: Option<ProbeStats>,
+    /// The host's steal time over the configuration's run, percent of all CPU time.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steal_percent: Option<f64>,
+    /// Realtime: missed ticks during which no probe saw a stall of a whole period or
+    /// longer (a miss the machine does not explain).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub misses_unexplained: Option<u64>,
+    /// Realtime: proportional set size per role near the end of the run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pss_kb: Option<PssKb>,
+}
+
+/// The machine probe beside one realtime configuration: one thread per CPU sleeping to
+/// absolute deadlines at the tick period (`clock_nanosleep(TIMER_ABSTIME)`), SCHED_FIFO
+/// under `--rt`; its wake-up lateness over the configuration's recorded ticks.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ProbeStats {
+    /// Probe threads (one per CPU).
+    pub threads: usize,
+    /// Wake-ups counted (all threads).
+    pub wakes: u64,
+    pub p50_us: f64,
+    pub p99_us: f64,
+    pub max_us: f64,
+    /// Wake-ups a whole period or more late.
+    pub stalls: u64,
+    /// The probe's SCHED_FIFO priority, if it ran with one.
+    pub fifo_priority: Option<u8>,
+}
+
+/// Proportional set size (kB, `/proc/<pid>/smaps_rollup` `Pss`) of each role's processes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PssKb {
+    pub world: u64,
+    pub navigator: u64,
+    pub agents_total: u64,
+    /// Agent processes sampled.
+    pub agent_processes: usize,
+}
+
+impl PssKb {
+    pub fn total(&self) -> u64 {
+        self.world + self.navigator + self.agents_total
+    }
 }
 
 /// A configuration that did not complete.
@@ -212,6 +259,9 @@ pub struct BenchConfig {
     pub scenario: String,
     pub ipc_round_trips: u64,
     pub wall_s: f64,
+    /// `"fifo"` with `--rt` where it could be used, else `"none"`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub realtime_scheduling: Option<String>,
 }
 
 /// One IPC round-trip floor (a raw iceoryx2 ping-pong).
@@ -238,6 +288,14 @@ pub struct Floors {
     pub ipc_rtt_spin_p50_us: Option<f64>,
     pub ipc_placement: String,
     pub ipc: Vec<IpcRoundTrip>,
+    /// The machine probe's timer wake-up lateness over every realtime configuration
+    /// together (see [`ProbeStats`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timer_wake_p50_us: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timer_wake_p99_us: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timer_wake_max_us: Option<f64>,
 }
 
 /// `bench.json`.

@@ -62,6 +62,28 @@ pub struct Summary {
     /// Ticks at which at least one agent's filter was infeasible.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub infeasible_ticks: Option<u64>,
+    /// Realtime: the host's steal time over the run, percent of all CPU time
+    /// (`/proc/stat`: the hypervisor ran something else on our virtual CPUs).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steal_percent: Option<f64>,
+    /// Multi-process runs: the world's scheduling, `"fifo"` (`--rt`) or `"none"`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub realtime_scheduling: Option<String>,
+    /// With `realtime_scheduling = "fifo"`: the SCHED_FIFO priority of each role.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rt_priorities: Option<RtPriorities>,
+    /// With `realtime_scheduling = "fifo"`: whether the processes locked their memory
+    /// (`mlockall`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub memory_locked: Option<bool>,
+}
+
+/// The SCHED_FIFO priority (1..=99, higher runs first) of each role of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RtPriorities {
+    pub world: u8,
+    pub agents: u8,
+    pub navigator: u8,
 }
 
 impl Summary {
@@ -100,6 +122,10 @@ impl Summary {
             safety: None,
             max_correction: None,
             infeasible_ticks: None,
+            steal_percent: None,
+            realtime_scheduling: None,
+            rt_priorities: None,
+            memory_locked: None,
         }
     }
 
@@ -142,6 +168,18 @@ impl Summary {
         }
         if let Some(m) = self.deadline_misses {
             s += &format!("  deadline misses {m}\n");
+        }
+        if let Some(p) = self.steal_percent {
+            s += &format!("  host steal     {p:.2} % of CPU time\n");
+        }
+        if let (Some("fifo"), Some(p)) = (self.realtime_scheduling.as_deref(), self.rt_priorities) {
+            s += &format!(
+                "  scheduling     SCHED_FIFO world {} > agents {} > navigator {}{}\n",
+                p.world,
+                p.agents,
+                p.navigator,
+                if self.memory_locked == Some(true) { ", memory locked" } else { "" }
+            );
         }
         if self.interrupted == Some(true) {
             s += &format!(

@@ -1,7 +1,8 @@
 //! The iceoryx2 plumbing every process of a run shares: the per-run config and
 //! node, the services sized from the swarm's n, named ports, wait strategies, clocks
-//! and CPU placement, signal handling, logging, the cleanup of crashed runs, and the
-//! typed errors of all of these.
+//! and CPU placement, real-time scheduling (`rt`), the host's steal time (`steal`),
+//! signal handling, logging, the cleanup of crashed runs, and the typed errors of all
+//! of these.
 
 pub mod clean;
 pub mod error;
@@ -10,8 +11,10 @@ pub mod logging;
 pub mod node;
 pub mod port;
 pub mod process;
+pub mod rt;
 pub mod services;
 pub mod signals;
+pub mod steal;
 pub mod time;
 pub mod wait;
 
