@@ -178,7 +178,11 @@ impl Summary {
                 p.world,
                 p.agents,
                 p.navigator,
-                if self.memory_locked == Some(true) { ", memory locked" } else { "" }
+                if self.memory_locked == Some(true) {
+                    ", memory locked"
+                } else {
+                    ""
+                }
             );
         }
         if self.interrupted == Some(true) {

@@ -1,5 +1,6 @@
 //! The command line every child process of a run takes (world, navigator, agents),
-//! and their start-up (signals, logging, CPU placement, the scenario).
+//! and their start-up (signals, logging, CPU placement, real-time scheduling, the
+//! scenario).
 
 use anyhow::{anyhow, Result};
 use clap::Args;
@@ -33,6 +34,14 @@ pub struct CommonArgs {
     /// Log file (default: stderr).
     #[arg(long)]
     pub log_file: Option<PathBuf>,
+    /// Run under SCHED_FIFO at this priority (1-99; `swarm ... --rt` gives each role
+    /// its own). An error if the kernel refuses.
+    #[arg(long, value_name = "1-99", value_parser = clap::value_parser!(u8).range(1..=99))]
+    pub rt_priority: Option<u8>,
+    /// Lock the process's memory (mlockall, current and future pages). An error if the
+    /// kernel refuses.
+    #[arg(long)]
+    pub mlock: bool,
 }
 
 /// What a process needs from its common options.
@@ -41,6 +50,8 @@ pub struct Common {
     pub run_id: String,
     pub wait: Wait,
     pub start_timeout: Duration,
+    /// The scheduling in force (`--rt-priority`, `--mlock`).
+    pub rt: transport::rt::InForce,
 }
 
 impl CommonArgs {
@@ -62,11 +73,17 @@ impl CommonArgs {
         if let Some(c) = &self.cpus {
             transport::time::pin(&transport::time::parse_cpus(c)?)?;
         }
+        // On the first thread, before any other starts: every thread inherits it.
+        let rt = transport::rt::apply(self.rt_priority, self.mlock)?;
+        if rt != transport::rt::InForce::default() {
+            tracing::info!(fifo_priority = ?rt.fifo_priority, memory_locked = rt.memory_locked, "real-time scheduling");
+        }
         Ok(Common {
             scenario,
             run_id: self.run_id.clone(),
             wait,
             start_timeout: Duration::from_secs_f64(self.start_timeout),
+            rt,
         })
     }
 }

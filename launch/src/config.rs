@@ -132,6 +132,9 @@ pub struct LaunchConfig {
     pub external: Vec<u32>,
     /// Start a live viewer too (and have the world publish its state for it).
     pub viewer: Option<ViewerOptions>,
+    /// `--rt` where it is in force: SCHED_FIFO (and locked memory) in world, navigator
+    /// and agents.
+    pub rt: Option<crate::rt::RtPlan>,
 }
 
 impl LaunchConfig {
@@ -200,6 +203,7 @@ mod tests {
             },
             external: Vec::new(),
             viewer: None,
+            rt: None,
         };
         assert_eq!(c.agent_processes(), vec![0..=2, 3..=5, 6..=6]);
         c.external = vec![1, 5];

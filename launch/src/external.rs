@@ -254,6 +254,7 @@ mod tests {
             agents: AgentOptions::default(),
             external: vec![1, 4],
             viewer: None,
+            rt: None,
         };
         let s = instructions(&cfg);
         assert!(

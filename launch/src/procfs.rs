@@ -1,5 +1,6 @@
 //! What /proc says about a process: whether it still exists (the transport's test),
-//! its resident memory, and whether it has a handler for a signal.
+//! its resident memory and proportional set size, and whether it has a handler for a
+//! signal.
 
 use nix::sys::signal::Signal;
 
@@ -23,6 +24,19 @@ pub fn rss_kb(pid: u32) -> Option<u64> {
         .ok()
 }
 
+/// Proportional set size of process `pid` (kB): its private pages plus its share of
+/// each shared one (`Pss:` of /proc/PID/smaps_rollup), so that the PSS of the processes
+/// of a run adds up to the memory they use together.
+pub fn pss_kb(pid: u32) -> Option<u64> {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/smaps_rollup")).ok()?;
+    s.lines()
+        .find_map(|l| l.strip_prefix("Pss:"))?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
+}
+
 /// Whether process `pid` has a handler installed for signal `sig` (`SigCgt`). A freshly
 /// started process has none for a moment: SIGUSR1/2 would then kill it.
 pub fn catches(pid: u32, sig: Signal) -> bool {
@@ -40,11 +54,14 @@ mod tests {
         let me = std::process::id();
         assert!(alive(me));
         assert!(rss_kb(me).is_some_and(|kb| kb > 0));
+        let pss = pss_kb(me).unwrap();
+        assert!(pss > 0 && pss <= rss_kb(me).unwrap() + 1024, "{pss}");
         let mut child = std::process::Command::new("true").spawn().unwrap();
         let pid = child.id();
         child.wait().unwrap();
         assert!(!alive(pid));
         assert_eq!(rss_kb(pid), None);
+        assert_eq!(pss_kb(pid), None);
         assert!(!catches(pid, Signal::SIGUSR1));
     }
 }

@@ -69,6 +69,22 @@ pub fn command_line(cfg: &LaunchConfig, role: Role) -> CommandLine {
     if let Some(l) = &cfg.log_level {
         push(&mut a, "--log-level", l);
     }
+    if let Some(rt) = &cfg.rt {
+        let p = &rt.priorities;
+        let priority = match role {
+            Role::World => Some(p.world),
+            Role::Navigator => Some(p.navigator),
+            Role::Agent(_) => Some(p.agents),
+            // Off the tick path: the normal scheduler.
+            Role::Viewer => None,
+        };
+        if let Some(prio) = priority {
+            push(&mut a, "--rt-priority", prio);
+            if rt.mlock {
+                a.push("--mlock".into());
+            }
+        }
+    }
     match role {
         Role::World => {
             let w = &cfg.world;
@@ -203,6 +219,7 @@ mod tests {
             },
             external: Vec::new(),
             viewer: None,
+            rt: None,
         }
     }
 
@@ -246,6 +263,33 @@ mod tests {
              --cpus 1-3 --out /r --addr 127.0.0.1:9001 --log-file /r/logs/viewer.log"
         );
         assert_eq!(v.log, PathBuf::from("/r/logs/viewer.log"));
+    }
+
+    #[test]
+    fn with_rt_each_tick_role_gets_its_priority_and_the_viewer_none() {
+        let mut c = cfg();
+        c.rt = Some(crate::rt::RtPlan {
+            priorities: transport::rt::PRIORITIES,
+            mlock: true,
+        });
+        c.viewer = Some(crate::config::ViewerOptions {
+            addr: "127.0.0.1:9001".parse().unwrap(),
+        });
+        let has =
+            |c: &LaunchConfig, role, s: &str| command_line(c, role).args.join(" ").contains(s);
+        assert!(has(
+            &c,
+            Role::World,
+            " --cpus 0 --rt-priority 80 --mlock --out /r"
+        ));
+        assert!(has(&c, Role::Agent(1), " --rt-priority 70 --mlock "));
+        assert!(has(&c, Role::Navigator, " --rt-priority 60 --mlock "));
+        assert!(!has(&c, Role::Viewer, "--rt-priority") && !has(&c, Role::Viewer, "--mlock"));
+        c.rt = Some(crate::rt::RtPlan {
+            priorities: transport::rt::PRIORITIES,
+            mlock: false,
+        });
+        assert!(has(&c, Role::World, " --rt-priority 80 --out "));
     }
 
     #[test]

@@ -73,6 +73,8 @@ pub struct Outcome {
     pub started: Instant,
     /// When the last process of the run was reaped.
     pub all_stopped: Instant,
+    /// The host's steal time from the start to `all_stopped`, percent of all CPU time.
+    pub steal_percent: Option<f64>,
 }
 
 /// Start the run of `cfg`, supervise it to the end, stop everything and clean up.
@@ -88,6 +90,7 @@ pub fn supervise(
         eprintln!("swarm: cleaned stale {r}");
     }
     let started = Instant::now();
+    let cpu_times = transport::steal::CpuTimes::read();
     let mut external = ExternalWatch::new(&cfg);
     if external.is_some() {
         eprint!("{}", crate::external::instructions(&cfg));
@@ -139,6 +142,7 @@ pub fn supervise(
     swarm.stop(early);
     // Whatever ended during the stop sequence is the run's end, not a failure.
     let all_stopped = Instant::now();
+    let steal_percent = transport::steal::steal_percent_since(cpu_times);
     let processes = swarm.history().to_vec();
     let cpu = swarm.cpu();
     drop(swarm);
@@ -164,6 +168,7 @@ pub fn supervise(
         cpu,
         started,
         all_stopped,
+        steal_percent,
     })
 }
 

@@ -206,6 +206,11 @@ impl Swarm {
         }
     }
 
+    /// The running processes: role and pid.
+    pub fn running_roles(&self) -> Vec<(Role, u32)> {
+        self.running().map(|p| (p.role, p.pid)).collect()
+    }
+
     /// The running processes, for messages.
     pub fn running_labels(&self) -> Vec<(String, u32)> {
         self.running().map(|p| (p.role.label(), p.pid)).collect()

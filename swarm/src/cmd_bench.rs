@@ -73,11 +73,17 @@ fn settings(a: &BenchArgs) -> Result<(Settings, Option<Bench>), Failure> {
         .iter()
         .map(|&n| Ok((n, bench::measure::bench_scenario(n, rate_hz, ticks)?)))
         .collect::<Result<_, Failure>>()?;
+    let waits = a.wait.clone().unwrap_or_else(|| {
+        // Under --rt, spin is no choice (launch::rt::check_waits).
+        let rt_ok = |w: &&Wait| !a.rt || **w != Wait::Spin;
+        default_waits.iter().filter(rt_ok).copied().collect()
+    });
+    let rt = launch::rt::plan(a.rt, &waits).map_err(bad)?;
     let st = Settings {
         agents,
         scenarios,
         modes: a.modes.clone(),
-        waits: a.wait.clone().unwrap_or_else(|| default_waits.to_vec()),
+        waits,
         placements,
         rate_hz,
         ticks,
@@ -89,6 +95,7 @@ fn settings(a: &BenchArgs) -> Result<(Settings, Option<Bench>), Failure> {
         run_id: a.run_id.clone().unwrap_or_else(RunId::fresh),
         round_trips: if q { 3000 } else { 20_000 },
         external,
+        rt,
     };
     if st.configurations() >= 10_000 {
         return Err(bad(format!(

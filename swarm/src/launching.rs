@@ -23,6 +23,8 @@ pub fn launch_config(
     let placement =
         Placement::new(p.placement).map_err(|e| Failure::bad_input(anyhow!("--placement: {e}")))?;
     let external = external_agents(&p.external, s.n())?;
+    let wait = p.wait.resolve(mode);
+    let rt = launch::rt::plan(p.rt, &[wait]).map_err(|e| Failure::bad_input(anyhow!(e)))?;
     let scenario_file = prepare_out(out, s)?;
     Ok(LaunchConfig {
         run_id: p.run_id.clone().unwrap_or_else(RunId::fresh),
@@ -30,7 +32,7 @@ pub fn launch_config(
         out: out.to_path_buf(),
         n: s.n(),
         mode,
-        wait: p.wait.resolve(mode),
+        wait,
         placement,
         log_level: p.log_level.clone(),
         start_timeout: Duration::from_secs_f64(p.start_timeout),
@@ -42,6 +44,7 @@ pub fn launch_config(
         agents: AgentOptions::default(),
         external,
         viewer: o.live.foxglove.map(|addr| ViewerOptions { addr }),
+        rt,
     })
 }
 

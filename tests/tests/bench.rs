@@ -191,6 +191,106 @@ fn tiny_bench_writes_every_key_histogram_log_and_plot() {
 }
 
 #[test]
+fn a_realtime_bench_reports_the_machine_probe_steal_unexplained_misses_and_pss() {
+    let dir = tmp();
+    let out = dir.path().join("bench");
+    let id = run_id("bench-probe");
+    // 1.5 s of ticks: long enough for the world's first progress report (tick 0's time).
+    let o = swarm(
+        &[
+            "bench",
+            "--agents",
+            "2",
+            "--modes",
+            "realtime",
+            "--wait",
+            "block",
+            "--ticks",
+            "1500",
+            "--rt",
+            "--out",
+            &arg(&out),
+            "--run-id",
+            &id,
+        ],
+        WATCHDOG,
+    );
+    o.ok();
+    assert_clean(&format!("{id}-c1"));
+    let b = json(&out.join("bench.json"));
+    let sched = b["config"]["realtime_scheduling"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    // --rt is in force where the machine allows it, and one line says which.
+    if sched == "fifo" {
+        assert!(
+            o.stderr
+                .contains("swarm: --rt: SCHED_FIFO world 80 > agents 70 > navigator 60"),
+            "{}",
+            o.stderr
+        );
+    } else {
+        assert_eq!(sched, "none");
+        assert!(
+            o.stderr.contains("swarm: --rt not in force"),
+            "{}",
+            o.stderr
+        );
+    }
+    let f = &b["floors"];
+    let (p50, p99, max) = (
+        num(f, "timer_wake_p50_us"),
+        num(f, "timer_wake_p99_us"),
+        num(f, "timer_wake_max_us"),
+    );
+    assert!(p50 > 0.0 && p50 <= p99 && p99 <= max, "{f}");
+    let r = &b["results"][0];
+    // 1501 ticks less 75 of warm-up.
+    let ticks = r["ticks"].as_u64().unwrap();
+    assert_eq!(ticks, 1426, "{r}");
+    let p = &r["probe"];
+    let threads = p["threads"].as_u64().unwrap();
+    assert!(
+        threads >= 1 && threads <= b["machine"]["cores"].as_u64().unwrap(),
+        "{p}"
+    );
+    // Each thread wakes once a period over the recorded ticks (fewer if it was stalled).
+    let wakes = p["wakes"].as_u64().unwrap();
+    assert!(wakes >= 1 && wakes <= threads * ticks, "{p}");
+    // This configuration is the only one: the floors are its probe's.
+    assert_eq!(num(p, "p99_us"), p99);
+    assert_eq!(num(p, "max_us"), max);
+    assert!(p["stalls"].as_u64().unwrap() <= wakes);
+    assert_eq!(
+        p["fifo_priority"].as_u64(),
+        (sched == "fifo").then_some(90),
+        "{p}"
+    );
+    let steal = num(r, "steal_percent");
+    assert!((0.0..=100.0).contains(&steal), "{r}");
+    let misses = r["deadline_misses"].as_u64().unwrap();
+    assert!(r["misses_unexplained"].as_u64().unwrap() <= misses, "{r}");
+    let pss = &r["pss_kb"];
+    assert_eq!(pss["agent_processes"], 2, "{pss}");
+    for role in ["world", "navigator", "agents_total"] {
+        let kb = pss[role].as_u64().unwrap();
+        assert!(kb > 100 && kb < 4 << 20, "{role}: {pss}");
+    }
+    for word in [
+        "timer wake-up (machine probe",
+        "machine probe (timer wake-up lateness",
+        "unexpl",
+    ] {
+        assert!(
+            o.stdout.contains(word),
+            "`{word}` missing from\n{}",
+            o.stdout
+        );
+    }
+}
+
+#[test]
 fn bad_bench_options_exit_2_naming_the_option() {
     let dir = tmp();
     let out = arg(&dir.path().join("b"));
@@ -206,6 +306,10 @@ fn bad_bench_options_exit_2_naming_the_option() {
         (vec!["--duration", "0"], "--duration"),
         (vec!["--ticks", "100", "--duration", "1"], "--duration"),
         (vec!["--baseline", "/nonexistent/bench.json"], "--baseline"),
+        (
+            vec!["--rt", "--wait", "block,spin"],
+            "--rt with --wait spin",
+        ),
     ] {
         let mut a = vec!["bench", "--out", &out];
         a.extend(args.iter().copied());

@@ -294,11 +294,9 @@ mod tests {
     #[test]
     fn a_thread_given_fifo_reports_it_where_the_machine_allows() {
         let c = Capability::of_this_process(highest(&PRIORITIES));
-        let got = std::thread::spawn(|| {
-            set_fifo(10).map(|()| fifo_priority_of_this_thread())
-        })
-        .join()
-        .unwrap();
+        let got = std::thread::spawn(|| set_fifo(10).map(|()| fifo_priority_of_this_thread()))
+            .join()
+            .unwrap();
         match (&c.fifo_trial, got) {
             (Ok(()), Ok(p)) => assert_eq!(p, Some(10)),
             (Err(_), Err(e)) => assert!(e.to_string().contains("sched_setscheduler"), "{e}"),

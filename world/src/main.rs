@@ -119,6 +119,7 @@ fn settings(a: &Args) -> Result<WorldSettings> {
         hosts: a.hosts.0.clone(),
         spin_start: Duration::from_micros(a.spin_start_us),
         state: a.state,
+        rt: c.rt,
     })
 }
 

@@ -96,6 +96,8 @@ pub struct WorldSettings {
     pub spin_start: Duration,
     /// Publish the state for viewers (`swarm-viewer`) on the run's state service.
     pub state: bool,
+    /// The process's scheduling (`--rt-priority`, `--mlock`), for the summary.
+    pub rt: transport::rt::InForce,
 }
 
 /// For each agent: the wake event to notify after its perception, if any (the agent's
@@ -194,6 +196,7 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
         Waited::Stopped => interrupted = Some(stopped("before", 0)),
     }
     let start_ns = mono_ns() + 2_000_000;
+    let cpu_times = transport::steal::CpuTimes::read();
 
     for tick in 0..=sc.ticks {
         if interrupted.is_some() {
@@ -318,6 +321,16 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
     summary.rejected_commands = Some(core.rejected);
     summary.interrupted = Some(interrupted.is_some());
     summary.interrupt_reason = interrupted.clone();
+    if s.mode == Mode::Realtime {
+        summary.steal_percent = transport::steal::steal_percent_since(cpu_times);
+    }
+    let fifo = s.rt.fifo_priority;
+    summary.realtime_scheduling = Some(if fifo.is_some() { "fifo" } else { "none" }.into());
+    summary.rt_priorities = fifo.map(|world| transport::rt::RtPriorities {
+        world,
+        ..transport::rt::PRIORITIES
+    });
+    summary.memory_locked = fifo.map(|_| s.rt.memory_locked);
     tracing::info!(
         late = core.late,
         held_references = references.held,

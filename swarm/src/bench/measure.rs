@@ -1,19 +1,29 @@
 //! One configuration of `swarm bench`: its scenario (the lattice at the bench rate), its
 //! run as the real swarm through the launch library (the world fills its histograms,
-//! the launcher counts CPU per role), and its row of `bench.json`.
+//! the launcher counts CPU per role; realtime: the machine probe runs beside it and the
+//! processes' PSS is sampled near the end), and its row of `bench.json`.
 
+use super::probe::{Probe, ThreadWakes};
+use super::stalls::{self, Wakes};
 use crate::launching::prepare_out;
 use crate::{load, Failure};
 use anyhow::{bail, Context, Result};
-use contract::bench::{BenchResult, CpuSeconds, Floor, Hop, Hops, Ratio, WorldBench};
+use contract::bench::{
+    BenchResult, CpuSeconds, Floor, Hop, Hops, ProbeStats, PssKb, Ratio, WorldBench,
+};
+use contract::events::Event;
+use contract::progress::Progress;
+use contract::run_folder::EVENTS_FILE;
+use hdrhistogram::Histogram;
 use launch::reap::Cpu;
 use launch::{
-    read_summary, supervise, AgentOptions, LaunchConfig, Mode, Placement, RunId, Unsupervised,
-    WorldOptions,
+    read_summary, supervise, AgentOptions, LaunchConfig, Mode, Placement, Role, RtPlan, RunId,
+    Supervisor, Swarm, WorldOptions,
 };
 use shared::scenario::Scenario;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
+use transport::time::mono_ns;
 use transport::wait::Wait;
 
 /// The scenario of a benchmark with n agents: the lattice at the bench rate.
@@ -46,6 +56,8 @@ pub struct Config<'a> {
     pub bench_base: PathBuf,
     /// Agents started from outside (`--external`).
     pub external: &'a [u32],
+    /// `--rt` where it is in force.
+    pub rt: Option<RtPlan>,
 }
 
 /// What one configuration measured.
@@ -55,6 +67,128 @@ pub struct Measured {
     pub agent_deadline_misses: Option<u64>,
     pub cpu: Cpu,
     pub wall_s: f64,
+    pub steal_percent: Option<f64>,
+    /// Realtime: what the probe saw over the recorded ticks.
+    pub probe: Option<Probed>,
+    pub pss_kb: Option<PssKb>,
+}
+
+/// The machine probe over one realtime configuration's recorded ticks.
+pub struct Probed {
+    pub stats: ProbeStats,
+    /// Wake-up lateness (ns), for the floors over every configuration.
+    pub lateness: Histogram<u64>,
+    /// `None`: the world reported no tick-0 time (a run shorter than its first progress
+    /// report), so its ticks cannot be placed in time.
+    pub misses_unexplained: Option<u64>,
+}
+
+/// Watches a benchmark run: tick 0's time from the world's progress, and the PSS of every
+/// process once 90 % of the ticks are due.
+struct Watch {
+    dt_ns: u64,
+    ticks: u64,
+    sample_pss: bool,
+    start_ns: Option<u64>,
+    pss_kb: Option<PssKb>,
+}
+
+impl Supervisor for Watch {
+    fn on_progress(&mut self, p: &Progress) {
+        self.start_ns.get_or_insert(p.start_ns);
+    }
+
+    fn round(&mut self, swarm: &mut Swarm) -> Option<String> {
+        if let (true, None, Some(start)) = (self.sample_pss, self.pss_kb, self.start_ns) {
+            if mono_ns() >= start + self.ticks * self.dt_ns / 10 * 9 {
+                self.pss_kb = Some(pss_of(swarm));
+            }
+        }
+        None
+    }
+}
+
+/// The PSS of the running processes, by role (the viewer's is left out).
+fn pss_of(swarm: &Swarm) -> PssKb {
+    let mut p = PssKb {
+        world: 0,
+        navigator: 0,
+        agents_total: 0,
+        agent_processes: 0,
+    };
+    for (role, pid) in swarm.running_roles() {
+        let kb = launch::procfs::pss_kb(pid).unwrap_or(0);
+        match role {
+            Role::World => p.world += kb,
+            Role::Navigator => p.navigator += kb,
+            Role::Agent(_) => {
+                p.agents_total += kb;
+                p.agent_processes += 1;
+            }
+            Role::Viewer => {}
+        }
+    }
+    p
+}
+
+/// The ticks of `dir`'s `events.jsonl` at which some agent missed its deadline.
+fn missed_ticks(dir: &Path) -> Result<Vec<u64>> {
+    let path = dir.join(EVENTS_FILE);
+    let text =
+        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    Ok(text
+        .lines()
+        .filter_map(|l| match serde_json::from_str::<Event>(l) {
+            Ok(Event::DeadlineMiss { tick, .. }) => Some(tick),
+            _ => None,
+        })
+        .collect())
+}
+
+/// The probe's figures over the recorded ticks `warmup..warmup + ticks` of a run whose
+/// tick 0 was due at `start_ns` (unknown: every wake-up the probe made).
+fn probed(
+    threads: &[ThreadWakes],
+    fifo_priority: Option<u8>,
+    start_ns: Option<u64>,
+    world: &WorldBench,
+    dt_ns: u64,
+    missed: &[u64],
+) -> Probed {
+    let wakes: Vec<Wakes<'_>> = threads.iter().map(ThreadWakes::wakes).collect();
+    let dropped: u64 = threads.iter().map(|t| t.dropped).sum();
+    if dropped > 0 {
+        eprintln!("swarm bench: the machine probe kept no record of its last {dropped} wake-up(s) (buffer full)");
+    }
+    let (from, to) = match start_ns {
+        Some(s) => (
+            s + world.warmup_ticks * dt_ns,
+            s + (world.warmup_ticks + world.ticks) * dt_ns,
+        ),
+        None => (0, u64::MAX),
+    };
+    let lateness = stalls::lateness(&wakes, from, to);
+    let stalls = stalls::stalls(&wakes, from, to, dt_ns);
+    let recorded = world.warmup_ticks..world.warmup_ticks + world.ticks;
+    let misses_unexplained = start_ns.map(|s| {
+        let in_window = missed.iter().copied().filter(|k| recorded.contains(k));
+        stalls::unexplained(in_window, s, dt_ns, &stalls)
+    });
+    let us = |ns: u64| ns as f64 / 1e3;
+    let stats = ProbeStats {
+        threads: threads.len(),
+        wakes: lateness.len(),
+        p50_us: us(lateness.value_at_quantile(0.5)),
+        p99_us: us(lateness.value_at_quantile(0.99)),
+        max_us: us(lateness.max()),
+        stalls: stalls.len() as u64,
+        fifo_priority,
+    };
+    Probed {
+        stats,
+        lateness,
+        misses_unexplained,
+    }
 }
 
 /// Run one configuration of the swarm to its end.
@@ -78,10 +212,30 @@ pub fn run_config(c: &Config<'_>) -> Result<Measured> {
         agents: AgentOptions::default(),
         external: c.external.to_vec(),
         viewer: None,
+        rt: c.rt,
     };
     // Start-up (n processes) may take long on a loaded machine; then ten times the nominal.
     let limit = Duration::from_secs(90) + Duration::from_secs_f64(10.0 * s.ticks as f64 * s.dt);
-    let o = supervise(cfg, &mut Unsupervised, Some(limit))?;
+    let realtime = c.mode == Mode::Realtime;
+    let dt_ns = (s.dt * 1e9).round() as u64;
+    let mut watch = Watch {
+        dt_ns,
+        ticks: s.ticks,
+        sample_pss: realtime,
+        start_ns: None,
+        pss_kb: None,
+    };
+    let probe = if realtime {
+        let fifo = c.rt.map(|_| transport::rt::PROBE_PRIORITY);
+        // Room for the ticks and a minute of start-up.
+        let expected = (s.ticks + (60.0 / s.dt) as u64) as usize;
+        Some(Probe::start(Duration::from_nanos(dt_ns), fifo, expected)?)
+    } else {
+        None
+    };
+    let supervised = supervise(cfg, &mut watch, Some(limit));
+    let probe = probe.map(|p| (p.fifo_priority, p.stop()));
+    let o = supervised?;
     if let Some(f) = o.ending.reason() {
         bail!(
             "{f} (logs in {})",
@@ -92,11 +246,29 @@ pub fn run_config(c: &Config<'_>) -> Result<Measured> {
     let text = std::fs::read_to_string(&wj).with_context(|| format!("reading {}", wj.display()))?;
     let world: WorldBench =
         serde_json::from_str(&text).with_context(|| format!("parsing {}", wj.display()))?;
+    let probe = match probe {
+        Some((fifo, threads)) => {
+            let threads = threads?;
+            let missed = missed_ticks(&c.dir)?;
+            Some(probed(
+                &threads,
+                fifo,
+                watch.start_ns,
+                &world,
+                dt_ns,
+                &missed,
+            ))
+        }
+        None => None,
+    };
     Ok(Measured {
         world,
         agent_deadline_misses: read_summary(&c.dir, s, c.mode.name()).deadline_misses,
         cpu: o.cpu,
         wall_s: o.all_stopped.duration_since(o.started).as_secs_f64(),
+        steal_percent: o.steal_percent,
+        probe,
+        pss_kb: watch.pss_kb,
     })
 }
 
@@ -165,5 +337,9 @@ pub fn result(
         hlog: format!("hlog/{label}.hlog"),
         distribution: h.tick.curve.clone(),
         targets: Vec::new(),
+        probe: m.probe.as_ref().map(|p| p.stats.clone()),
+        steal_percent: m.steal_percent,
+        misses_unexplained: m.probe.as_ref().and_then(|p| p.misses_unexplained),
+        pss_kb: m.pss_kb,
     }
 }

@@ -1,15 +1,18 @@
 //! `swarm bench`'s measurement: the floors first, then every configuration (agents x
-//! mode x wait x placement) run as the real multi-process swarm, gathered into the
-//! [`Bench`] document that is `bench.json`.
+//! mode x wait x placement) run as the real multi-process swarm (realtime ones with the
+//! machine probe beside them), gathered into the [`Bench`] document that is `bench.json`.
 
 pub mod floor;
 pub mod measure;
+pub mod probe;
 pub mod report;
+pub mod stalls;
 pub mod targets;
 
 use anyhow::{Context, Result};
 use contract::bench::{Bench, BenchConfig, FailedConfig, Floors, Machine};
 use floor::{compute_floor_us, ipc_floor, IpcFloor};
+use hdrhistogram::Histogram;
 use launch::{Mode, Placement, RunId};
 use shared::scenario::Scenario;
 use std::collections::BTreeMap;
@@ -34,6 +37,8 @@ pub struct Settings {
     pub round_trips: u64,
     /// Agents started from outside in every configuration (`--external`).
     pub external: Vec<u32>,
+    /// `--rt` where it is in force.
+    pub rt: Option<launch::RtPlan>,
 }
 
 impl Settings {
@@ -110,6 +115,13 @@ fn ipc_floors(st: &Settings) -> Result<Option<Vec<IpcFloor>>> {
     Ok(Some(ipc))
 }
 
+/// A figure (us) of the probe's merged histogram, if it has any wake-up.
+fn wake_us(h: &Option<Histogram<u64>>, f: fn(&Histogram<u64>) -> u64) -> Option<f64> {
+    h.as_ref()
+        .filter(|h| !h.is_empty())
+        .map(|h| f(h) as f64 / 1e3)
+}
+
 /// Run the benchmark. `None`: interrupted by a signal.
 pub fn run(st: &Settings) -> Result<Option<Bench>> {
     std::fs::create_dir_all(st.out.join("hlog"))
@@ -134,6 +146,8 @@ pub fn run(st: &Settings) -> Result<Option<Bench>> {
     };
 
     let total = st.configurations();
+    // The probe's wake-ups over every realtime configuration: the timer floor.
+    let mut timer_wake: Option<Histogram<u64>> = None;
     let mut results = Vec::new();
     let mut failed = Vec::new();
     let mut k = 0;
@@ -156,9 +170,18 @@ pub fn run(st: &Settings) -> Result<Option<Bench>> {
                         dir: st.out.join("runs").join(&lab),
                         bench_base: st.out.join("hlog").join(&lab),
                         external: &st.external,
+                        rt: st.rt,
                     };
                     match measure::run_config(&c) {
                         Ok(m) => {
+                            if let Some(p) = &m.probe {
+                                match timer_wake.as_mut() {
+                                    Some(h) => h.add(&p.lateness).map_err(|e| {
+                                        anyhow::anyhow!("merging probe histograms: {e}")
+                                    })?,
+                                    None => timer_wake = Some(p.lateness.clone()),
+                                }
+                            }
                             let floor = (compute[&n], one_way(w, &p.name));
                             let mut r = measure::result(&lab, &c, &m, st.rate_hz, floor);
                             r.targets = targets::targets(&r, st.rate_hz, st.ticks);
@@ -204,6 +227,7 @@ pub fn run(st: &Settings) -> Result<Option<Bench>> {
             scenario: "lattice-50 with initial.count=n, box 13 sqrt(n) m".into(),
             ipc_round_trips: st.round_trips,
             wall_s: started.elapsed().as_secs_f64(),
+            realtime_scheduling: Some(if st.rt.is_some() { "fifo" } else { "none" }.into()),
         },
         floors: Floors {
             compute_tick_us: compute,
@@ -211,6 +235,9 @@ pub fn run(st: &Settings) -> Result<Option<Bench>> {
             ipc_rtt_spin_p50_us: rtt(Wait::Spin),
             ipc_placement: first.clone(),
             ipc: ipc.iter().map(IpcFloor::row).collect(),
+            timer_wake_p50_us: wake_us(&timer_wake, |h| h.value_at_quantile(0.5)),
+            timer_wake_p99_us: wake_us(&timer_wake, |h| h.value_at_quantile(0.99)),
+            timer_wake_max_us: wake_us(&timer_wake, Histogram::max),
         },
         results,
         failed,

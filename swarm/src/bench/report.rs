@@ -1,6 +1,7 @@
 //! What `swarm bench` shows of its `bench.json`: the stdout table (every figure with
-//! its floors and the targets met / not met), the change against a baseline run, and
-//! the two PNG figures (percentiles against n, latency distribution).
+//! its floors, the machine probe, steal time and memory, and the targets met / not
+//! met), the change against a baseline run, and the two PNG figures (percentiles
+//! against n, latency distribution).
 
 use anyhow::Result;
 use contract::bench::{Bench, BenchResult, Hop};
@@ -41,6 +42,89 @@ fn floors(s: &mut String, doc: &Bench) {
             us(i.rtt_p99_us),
             us(i.rtt_p999_us),
             us(i.rtt_max_us),
+        );
+    }
+    let f = &doc.floors;
+    if let (Some(p50), Some(p99), Some(max)) = (
+        f.timer_wake_p50_us,
+        f.timer_wake_p99_us,
+        f.timer_wake_max_us,
+    ) {
+        let _ = writeln!(
+            s,
+            "  timer wake-up (machine probe, every realtime configuration)  p50 {:>6} us  p99 {:>6} us  max {:>6} us",
+            us(p50),
+            us(p99),
+            us(max),
+        );
+    }
+}
+
+/// The machine probe, steal time and memory of each configuration that has them.
+fn machine(s: &mut String, doc: &Bench) {
+    let rows: Vec<&BenchResult> = doc
+        .results
+        .iter()
+        .filter(|r| r.probe.is_some() || r.steal_percent.is_some() || r.pss_kb.is_some())
+        .collect();
+    if rows.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "\nmachine probe (timer wake-up lateness at the tick period, a thread per CPU), host steal, \
+         misses no probe stall explains, PSS per role (MiB, near the end)"
+    );
+    let _ = writeln!(
+        s,
+        "{:>4} {:<8} {:<7} {:<9} {:>20} {:>6} {:>4} | {:>6} | {:>6} {:>7} | {:>7} {:>7} {:>7} {:>7}",
+        "n",
+        "mode",
+        "wait",
+        "placement",
+        "probe p50/p99/max",
+        "stalls",
+        "fifo",
+        "steal%",
+        "misses",
+        "unexpl",
+        "world",
+        "nav",
+        "agents",
+        "total"
+    );
+    let mib = |kb: u64| format!("{:.1}", kb as f64 / 1024.0);
+    let dash = || "-".to_string();
+    for r in rows {
+        let (probe, stalls, fifo) = r.probe.as_ref().map_or((dash(), dash(), dash()), |p| {
+            (
+                format!("{}/{}/{}", us(p.p50_us), us(p.p99_us), us(p.max_us)),
+                p.stalls.to_string(),
+                p.fifo_priority.map_or("no".into(), |f| f.to_string()),
+            )
+        });
+        let pss = r.pss_kb.map_or([dash(), dash(), dash(), dash()], |p| {
+            [
+                mib(p.world),
+                mib(p.navigator),
+                mib(p.agents_total),
+                mib(p.total()),
+            ]
+        });
+        let _ = writeln!(
+            s,
+            "{} {:>20} {:>6} {:>4} | {:>6} | {:>6} {:>7} | {:>7} {:>7} {:>7} {:>7}",
+            config_cols(r),
+            probe,
+            stalls,
+            fifo,
+            r.steal_percent.map_or(dash(), |p| format!("{p:.2}")),
+            r.deadline_misses,
+            r.misses_unexplained.map_or(dash(), |m| m.to_string()),
+            pss[0],
+            pss[1],
+            pss[2],
+            pss[3],
         );
     }
 }
@@ -153,12 +237,21 @@ pub fn table(doc: &Bench) -> String {
     let m = &doc.machine;
     let _ = writeln!(
         s,
-        "\nswarm bench on {} ({} cores, kernel {}, load {} -> {})",
-        m.cpu_model, m.cores, m.kernel, m.loadavg_start, m.loadavg_end,
+        "\nswarm bench on {} ({} cores, kernel {}, load {} -> {}{})",
+        m.cpu_model,
+        m.cores,
+        m.kernel,
+        m.loadavg_start,
+        m.loadavg_end,
+        match doc.config.realtime_scheduling.as_deref() {
+            Some("fifo") => ", SCHED_FIFO",
+            _ => "",
+        },
     );
     floors(&mut s, doc);
     latencies(&mut s, doc);
     hops(&mut s, doc);
+    machine(&mut s, doc);
     for r in &doc.failed {
         let _ = writeln!(s, "FAILED {}: {}", r.label, r.error);
     }
@@ -310,6 +403,43 @@ mod tests {
         );
         // Lockstep has no start jitter; realtime does.
         assert_eq!(t.matches("   - |").count(), 9, "{t}");
+    }
+
+    #[test]
+    fn the_probe_steal_and_memory_are_shown_where_measured() {
+        let mut b = recorded();
+        assert!(!table(&b).contains("machine probe"), "an old file has none");
+        b.floors.timer_wake_p50_us = Some(12.25);
+        b.floors.timer_wake_p99_us = Some(80.0);
+        b.floors.timer_wake_max_us = Some(1270.0);
+        let r = b.results.iter_mut().find(|r| r.mode == "realtime").unwrap();
+        r.probe = Some(contract::bench::ProbeStats {
+            threads: 2,
+            wakes: 1900,
+            p50_us: 9.5,
+            p99_us: 61.0,
+            max_us: 1500.0,
+            stalls: 1,
+            fifo_priority: Some(90),
+        });
+        r.steal_percent = Some(4.5);
+        r.misses_unexplained = Some(1);
+        r.pss_kb = Some(contract::bench::PssKb {
+            world: 10240,
+            navigator: 5120,
+            agents_total: 30720,
+            agent_processes: 6,
+        });
+        let misses = r.deadline_misses;
+        let t = table(&b);
+        assert!(
+            t.contains("timer wake-up (machine probe, every realtime configuration)  p50   12.2 us  p99   80.0 us  max   1270 us"),
+            "{t}"
+        );
+        let row = format!(
+            "      9.5/61.0/1500      1   90 |   4.50 | {misses:>6}       1 |    10.0     5.0    30.0    45.0"
+        );
+        assert!(t.contains(&row), "{row}\n{t}");
     }
 
     #[test]

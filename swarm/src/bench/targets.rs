@@ -51,6 +51,9 @@ pub fn targets(r: &BenchResult, rate: f64, ticks: u64) -> Vec<Target> {
                         }
                     ),
                 ));
+                if let (Some(probe), Some(unexplained)) = (&r.probe, r.misses_unexplained) {
+                    t.push(machine_target(r, probe.p99_us, unexplained, secs));
+                }
             }
             if n == 384 && (rate - 100.0).abs() < 1e-9 {
                 let pct = 100.0 * r.deadline_miss_rate;
@@ -64,6 +67,41 @@ pub fn targets(r: &BenchResult, rate: f64, ticks: u64) -> Vec<Target> {
         _ => {}
     }
     t
+}
+
+/// The 1 kHz target against the machine probe of the same run: tick p99 within 100 us
+/// and start jitter p99 within 20 us of the probe's p99, no miss the probe does not
+/// explain, and on a quiet host (probe p99 < 100 us) tick p99 < 200 us.
+fn machine_target(r: &BenchResult, probe_p99: f64, unexplained: u64, secs: f64) -> Target {
+    let p99 = r.tick_p99_us;
+    let jitter = r.jitter.as_ref().map_or(f64::NAN, |j| j.p99_us);
+    let quiet = probe_p99 < 100.0;
+    let long_enough = secs >= 60.0;
+    let met = long_enough
+        && p99 <= probe_p99 + 100.0
+        && jitter <= probe_p99 + 20.0
+        && unexplained == 0
+        && (!quiet || p99 < 200.0);
+    target(
+        "realtime 1 kHz n=6 60 s: p99 <= probe p99 + 100 us, jitter p99 <= probe p99 + 20 us, \
+         0 unexplained misses",
+        met,
+        format!(
+            "p99 {p99:.1} us, jitter p99 {jitter:.1} us, probe p99 {probe_p99:.1} us{}, \
+             {unexplained} unexplained of {} misses over {secs:.0} s{}",
+            if quiet {
+                " (quiet host: p99 < 200 us)"
+            } else {
+                ""
+            },
+            r.deadline_misses,
+            if long_enough {
+                ""
+            } else {
+                " (needs --duration 60)"
+            }
+        ),
+    )
 }
 
 #[cfg(test)]
@@ -89,5 +127,60 @@ mod tests {
             }
         }
         assert!(checked >= 8, "{checked}");
+    }
+
+    #[test]
+    fn the_machine_target_compares_with_the_probe_of_the_same_run() {
+        let text = std::fs::read_to_string(
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../docs/bench/realtime-60s.json"),
+        )
+        .unwrap();
+        let b: Bench = serde_json::from_str(&text).unwrap();
+        let mut r = b
+            .results
+            .into_iter()
+            .find(|r| r.agents == 6 && r.jitter.is_some())
+            .unwrap();
+        r.tick_p99_us = 250.0;
+        r.jitter.as_mut().unwrap().p99_us = 160.0;
+        r.probe = Some(contract::bench::ProbeStats {
+            threads: 2,
+            wakes: 60_000,
+            p50_us: 50.0,
+            p99_us: 150.0,
+            max_us: 2000.0,
+            stalls: 3,
+            fifo_priority: None,
+        });
+        r.misses_unexplained = Some(0);
+        let t = machine_target(&r, 150.0, 0, 60.0);
+        assert!(t.met, "{t:?}");
+        assert_eq!(
+            t.detail,
+            format!(
+                "p99 250.0 us, jitter p99 160.0 us, probe p99 150.0 us, 0 unexplained of {} misses over 60 s",
+                r.deadline_misses
+            )
+        );
+        assert!(
+            !machine_target(&r, 150.0, 1, 60.0).met,
+            "an unexplained miss"
+        );
+        assert!(
+            !machine_target(&r, 140.0, 0, 60.0).met,
+            "jitter beyond probe + 20"
+        );
+        assert!(!machine_target(&r, 150.0, 0, 20.0).met, "too short");
+        // A quiet host: p99 must also be below 200 us.
+        r.jitter.as_mut().unwrap().p99_us = 50.0;
+        let q = machine_target(&r, 90.0, 0, 60.0);
+        assert!(
+            !q.met && q.detail.contains("(quiet host: p99 < 200 us)"),
+            "{q:?}"
+        );
+        r.tick_p99_us = 180.0;
+        assert!(machine_target(&r, 90.0, 0, 60.0).met);
+        assert_eq!(targets(&r, 1000.0, 60_000).len(), 2);
     }
 }

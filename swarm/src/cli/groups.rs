@@ -60,6 +60,13 @@ pub struct ProcessArgs {
     /// fails naming any that does not connect within --start-timeout.
     #[arg(long, value_name = "ID,ID,..", value_delimiter = ',')]
     pub external: Vec<u32>,
+    /// Real-time scheduling: SCHED_FIFO world 80 > agents 70 > navigator 60 and locked
+    /// memory (mlockall) where this user may (root, CAP_SYS_NICE or RLIMIT_RTPRIO >= 80;
+    /// CAP_IPC_LOCK or an unlimited RLIMIT_MEMLOCK to lock memory); elsewhere one line
+    /// says why and the run goes on with normal scheduling. Not with --wait spin.
+    /// summary.json records what was in force (`realtime_scheduling`).
+    #[arg(long)]
+    pub rt: bool,
 }
 
 /// The world's braking failsafe for an agent that stopped sending valid commands.

@@ -78,9 +78,14 @@ pub struct BenchArgs {
     /// Tick rate (Hz): dt = 1/rate for both modes; realtime ticks on the wall clock at it.
     #[arg(long, default_value_t = 1000.0, value_name = "HZ")]
     pub rate: f64,
-    /// Wait strategies: block, spin, hybrid, hybrid:<us> (default block,spin,hybrid; --quick block,spin).
+    /// Wait strategies: block, spin, hybrid, hybrid:<us> (default block,spin,hybrid; --quick block,spin;
+    /// with --rt without spin).
     #[arg(long, value_name = "W,W,..", value_delimiter = ',', value_parser = values::wait)]
     pub wait: Option<Vec<Wait>>,
+    /// Real-time scheduling in every configuration, and for the machine probe (see
+    /// `swarm run --rt`).
+    #[arg(long)]
+    pub rt: bool,
     /// Placements, comma-separated.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "default")]
     pub placement: Vec<PlacementKind>,

@@ -87,7 +87,12 @@ pub fn run(st: Settings) -> Result<(SoakReport, u8)> {
     );
     let started = Instant::now();
     let o = supervise(cfg, &mut inj, None)?;
-    let (summary, code) = finish(&o, &out, s, Mode::Realtime)?;
+    let (mut summary, code) = finish(&o, &out, s, Mode::Realtime)?;
+    if summary.steal_percent.is_none() && o.steal_percent.is_some() {
+        // The world wrote no summary (killed): the launcher's steal time over the soak.
+        summary.steal_percent = o.steal_percent;
+        world::record::write_summary(&out, &summary)?;
+    }
     let stop_s = inj
         .seen
         .world_killed

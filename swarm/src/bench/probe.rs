@@ -1,0 +1,159 @@
+//! The machine probe `swarm bench` runs beside every realtime configuration, in the way
+//! of `cyclictest`: one thread per CPU, pinned to it, sleeping to absolute deadlines at
+//! the tick period (`clock_nanosleep(TIMER_ABSTIME)` on CLOCK_MONOTONIC, 1 ns timer
+//! slack, SCHED_FIFO above every role under `--rt`), recording how late each wake-up
+//! came. What the samples say is [`super::stalls`]'s.
+
+use super::stalls::Wakes;
+use anyhow::{anyhow, Context, Result};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::Duration;
+use transport::time::{mono_ns, sleep_until_ns};
+
+/// Wake-ups one thread keeps (4 bytes each: 128 MiB, 9 hours at 1 kHz); later ones are
+/// counted as dropped.
+const MAX_WAKES: usize = 1 << 25;
+
+/// One probe thread's record.
+#[derive(Debug, Clone)]
+pub struct ThreadWakes {
+    pub first_due_ns: u64,
+    pub period_ns: u64,
+    /// Wake-up `k` was due at `first_due_ns + k period_ns` and came this late (ns,
+    /// saturated at 4.29 s).
+    pub late_ns: Vec<u32>,
+    /// Wake-ups past [`MAX_WAKES`], not kept.
+    pub dropped: u64,
+}
+
+impl ThreadWakes {
+    pub fn wakes(&self) -> Wakes<'_> {
+        Wakes {
+            first_due_ns: self.first_due_ns,
+            period_ns: self.period_ns,
+            late_ns: &self.late_ns,
+        }
+    }
+}
+
+/// The running probe.
+pub struct Probe {
+    stop: Arc<AtomicBool>,
+    threads: Vec<JoinHandle<Result<ThreadWakes>>>,
+    /// Its SCHED_FIFO priority, if it has one.
+    pub fifo_priority: Option<u8>,
+}
+
+/// The CPUs this process may run on.
+fn allowed_cpus() -> Result<Vec<usize>> {
+    let set = nix::sched::sched_getaffinity(nix::unistd::Pid::from_raw(0))
+        .context("reading this process's CPU affinity")?;
+    Ok((0..nix::sched::CpuSet::count())
+        .filter(|&c| set.is_set(c).unwrap_or(false))
+        .collect())
+}
+
+fn run_thread(
+    cpu: usize,
+    period_ns: u64,
+    fifo: Option<u8>,
+    expected: usize,
+    stop: &AtomicBool,
+) -> Result<ThreadWakes> {
+    transport::time::pin(&[cpu])?;
+    if let Some(p) = fifo {
+        transport::rt::set_fifo(p).context("the machine probe")?;
+    }
+    let mut late_ns = Vec::with_capacity(expected.min(MAX_WAKES));
+    let mut dropped = 0;
+    let first_due_ns = mono_ns() + period_ns;
+    let mut due = first_due_ns;
+    // At least one wake-up, then until told to stop.
+    loop {
+        sleep_until_ns(due);
+        let late = mono_ns().saturating_sub(due);
+        if late_ns.len() < MAX_WAKES {
+            late_ns.push(u32::try_from(late).unwrap_or(u32::MAX));
+        } else {
+            dropped += 1;
+        }
+        // The next deadline is the next period, however late this one came (so a stall
+        // shows as the wake-ups it made late, as cyclictest counts them).
+        due += period_ns;
+        if stop.load(Ordering::Relaxed) {
+            break;
+        }
+    }
+    Ok(ThreadWakes {
+        first_due_ns,
+        period_ns,
+        late_ns,
+        dropped,
+    })
+}
+
+impl Probe {
+    /// Start one thread per allowed CPU with this period; `expected`: about how many
+    /// wake-ups each will make (their buffers are reserved up front). `fifo`: run them
+    /// under SCHED_FIFO at that priority.
+    pub fn start(period: Duration, fifo: Option<u8>, expected: usize) -> Result<Probe> {
+        let period_ns = u64::try_from(period.as_nanos()).unwrap_or(u64::MAX).max(1);
+        let stop = Arc::new(AtomicBool::new(false));
+        let mut threads = Vec::new();
+        for cpu in allowed_cpus()? {
+            let stop = stop.clone();
+            let h = std::thread::Builder::new()
+                .name(format!("probe-cpu{cpu}"))
+                .spawn(move || run_thread(cpu, period_ns, fifo, expected, &stop))
+                .context("starting a machine probe thread")?;
+            threads.push(h);
+        }
+        Ok(Probe {
+            stop,
+            threads,
+            fifo_priority: fifo,
+        })
+    }
+
+    /// Stop every thread (within one period) and take their records.
+    pub fn stop(self) -> Result<Vec<ThreadWakes>> {
+        self.stop.store(true, Ordering::Relaxed);
+        self.threads
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .map_err(|_| anyhow!("a machine probe thread panicked"))?
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_cpu_gets_a_thread_whose_wakes_follow_the_period() {
+        let t0 = mono_ns();
+        let p = Probe::start(Duration::from_millis(2), None, 100).unwrap();
+        std::thread::sleep(Duration::from_millis(20));
+        let t = p.stop().unwrap();
+        let t1 = mono_ns();
+        assert_eq!(t.len(), allowed_cpus().unwrap().len());
+        for (cpu, w) in t.iter().enumerate() {
+            assert_eq!(w.period_ns, 2_000_000);
+            assert_eq!(w.dropped, 0);
+            assert!(w.first_due_ns > t0 && w.first_due_ns <= t1 + w.period_ns);
+            // Every wake-up kept happened (due and late) before the stop was over.
+            let n = w.late_ns.len() as u64;
+            assert!(n >= 1, "cpu {cpu}");
+            let last_due = w.first_due_ns + (n - 1) * w.period_ns;
+            assert!(
+                last_due + u64::from(w.late_ns[n as usize - 1]) <= t1,
+                "cpu {cpu}"
+            );
+        }
+    }
+}
