@@ -88,9 +88,14 @@ pub fn run(st: Settings) -> Result<(SoakReport, u8)> {
     let started = Instant::now();
     let o = supervise(cfg, &mut inj, None)?;
     let (mut summary, code) = finish(&o, &out, s, Mode::Realtime)?;
-    if summary.steal_percent.is_none() && o.steal_percent.is_some() {
-        // The world wrote no summary (killed): the launcher's steal time over the soak.
-        summary.steal_percent = o.steal_percent;
+    if summary.realtime_scheduling.is_none() {
+        // The world wrote no summary (killed): the launcher's steal time over the soak,
+        // and the scheduling it gave the processes.
+        let rt = st.launch.rt;
+        summary.steal_percent = summary.steal_percent.or(o.steal_percent);
+        summary.realtime_scheduling = Some(if rt.is_some() { "fifo" } else { "none" }.into());
+        summary.rt_priorities = rt.map(|p| p.priorities);
+        summary.memory_locked = rt.map(|p| p.mlock);
         world::record::write_summary(&out, &summary)?;
     }
     let stop_s = inj
