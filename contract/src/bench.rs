@@ -382,6 +382,12 @@ mod tests {
             "realtime-60s.json",
             "realtime-384-100hz.json",
             "quiet/realtime-60s.json",
+            "probe/quick.json",
+            "probe/quick-rt.json",
+            "probe/realtime-20s.json",
+            "probe/realtime-20s-rt.json",
+            "probe/realtime-60s.json",
+            "probe/realtime-60s-rt.json",
         ] {
             files.push(docs.join(f));
         }

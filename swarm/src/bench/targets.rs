@@ -113,7 +113,14 @@ mod tests {
     fn the_recorded_benchmarks_targets_are_recomputed_exactly() {
         let docs = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/bench");
         let mut checked = 0;
-        for f in ["bench.json", "realtime-60s.json", "realtime-384-100hz.json"] {
+        for f in [
+            "bench.json",
+            "realtime-60s.json",
+            "realtime-384-100hz.json",
+            "probe/quick.json",
+            "probe/realtime-60s.json",
+            "probe/realtime-60s-rt.json",
+        ] {
             let text = std::fs::read_to_string(docs.join(f)).unwrap();
             let b: Bench = serde_json::from_str(&text).unwrap();
             for r in &b.results {
@@ -126,7 +133,7 @@ mod tests {
                 checked += r.targets.len();
             }
         }
-        assert!(checked >= 8, "{checked}");
+        assert!(checked >= 14, "{checked}");
     }
 
     #[test]
