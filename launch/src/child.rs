@@ -33,6 +33,10 @@ pub struct CommonArgs {
     /// Log file (default: stderr).
     #[arg(long)]
     pub log_file: Option<PathBuf>,
+    /// The iceoryx2 domain of this process's host (`swarm run --hosts`): 0 is the world's;
+    /// host h's processes use domain h, joined to the world's by its link.
+    #[arg(long, default_value_t = 0)]
+    pub domain: u32,
 }
 
 /// What a process needs from its common options.
@@ -49,6 +53,7 @@ impl CommonArgs {
         transport::signals::install();
         transport::node::quiet_iceoryx();
         transport::node::check_run_id(&self.run_id)?;
+        transport::node::set_domain(self.domain);
         let text = crate::scenario_file::read(&self.scenario).map_err(|e| anyhow!(e))?;
         let scenario = Scenario::parse(&text, &[])
             .map_err(|e| anyhow!("scenario {}: {e}", self.scenario.display()))?;

@@ -100,6 +100,9 @@ pub struct AgentOptions {
     /// Agents per process (0 or 1: one process per agent). Each agent keeps its own
     /// node, ports and deadline; the process is woken once a tick.
     pub per_process: usize,
+    /// The hosts the agents are spread over (`--hosts`), each with its own iceoryx2
+    /// domain and link; `None`: every agent on host 0, no link.
+    pub hosts: Option<crate::hosts::Hosts>,
 }
 
 /// The live Foxglove view of the run (`swarm run --foxglove`).
@@ -148,8 +151,18 @@ impl LaunchConfig {
     pub fn agent_processes(&self) -> Vec<std::ops::RangeInclusive<u32>> {
         let k = self.agents.per_process.max(1);
         let mut out = Vec::new();
-        for first in (0..self.n).step_by(k) {
-            let ids = first as u32..=((first + k).min(self.n) - 1) as u32;
+        // A process never spans two hosts: the groups restart at each host's first agent.
+        let spans = match &self.agents.hosts {
+            Some(h) => h.agents.clone(),
+            None if self.n == 0 => Vec::new(),
+            None => vec![0..=(self.n - 1) as u32],
+        };
+        let starts = spans.iter().flat_map(|r| {
+            let (a, b) = (*r.start() as usize, *r.end() as usize + 1);
+            (a..b).step_by(k).map(move |f| (f, b))
+        });
+        for (first, end) in starts {
+            let ids = first as u32..=((first + k).min(end) - 1) as u32;
             let mut start = None;
             for i in ids.clone() {
                 match (self.starts_agent(i), start) {
@@ -166,6 +179,27 @@ impl LaunchConfig {
             }
         }
         out
+    }
+
+    /// The iceoryx2 domain of agent `i`'s process: its host's number (0 without hosts).
+    pub fn domain_of(&self, i: u32) -> u32 {
+        self.agents.hosts.as_ref().map_or(0, |h| h.host_of(i))
+    }
+
+    /// The wake groups the world is told of (`swarm-world --groups`): the agent processes
+    /// of host 0 that host several agents, and the agents of every other host as one group
+    /// (they follow host 0's, up to the last agent): host 0's link forwards them,
+    /// woken once a tick after the last of their perceptions.
+    pub fn world_groups(&self) -> Vec<std::ops::RangeInclusive<u32>> {
+        let mut groups: Vec<_> = self
+            .agent_processes()
+            .into_iter()
+            .filter(|r| r.end() > r.start() && self.domain_of(*r.start()) == 0)
+            .collect();
+        if let Some(h) = &self.agents.hosts {
+            groups.push(*h.agents[1].start()..=*h.agents[h.count() - 1].end());
+        }
+        groups
     }
 
     /// The agents hosted by the process of `Role::Agent(first)`.
@@ -207,6 +241,39 @@ mod tests {
         c.agents.per_process = 1;
         assert_eq!(c.agent_processes(), vec![0..=0, 2..=2, 3..=3, 4..=4, 6..=6]);
         assert!(!c.starts_agent(5) && c.starts_agent(6));
+    }
+
+    #[test]
+    fn with_hosts_no_process_spans_two_hosts_and_far_hosts_are_world_groups() {
+        let mut c = LaunchConfig {
+            run_id: crate::run_id::RunId::parse("t-1").unwrap(),
+            scenario_file: "/r/scenario.toml".into(),
+            out: "/r".into(),
+            n: 7,
+            mode: Mode::Lockstep,
+            wait: Wait::Block,
+            placement: Placement::new(crate::placement::PlacementKind::Default).unwrap(),
+            log_level: None,
+            start_timeout: Duration::from_secs(60),
+            world: WorldOptions::default(),
+            agents: AgentOptions {
+                per_process: 3,
+                hosts: Some(crate::hosts::Hosts::split(7, 2, "tcp/127.0.0.1:7447").unwrap()),
+                ..AgentOptions::default()
+            },
+            external: Vec::new(),
+            viewer: None,
+        };
+        // Host 0 has 0-3, host 1 has 4-6.
+        assert_eq!(c.agent_processes(), vec![0..=2, 3..=3, 4..=6]);
+        assert_eq!(c.world_groups(), vec![0..=2, 4..=6]);
+        assert_eq!((c.domain_of(3), c.domain_of(4)), (0, 1));
+        c.agents.per_process = 1;
+        assert_eq!(c.agent_processes().len(), 7);
+        assert_eq!(c.world_groups(), vec![4..=6]);
+        c.agents.hosts = None;
+        assert_eq!(c.world_groups(), vec![]);
+        assert_eq!(c.domain_of(6), 0);
     }
 
     #[test]

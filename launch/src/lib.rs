@@ -1,10 +1,12 @@
 //! Starting, supervising and stopping the processes of one multi-process run: the
-//! world, the navigator, one process per agent and, if asked for, the live viewer. `swarm run`, `bench` and `soak` all
+//! world, the navigator, one process per agent, a link per host when the run spans hosts
+//! and, if asked for, the live viewer. `swarm run`, `bench` and `soak` all
 //! launch through [`supervise::supervise`]; the children's own command line is [`child`].
 
 pub mod child;
 pub mod config;
 pub mod external;
+pub mod hosts;
 pub mod placement;
 pub mod procfs;
 pub mod progress;
@@ -19,6 +21,7 @@ pub mod supervise;
 pub mod swarm;
 
 pub use config::{AgentOptions, LaunchConfig, Mode, ViewerOptions, WaitChoice, WorldOptions};
+pub use hosts::Hosts;
 pub use placement::{Placement, PlacementKind};
 pub use role::{describe, Role};
 pub use run_id::RunId;

@@ -14,6 +14,8 @@ pub struct Cpu {
     pub agents: f64,
     /// The live viewer, if there was one.
     pub viewer: f64,
+    /// The hosts' links, if the run spans hosts.
+    pub links: f64,
 }
 
 impl Cpu {
@@ -23,6 +25,7 @@ impl Cpu {
             Role::Navigator => self.navigator += seconds,
             Role::Agent(_) => self.agents += seconds,
             Role::Viewer => self.viewer += seconds,
+            Role::Link(_) => self.links += seconds,
         }
     }
 }

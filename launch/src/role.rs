@@ -12,31 +12,36 @@ pub enum Role {
     Agent(u32),
     /// The live Foxglove view (`swarm-viewer`): off the tick path, never needed by the run.
     Viewer,
+    /// The link of host `h` (`swarm-link`, `swarm run --hosts`): joins host `h`'s iceoryx2
+    /// domain to the others over Zenoh.
+    Link(u32),
 }
 
 impl Role {
-    /// `world`, `navigator`, `agent` or `viewer` (as in `processes.json` and the events).
+    /// `world`, `navigator`, `agent`, `viewer` or `link` (as in `processes.json` and the events).
     pub fn name(self) -> &'static str {
         match self {
             Role::World => "world",
             Role::Navigator => "navigator",
             Role::Agent(_) => "agent",
             Role::Viewer => "viewer",
+            Role::Link(_) => "link",
         }
     }
 
-    /// The agent id, for an agent.
+    /// The agent id, for an agent; the host, for a link.
     pub fn id(self) -> Option<u32> {
         match self {
-            Role::Agent(i) => Some(i),
+            Role::Agent(i) | Role::Link(i) => Some(i),
             _ => None,
         }
     }
 
-    /// `world`, `navigator`, `agent 3` or `viewer`.
+    /// `world`, `navigator`, `agent 3`, `viewer` or `link 1`.
     pub fn label(self) -> String {
         match self {
             Role::Agent(i) => format!("agent {i}"),
+            Role::Link(h) => format!("link {h}"),
             r => r.name().to_string(),
         }
     }
@@ -62,6 +67,10 @@ mod tests {
         assert_eq!(Role::Agent(3).label(), "agent 3");
         assert_eq!(Role::Navigator.label(), "navigator");
         assert_eq!(Role::Viewer.label(), "viewer");
+        assert_eq!(
+            (Role::Link(1).label(), Role::Link(1).id()),
+            ("link 1".into(), Some(1))
+        );
         assert_eq!(Role::Viewer.id(), None);
         assert_eq!(Role::Agent(3).id(), Some(3));
         assert_eq!(Role::World.id(), None);

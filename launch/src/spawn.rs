@@ -3,6 +3,7 @@
 //! signal so that no child outlives a killed launcher.
 
 use crate::config::LaunchConfig;
+use crate::hosts::range_text;
 use crate::role::Role;
 use anyhow::{anyhow, bail, Context, Result};
 use contract::run_folder::LOGS_DIR;
@@ -19,11 +20,13 @@ pub fn binary(name: &str) -> Result<PathBuf> {
         .ok_or_else(|| anyhow!("swarm executable has no folder"))?;
     let p = dir.join(name);
     if !p.exists() {
-        bail!(
-            "{} not found next to {} (build the whole workspace: cargo build --release)",
-            name,
-            exe.display()
-        );
+        let build = match name {
+            "swarm-link" => {
+                "the link is built with the zenoh feature: cargo build --release --features zenoh"
+            }
+            _ => "build the whole workspace: cargo build --release",
+        };
+        bail!("{} not found next to {} ({build})", name, exe.display());
     }
     Ok(p)
 }
@@ -57,6 +60,7 @@ pub fn command_line(cfg: &LaunchConfig, role: Role) -> CommandLine {
         ),
         // Off the world's CPU when the placement gives it one of its own.
         Role::Viewer => ("swarm-viewer", &p.agents, logs.join("viewer.log")),
+        Role::Link(h) => ("swarm-link", &p.agents, logs.join(format!("link-{h}.log"))),
     };
     let mut a = Vec::new();
     push(&mut a, "--scenario", cfg.scenario_file.display());
@@ -80,14 +84,9 @@ pub fn command_line(cfg: &LaunchConfig, role: Role) -> CommandLine {
             if let Some(b) = &w.bench {
                 push(&mut a, "--bench", b.display());
             }
-            let shared: Vec<String> = cfg
-                .agent_processes()
-                .into_iter()
-                .filter(|r| r.end() > r.start())
-                .map(|r| format!("{}-{}", r.start(), r.end()))
-                .collect();
-            if !shared.is_empty() {
-                push(&mut a, "--hosts", shared.join(","));
+            let groups: Vec<String> = cfg.world_groups().iter().map(range_text).collect();
+            if !groups.is_empty() {
+                push(&mut a, "--groups", groups.join(","));
             }
             if cfg.viewer.is_some() {
                 a.push("--state".into());
@@ -95,6 +94,9 @@ pub fn command_line(cfg: &LaunchConfig, role: Role) -> CommandLine {
         }
         Role::Navigator => {}
         Role::Agent(i) => {
+            if cfg.domain_of(i) != 0 {
+                push(&mut a, "--domain", cfg.domain_of(i));
+            }
             let hosted = cfg.hosted(i);
             if hosted.end() > hosted.start() {
                 push(
@@ -116,6 +118,28 @@ pub fn command_line(cfg: &LaunchConfig, role: Role) -> CommandLine {
             push(&mut a, "--out", cfg.out.display());
             if let Some(v) = &cfg.viewer {
                 push(&mut a, "--addr", v.addr);
+            }
+        }
+        Role::Link(h) => {
+            push(&mut a, "--host", h);
+            if let Some(hosts) = &cfg.agents.hosts {
+                if h == 0 {
+                    push(&mut a, "--listen", &hosts.endpoint);
+                    push(&mut a, "--remote", hosts.remote_ranges());
+                } else {
+                    push(&mut a, "--connect", &hosts.endpoint);
+                    let mine = &hosts.agents[h as usize];
+                    push(&mut a, "--agents", range_text(mine));
+                    let groups: Vec<String> = cfg
+                        .agent_processes()
+                        .iter()
+                        .filter(|r| r.end() > r.start() && mine.contains(r.start()))
+                        .map(range_text)
+                        .collect();
+                    if !groups.is_empty() {
+                        push(&mut a, "--groups", groups.join(","));
+                    }
+                }
             }
         }
     }
@@ -200,6 +224,7 @@ mod tests {
                 delay_us: vec![(1, 500)],
                 slow_us: Some(3000),
                 per_process: 1,
+                hosts: None,
             },
             external: Vec::new(),
             viewer: None,
@@ -255,10 +280,36 @@ mod tests {
         c.agents.per_process = 3;
         assert_eq!(c.agent_processes(), [0..=2, 3..=5, 6..=6]);
         let w = command_line(&c, Role::World).args.join(" ");
-        assert!(w.ends_with("--hosts 0-2,3-5"), "{w}");
+        assert!(w.ends_with("--groups 0-2,3-5"), "{w}");
         let a0 = command_line(&c, Role::Agent(0)).args.join(" ");
         assert!(a0.contains("--ids 0-2 --delay-us 500"), "{a0}");
         let a6 = command_line(&c, Role::Agent(6)).args.join(" ");
         assert!(a6.contains("--id 6 ") && !a6.contains("--ids"), "{a6}");
+    }
+
+    #[test]
+    fn with_hosts_far_agents_take_their_domain_and_each_host_has_its_link() {
+        let mut c = cfg();
+        c.n = 6;
+        c.agents.delay_us.clear();
+        c.agents.per_process = 2;
+        c.agents.hosts = Some(crate::hosts::Hosts::split(6, 2, "tcp/127.0.0.1:7447").unwrap());
+        let w = command_line(&c, Role::World).args.join(" ");
+        assert!(w.ends_with("--groups 0-1,3-5"), "{w}");
+        assert!(!w.contains("--domain"), "{w}");
+        let a0 = command_line(&c, Role::Agent(0)).args.join(" ");
+        assert!(!a0.contains("--domain") && a0.contains("--ids 0-1"), "{a0}");
+        let a3 = command_line(&c, Role::Agent(3)).args.join(" ");
+        assert!(a3.contains("--domain 1 --ids 3-4"), "{a3}");
+        let home = command_line(&c, Role::Link(0));
+        assert_eq!(home.binary, "swarm-link");
+        assert!(home.args.join(" ").contains(
+            "--host 0 --listen tcp/127.0.0.1:7447 --remote 3-5 --log-file /r/logs/link-0.log"
+        ));
+        let far = command_line(&c, Role::Link(1)).args.join(" ");
+        assert!(
+            far.contains("--host 1 --connect tcp/127.0.0.1:7447 --agents 3-5 --groups 3-4 "),
+            "{far}"
+        );
     }
 }

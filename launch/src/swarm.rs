@@ -57,12 +57,16 @@ impl Swarm {
         // that creates them), and so that a world that cannot start (a run id in use)
         // takes nobody else with it. External agents are started by someone else.
         // The viewer right after the world: it serves at once and follows from the start.
+        // With hosts, every host's link before the agents: host h's link creates the
+        // services of its domain, which its agents open.
         let viewer = s.cfg.viewer.map(|_| Role::Viewer);
+        let links = s.cfg.agents.hosts.as_ref().map_or(0, |h| h.count() as u32);
         let hosts = s.cfg.agent_processes();
         let roles = [Role::World]
             .into_iter()
             .chain(viewer)
             .chain([Role::Navigator])
+            .chain((0..links).map(Role::Link))
             .chain(hosts.iter().map(|r| Role::Agent(*r.start())));
         for role in roles {
             let started = s.spawn_one(role).and_then(|_| match role {

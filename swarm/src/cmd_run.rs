@@ -7,7 +7,7 @@ use crate::progress::Progress;
 use crate::{finish, launching, load, CmdResult, Failure};
 use anyhow::anyhow;
 use contract::progress::Progress as WorldProgress;
-use launch::{supervise, Ended, Role, Supervisor, Swarm};
+use launch::{supervise, Ended, Hosts, Role, Supervisor, Swarm};
 
 /// `swarm run`'s part of the supervision: the progress line and agent restarts.
 struct RunView {
@@ -65,6 +65,33 @@ fn agent_delays(v: &[String], n: usize) -> Result<Vec<(u32, u64)>, Failure> {
         .collect()
 }
 
+/// `--hosts H` (with `--link-endpoint`): the agents' split and host 0's endpoint.
+fn hosts(a: &RunArgs, n: usize, external: &[u32]) -> Result<Option<Hosts>, Failure> {
+    if a.hosts < 2 {
+        if a.link_endpoint.is_some() {
+            return Err(Failure::bad_input(anyhow!(
+                "--link-endpoint needs --hosts 2 or more"
+            )));
+        }
+        return Ok(None);
+    }
+    if !external.is_empty() {
+        return Err(Failure::bad_input(anyhow!(
+            "--hosts and --external together are not supported (an external agent joins host 0's domain)"
+        )));
+    }
+    // Before anything starts: the link is only there in the build with the feature.
+    launch::spawn::binary("swarm-link").map_err(Failure::bad_input)?;
+    let endpoint = match &a.link_endpoint {
+        Some(e) => e.clone(),
+        None => launch::hosts::free_loopback_endpoint()
+            .map_err(|e| anyhow!("finding a free loopback port for the link: {e}"))?,
+    };
+    Hosts::split(n, a.hosts as usize, &endpoint)
+        .map(Some)
+        .map_err(|e| Failure::bad_input(anyhow!(e)))
+}
+
 pub fn run(a: &RunArgs) -> CmdResult {
     let s = load::load(&a.scenario)?;
     let delays = agent_delays(&a.agent_delay, s.n())?;
@@ -77,6 +104,7 @@ pub fn run(a: &RunArgs) -> CmdResult {
     let mut cfg = launching::launch_config(&a.common, a.mode, &s, &out)?;
     cfg.agents.delay_us = delays;
     cfg.agents.per_process = a.agents_per_process as usize;
+    cfg.agents.hosts = hosts(a, s.n(), &cfg.external)?;
     let json = a.common.output.json;
     let mut view = RunView {
         on_agent_exit: a.on_agent_exit,
@@ -85,6 +113,7 @@ pub fn run(a: &RunArgs) -> CmdResult {
     };
     launching::announce_viewer(&cfg);
     let viewer = cfg.viewer.is_some();
+    let links = cfg.agents.hosts.as_ref().map_or(0, Hosts::count);
     let o = supervise(cfg, &mut view, None)?;
     let (summary, code) = finish::finish(&o, &out, &s, a.mode)?;
     if json {
@@ -93,9 +122,13 @@ pub fn run(a: &RunArgs) -> CmdResult {
         println!("{}", summary.human());
         let ext = &a.common.processes.external;
         println!(
-            "  processes      {} (world, navigator, {}{} agents{}){}",
+            "  processes      {} (world, navigator, {}{}{} agents{}){}",
             summary.processes.as_ref().map_or(0, Vec::len),
             if viewer { "viewer, " } else { "" },
+            match links {
+                0 => String::new(),
+                h => format!("{h} links, "),
+            },
             s.n() - ext.len(),
             match a.agents_per_process {
                 1 => String::new(),

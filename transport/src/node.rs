@@ -1,9 +1,13 @@
 //! The per-run iceoryx2 config: every file of run `<id>` starts with
 //! `iox2_swarm_<id>_`, so runs never meet and a crashed run's files are known by name.
+//! A run spread over hosts (`swarm run --hosts`) has one iceoryx2 domain per host:
+//! domain 0 is the one above, domain `h` adds `h<h>_` to the prefix and keeps its static
+//! files under its own root, so two hosts' processes on one machine never meet either.
 
 use crate::error::{InvalidRunId, NodeError};
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
+use std::sync::atomic::{AtomicU32, Ordering};
 
 /// The file-name prefix of every iceoryx2 file of the swarm's runs.
 pub const SWARM_PREFIX: &str = "iox2_swarm_";
@@ -27,19 +31,47 @@ pub fn new_run_id() -> String {
     format!("r{}-{:x}", std::process::id(), ns & 0xffff_ffff)
 }
 
-/// The file prefix of run `id`.
+/// The file prefix of run `id` (of its domain 0; every domain's starts with it).
 pub fn run_prefix(id: &str) -> String {
     format!("{SWARM_PREFIX}{id}_")
 }
 
-/// The iceoryx2 config of run `id` (defaults otherwise; no config file is read).
+/// The file prefix of run `id` in iceoryx2 domain `domain`.
+pub fn domain_prefix(id: &str, domain: u32) -> String {
+    match domain {
+        0 => run_prefix(id),
+        d => format!("{}h{d}_", run_prefix(id)),
+    }
+}
+
+/// The domain of this process's nodes (0 unless [`set_domain`] was called).
+static DOMAIN: AtomicU32 = AtomicU32::new(0);
+
+/// Put this process's nodes ([`create_node`], [`run_config`]) into domain `domain`: set
+/// once at start (`--domain`), before any node exists.
+pub fn set_domain(domain: u32) {
+    DOMAIN.store(domain, Ordering::Relaxed);
+}
+
+/// The domain [`set_domain`] chose.
+pub fn domain() -> u32 {
+    DOMAIN.load(Ordering::Relaxed)
+}
+
+/// The iceoryx2 config of run `id` in this process's domain (defaults otherwise; no
+/// config file is read).
 pub fn run_config(id: &str) -> Result<Config, InvalidRunId> {
+    domain_config(id, domain())
+}
+
+/// The iceoryx2 config of run `id` in domain `domain`.
+pub fn domain_config(id: &str, domain: u32) -> Result<Config, InvalidRunId> {
     check_run_id(id)?;
     let mut c = Config::default();
     // A checked id is at most 40 characters of [a-z0-9-]: always a valid file name.
-    c.global.prefix = FileName::new(run_prefix(id).as_bytes())
+    c.global.prefix = FileName::new(domain_prefix(id, domain).as_bytes())
         .map_err(|_| InvalidRunId { id: id.to_string() })?;
-    c.global.set_root_path(&root_path());
+    c.global.set_root_path(&domain_root(domain));
     Ok(c)
 }
 
@@ -49,8 +81,12 @@ pub fn run_config(id: &str) -> Result<Config, InvalidRunId> {
 /// world's 14 s of service creation.
 pub const ROOT_PATH: &str = "/dev/shm/iceoryx2/";
 
-fn root_path() -> Path {
-    Path::new(ROOT_PATH.as_bytes()).expect("a valid absolute path")
+fn domain_root(domain: u32) -> Path {
+    let root = match domain {
+        0 => ROOT_PATH.to_string(),
+        d => format!("{ROOT_PATH}h{d}/"),
+    };
+    Path::new(root.as_bytes()).expect("a valid absolute path")
 }
 
 /// Quiet iceoryx2's own logger: its warnings on expected retries are noise.
@@ -58,9 +94,15 @@ pub fn quiet_iceoryx() {
     set_log_level(LogLevel::Error);
 }
 
-/// A node of run `id`. Signals are ours to handle (see [`crate::signals`]).
+/// A node of run `id` in this process's domain. Signals are ours to handle (see
+/// [`crate::signals`]).
 pub fn create_node(id: &str, name: &str) -> Result<Node<crate::Ipc>, NodeError> {
-    let cfg = run_config(id)?;
+    create_node_in(id, name, domain())
+}
+
+/// A node of run `id` in domain `domain` (a link has one in each of two domains).
+pub fn create_node_in(id: &str, name: &str, domain: u32) -> Result<Node<crate::Ipc>, NodeError> {
+    let cfg = domain_config(id, domain)?;
     let node_name = NodeName::new(name).map_err(|cause| NodeError::InvalidName {
         node: name.to_string(),
         cause,
@@ -88,4 +130,45 @@ pub fn other_live_nodes(node: &Node<crate::Ipc>) -> Option<usize> {
     })
     .ok()?;
     Some(live)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::services::{self, Create, Open, Sizing};
+    use contract::names::ServiceNames;
+
+    #[test]
+    fn two_domains_of_one_run_never_meet_and_share_the_run_prefix() {
+        let id = format!("u-domains-{}", std::process::id());
+        let names = ServiceNames::new(&id);
+        let sz = Sizing { agents: 2 };
+        assert_eq!(domain_prefix(&id, 0), run_prefix(&id));
+        assert_eq!(domain_prefix(&id, 2), format!("{}h2_", run_prefix(&id)));
+        {
+            let home = create_node_in(&id, "home", 0).unwrap();
+            let _clock = services::clock(&home, &names, sz, Create).unwrap();
+            let far = create_node_in(&id, "far", 1).unwrap();
+            match services::clock(&far, &names, sz, Open) {
+                Err(crate::error::OpenError::NotYetCreated { .. }) => {}
+                other => panic!("domain 1 must not see domain 0's clock: {other:?}"),
+            }
+            // The same service name is free to be created in domain 1.
+            let _far_clock = services::clock(&far, &names, sz, Create).unwrap();
+            let files = crate::clean::shm_files_of_run(&id);
+            let far_prefix = domain_prefix(&id, 1);
+            assert!(
+                files.iter().any(|f| f
+                    .file_name()
+                    .and_then(|n| n.to_str())
+                    .is_some_and(|n| n.starts_with(&far_prefix))),
+                "domain 1's files are the run's: {files:?}"
+            );
+        }
+        crate::clean::clean_run(&id).unwrap();
+        assert_eq!(
+            crate::clean::shm_files_of_run(&id),
+            Vec::<std::path::PathBuf>::new()
+        );
+    }
 }

@@ -40,10 +40,11 @@ struct Args {
     /// Reject commands with |u| above this.
     #[arg(long, default_value_t = 1e6)]
     max_command: f64,
-    /// Agents that share a process, as id ranges (e.g. 0-47,48-95): each such process is
-    /// woken once a tick, on the wake event of its first agent.
-    #[arg(long, value_name = "A-B,..", value_parser = parse_hosts, default_value = "")]
-    hosts: Hosts,
+    /// Agents woken together, as id ranges (e.g. 0-47,48-95): the agents of one process,
+    /// or of one far host's link (`swarm run --hosts`); each group is woken once a tick, on
+    /// the wake event of its first agent.
+    #[arg(long, value_name = "A-B,..", value_parser = parse_groups, default_value = "")]
+    groups: Groups,
     /// Realtime: wake this many microseconds before a tick is due and spin to its start.
     #[arg(long, default_value_t = 0, value_name = "US")]
     spin_start_us: u64,
@@ -56,28 +57,12 @@ struct Args {
     bench: Option<PathBuf>,
 }
 
-/// Agent id ranges that share a process.
+/// Agent id ranges woken together.
 #[derive(Debug, Clone, Default)]
-struct Hosts(Vec<std::ops::RangeInclusive<u32>>);
+struct Groups(Vec<std::ops::RangeInclusive<u32>>);
 
-fn parse_hosts(s: &str) -> Result<Hosts, String> {
-    let mut out: Vec<std::ops::RangeInclusive<u32>> = Vec::new();
-    for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
-        let (a, b) = part.split_once('-').unwrap_or((part, part));
-        let (a, b): (u32, u32) = match (a.parse(), b.parse()) {
-            (Ok(a), Ok(b)) if a <= b => (a, b),
-            _ => {
-                return Err(format!(
-                    "`{part}` is not a range of agent ids A-B with A <= B"
-                ))
-            }
-        };
-        if out.last().is_some_and(|r| *r.end() >= a) {
-            return Err(format!("`{part}`: ranges must ascend and not overlap"));
-        }
-        out.push(a..=b);
-    }
-    Ok(Hosts(out))
+fn parse_groups(s: &str) -> Result<Groups, String> {
+    launch::hosts::parse_ranges(s).map(Groups)
 }
 
 fn settings(a: &Args) -> Result<WorldSettings> {
@@ -94,9 +79,9 @@ fn settings(a: &Args) -> Result<WorldSettings> {
     }
     anyhow::ensure!(a.brake_tau > 0.0, "--brake-tau must be > 0");
     let n = c.scenario.n() as u32;
-    if let Some(r) = a.hosts.0.iter().find(|r| *r.end() >= n) {
+    if let Some(r) = a.groups.0.iter().find(|r| *r.end() >= n) {
         anyhow::bail!(
-            "--hosts: {}-{} is beyond the scenario's {n} agents",
+            "--groups: {}-{} is beyond the scenario's {n} agents",
             r.start(),
             r.end()
         );
@@ -116,7 +101,7 @@ fn settings(a: &Args) -> Result<WorldSettings> {
         },
         brake_tau: a.brake_tau,
         max_command: a.max_command,
-        hosts: a.hosts.0.clone(),
+        hosts: a.groups.0.clone(),
         spin_start: Duration::from_micros(a.spin_start_us),
         state: a.state,
     })

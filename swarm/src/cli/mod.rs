@@ -203,6 +203,17 @@ pub struct RunArgs {
     /// ports and deadline), woken once a tick instead of K times. 1: a process per agent.
     #[arg(long, default_value_t = 1, value_name = "K", value_parser = clap::value_parser!(u32).range(1..))]
     pub agents_per_process: u32,
+    /// Spread the run over H hosts on this machine: H iceoryx2 domains joined by a link
+    /// process each (`swarm-link`, over Zenoh on loopback TCP; needs the build with
+    /// `--features zenoh`). Host 0 runs the world, the navigator and the first agents;
+    /// the others split the rest (docs/hosts.md).
+    #[arg(long, default_value_t = 1, value_name = "H", value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub hosts: u32,
+    /// With --hosts: where host 0's link listens for the other hosts' links
+    /// (default: a free port on 127.0.0.1); tcp/0.0.0.0:PORT lets `swarm host` on
+    /// another machine join.
+    #[arg(long, value_name = "tcp/HOST:PORT", value_parser = values::endpoint)]
+    pub link_endpoint: Option<String>,
     #[command(flatten)]
     pub common: RunOptions,
 }

@@ -102,3 +102,8 @@ mod tests {
         assert!(run_id_prefix(&"a".repeat(35)).is_err() && run_id(&"a".repeat(35)).is_ok());
     }
 }
+
+/// A Zenoh endpoint `tcp/HOST:PORT` (what the link is built to speak).
+pub fn endpoint(s: &str) -> Result<String, String> {
+    launch::hosts::check_endpoint(s).map(|()| s.to_string())
+}

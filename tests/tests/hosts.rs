@@ -1,0 +1,135 @@
+//! A run spread over two hosts on one machine (`swarm run --hosts 2`): two iceoryx2
+//! domains joined by their links over Zenoh on loopback TCP. Lockstep across the domains
+//! equals the simulator byte for byte, the links are supervised like every process, and
+//! nothing is left on either domain. Built only with the `zenoh` feature.
+#![cfg(feature = "zenoh")]
+
+use std::time::Duration;
+use tests::{arg, assert_clean, json, read, run_id, swarm, tmp, WATCHDOG};
+
+#[test]
+fn lockstep_across_two_domains_equals_sim() {
+    // The launcher starts it; built from the current source like the others.
+    tests::bin("swarm-link");
+    let d = tmp();
+    let (run, sim) = (d.path().join("run"), d.path().join("sim"));
+    let id = run_id("hosts");
+    let out = swarm(
+        &[
+            "run",
+            "paper-triangle",
+            "--hosts",
+            "2",
+            "--duration",
+            "20",
+            "--out",
+            &arg(&run),
+            "--run-id",
+            &id,
+            "--no-plots",
+        ],
+        WATCHDOG,
+    );
+    out.ok();
+    assert!(
+        out.stdout
+            .contains("processes      10 (world, navigator, 2 links, 6 agents)"),
+        "{}",
+        out.stdout
+    );
+    assert_clean(&id);
+    swarm(
+        &[
+            "sim",
+            &arg(&run.join("scenario.toml")),
+            "--no-plots",
+            "--out",
+            &arg(&sim),
+        ],
+        WATCHDOG,
+    )
+    .ok();
+    let (a, b) = (
+        read(&run.join("trajectory.csv")),
+        read(&sim.join("trajectory.csv")),
+    );
+    assert_eq!(
+        a.lines().count(),
+        1 + 6 * 2001,
+        "a header and 6 agents x 2001 ticks"
+    );
+    assert!(
+        a == b,
+        "trajectory.csv across two hosts differs from swarm sim"
+    );
+    let s = json(&run.join("summary.json"));
+    assert_eq!(s["deadline_misses"], 0);
+    assert_eq!(s["interrupted"], false);
+    let procs = s["processes"].as_array().unwrap();
+    let links: Vec<_> = procs.iter().filter(|p| p["role"] == "link").collect();
+    assert_eq!(links.len(), 2, "{procs:?}");
+    assert_eq!(
+        (links[0]["id"].as_u64(), links[1]["id"].as_u64()),
+        (Some(0), Some(1))
+    );
+    // Agents 3-5 ran in domain 1: their logs say so, and host 1's link stood in for the world.
+    let far = read(&run.join("logs/link-1.log"));
+    assert!(far.contains("host 0 stands in for the agents"), "{far}");
+    let home = read(&run.join("logs/link-0.log"));
+    assert!(
+        home.contains("the world's stop went to every far host"),
+        "{home}"
+    );
+}
+
+#[test]
+fn a_bad_host_count_or_endpoint_is_refused_before_anything_starts() {
+    let id = run_id("hosts-bad");
+    let out = swarm(
+        &["run", "paper-triangle", "--hosts", "7", "--run-id", &id],
+        Duration::from_secs(60),
+    );
+    out.expect_code(2);
+    assert!(
+        out.stderr
+            .contains("--hosts 7: more hosts than the scenario's 6 agents"),
+        "{}",
+        out.stderr
+    );
+    let out = swarm(
+        &[
+            "run",
+            "--hosts",
+            "2",
+            "--link-endpoint",
+            "udp/127.0.0.1:1",
+            "--run-id",
+            &id,
+        ],
+        Duration::from_secs(60),
+    );
+    out.expect_code(2);
+    assert!(
+        out.stderr.contains("expected tcp/HOST:PORT"),
+        "{}",
+        out.stderr
+    );
+    let out = swarm(
+        &[
+            "run",
+            "--link-endpoint",
+            "tcp/127.0.0.1:7447",
+            "--run-id",
+            &id,
+        ],
+        Duration::from_secs(60),
+    );
+    out.expect_code(2);
+    assert!(
+        out.stderr
+            .contains("--link-endpoint needs --hosts 2 or more"),
+        "{}",
+        out.stderr
+    );
+    assert_clean(&id);
+}
