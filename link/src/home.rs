@@ -227,11 +227,21 @@ fn up_loop(
     })
     .context("link 0: opening the world's wake-up service")?;
     let world_wake = port::notifier(&world_wake)?;
+    // Watches the commands of host 0's agents too: their latency is the floor the far
+    // agents' is measured against (docs/hosts.md).
+    let observer = port::subscriber(&commands)?;
+    let far = |i: u32| remote.iter().any(|r| r.contains(&i));
+    let mut latency = crate::latency::Latency::default();
     let inbox = session::subscriber(session, keys::every_up(run_id))?;
     let mut stand_in: BTreeMap<u32, Publisher<Command>> = BTreeMap::new();
     let mut unknown = 0u64;
     while !done.load(Ordering::Relaxed) && !transport::signals::stop_requested() {
-        let Some(items) = session::receive(&inbox, Duration::from_millis(50))? else {
+        while let Some(c) = observer.receive()? {
+            if !far(c.agent) {
+                latency.local(c.payload());
+            }
+        }
+        let Some(items) = session::receive(&inbox, Duration::from_millis(5))? else {
             continue;
         };
         let mut sent = false;
@@ -258,6 +268,7 @@ fn up_loop(
                 Item::Command(c) => match stand_in.get(&c.agent) {
                     Some(p) => {
                         p.send_copy(c)?;
+                        latency.far(&c, mono_ns());
                         sent = true;
                     }
                     None => {
@@ -276,6 +287,9 @@ fn up_loop(
         if sent && wait.needs_notify() {
             let _ = world_wake.notify();
         }
+    }
+    for line in latency.report() {
+        tracing::info!("latency {line}");
     }
     Ok(())
 }

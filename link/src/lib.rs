@@ -17,4 +17,6 @@ pub mod far;
 #[cfg(feature = "zenoh")]
 pub mod home;
 #[cfg(feature = "zenoh")]
+pub mod latency;
+#[cfg(feature = "zenoh")]
 pub mod session;
