@@ -72,16 +72,19 @@ pub fn run(s: &HomeSettings) -> Result<i32> {
     Ok(code)
 }
 
+/// A joined host's ports on the down side: a perception subscriber per agent and a
+/// clock subscriber per agent (the world counts one each; the first one's samples are
+/// forwarded).
+type StandIn = (
+    Vec<Subscriber<[NeighbourSample], PerceptionHeader>>,
+    Vec<Subscriber<Clock>>,
+);
+
 /// The far hosts' state on the down side.
 struct FarHost {
     agents: RangeInclusive<u32>,
     publisher: zenoh::pubsub::Publisher<'static>,
-    /// Once joined: a perception subscriber per agent, a clock subscriber per agent (the
-    /// world counts one each; the first one's samples are forwarded).
-    ports: Option<(
-        Vec<Subscriber<[NeighbourSample], PerceptionHeader>>,
-        Vec<Subscriber<Clock>>,
-    )>,
+    ports: Option<StandIn>,
     stopped: bool,
 }
 
@@ -259,8 +262,8 @@ fn up_loop(
                         );
                     }
                     for &i in &agents {
-                        if !stand_in.contains_key(&i) {
-                            stand_in.insert(i, port::publisher(&commands)?);
+                        if let std::collections::btree_map::Entry::Vacant(e) = stand_in.entry(i) {
+                            e.insert(port::publisher(&commands)?);
                         }
                     }
                     let _ = joined.send(Joined { host });

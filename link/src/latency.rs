@@ -100,6 +100,7 @@ mod tests {
         assert_eq!(l.local_deliver.len(), 1);
         assert_eq!(l.far_deliver.len(), 1);
         assert_eq!(l.far_return.len(), 1);
+        // HdrHistogram keeps 3 significant digits: 600 us reads back as 600.1.
         let r = l.report();
         assert_eq!(
             r[0],
@@ -111,7 +112,7 @@ mod tests {
         );
         assert_eq!(
             r[2],
-            "far agent -> world's domain: 1 samples, p50 600.0 us, p99 600.0 us, max 600.0 us"
+            "far agent -> world's domain: 1 samples, p50 600.1 us, p99 600.1 us, max 600.1 us"
         );
     }
 }

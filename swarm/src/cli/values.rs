@@ -69,6 +69,11 @@ pub fn live_addr(s: &str) -> Result<std::net::SocketAddr, String> {
     Ok(a)
 }
 
+/// A Zenoh endpoint `tcp/HOST:PORT` (what the link is built to speak).
+pub fn endpoint(s: &str) -> Result<String, String> {
+    launch::hosts::check_endpoint(s).map(|()| s.to_string())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -101,9 +106,4 @@ mod tests {
         assert!(run_id("Bad_Id").unwrap_err().contains("run id `Bad_Id`"));
         assert!(run_id_prefix(&"a".repeat(35)).is_err() && run_id(&"a".repeat(35)).is_ok());
     }
-}
-
-/// A Zenoh endpoint `tcp/HOST:PORT` (what the link is built to speak).
-pub fn endpoint(s: &str) -> Result<String, String> {
-    launch::hosts::check_endpoint(s).map(|()| s.to_string())
 }
