@@ -138,9 +138,32 @@ pub struct LaunchConfig {
 }
 
 impl LaunchConfig {
-    /// Does the launcher start agent `i`'s process?
+    /// Does the launcher start agent `i`'s process (not an external one, nor one of a
+    /// host that runs elsewhere)?
     pub fn starts_agent(&self, i: u32) -> bool {
         !self.external.contains(&i)
+            && self
+                .agents
+                .hosts
+                .as_ref()
+                .is_none_or(|h| h.starts_host(h.host_of(i)))
+    }
+
+    /// The process whose end is the run's end: the world, or on a far host its link.
+    pub fn main_role(&self) -> crate::role::Role {
+        match self.agents.hosts.as_ref().map(|h| h.here) {
+            Some(crate::hosts::Here::Far(h)) => crate::role::Role::Link(h),
+            _ => crate::role::Role::World,
+        }
+    }
+
+    /// Does the launcher start the world and the navigator (not when it starts only a far
+    /// host's processes)?
+    pub fn starts_world(&self) -> bool {
+        !matches!(
+            self.agents.hosts.as_ref().map(|h| h.here),
+            Some(crate::hosts::Here::Far(_))
+        )
     }
 }
 

@@ -6,6 +6,17 @@
 
 use std::ops::RangeInclusive;
 
+/// Which hosts' processes this launcher starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Here {
+    /// Every host, each in its own domain on this machine (`swarm run --hosts`).
+    All,
+    /// Host 0 only; the others join from elsewhere (`swarm run --hosts --remote-hosts`).
+    Home,
+    /// Host `h` only, joining host 0 elsewhere (`swarm host`).
+    Far(u32),
+}
+
 /// The hosts of a run.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Hosts {
@@ -15,6 +26,8 @@ pub struct Hosts {
     /// The Zenoh endpoint host 0's link listens on and the others' connect to, e.g.
     /// `tcp/127.0.0.1:7447`.
     pub endpoint: String,
+    /// Which of them this launcher starts.
+    pub here: Here,
 }
 
 impl Hosts {
@@ -41,7 +54,50 @@ impl Hosts {
         Ok(Self {
             agents,
             endpoint: endpoint.to_string(),
+            here: Here::All,
         })
+    }
+
+    /// Host `host` of a run whose host 0 is elsewhere: it runs `agents` (`swarm host`).
+    pub fn far(host: u32, agents: RangeInclusive<u32>, endpoint: &str) -> Result<Self, String> {
+        if host == 0 {
+            return Err("--host 0 is the world's: `swarm run --hosts` starts it".into());
+        }
+        check_endpoint(endpoint)?;
+        if *agents.start() == 0 {
+            return Err("agent 0 runs on host 0".into());
+        }
+        // Only host `host`'s range is known here: host 0 is given the agents before it,
+        // the hosts between an exhausted range (it contains no agent).
+        let none = || {
+            let mut r = 0..=0;
+            r.next();
+            r
+        };
+        let mut all = vec![0..=*agents.start() - 1];
+        all.extend((1..host).map(|_| none()));
+        all.push(agents);
+        Ok(Self {
+            agents: all,
+            endpoint: endpoint.to_string(),
+            here: Here::Far(host),
+        })
+    }
+
+    /// Does this launcher start host `h`'s processes?
+    pub fn starts_host(&self, h: u32) -> bool {
+        match self.here {
+            Here::All => true,
+            Here::Home => h == 0,
+            Here::Far(f) => h == f,
+        }
+    }
+
+    /// The links this launcher starts.
+    pub fn links_here(&self) -> Vec<u32> {
+        (0..self.count() as u32)
+            .filter(|&h| self.starts_host(h))
+            .collect()
     }
 
     /// How many hosts.
@@ -133,6 +189,25 @@ mod tests {
         assert_eq!(h.remote_ranges(), "3-4,5-6");
         let h = Hosts::split(3, 3, "tcp/h:1").unwrap();
         assert_eq!(h.remote_ranges(), "1,2");
+        assert_eq!(h.links_here(), [0, 1, 2]);
+    }
+
+    #[test]
+    fn each_launcher_starts_only_its_hosts() {
+        let mut h = Hosts::split(6, 2, "tcp/0.0.0.0:7447").unwrap();
+        h.here = Here::Home;
+        assert_eq!((h.links_here(), h.starts_host(1)), (vec![0], false));
+        let far = Hosts::far(2, 4..=5, "tcp/10.0.0.1:7447").unwrap();
+        assert_eq!(far.links_here(), [2]);
+        assert_eq!((far.host_of(4), far.host_of(5), far.host_of(3)), (2, 2, 0));
+        assert_eq!(far.agents[2], 4..=5);
+        assert!(!far.agents[1].contains(&0) && !far.agents[1].contains(&4));
+        assert!(Hosts::far(0, 3..=5, "tcp/a:1")
+            .unwrap_err()
+            .contains("world's"));
+        assert!(Hosts::far(1, 0..=2, "tcp/a:1")
+            .unwrap_err()
+            .contains("agent 0 runs on host 0"));
     }
 
     #[test]

@@ -185,13 +185,13 @@ impl Watch {
         self.world.is_some() || self.failure.is_some() || self.signalled.is_some()
     }
 
-    /// A process ended: the world ends the run; another one is the supervisor's to
-    /// handle unless the run is ending anyway.
+    /// A process ended: the world (on a far host: its link) ends the run; another one is
+    /// the supervisor's to handle unless the run is ending anyway.
     fn ended(&mut self, swarm: &mut Swarm, sup: &mut dyn Supervisor, e: &Ended) {
         let what = describe(e.status);
-        if e.role == Role::World {
+        if e.role == swarm.cfg.main_role() {
             if !e.status.success() && self.failure.is_none() && self.signalled.is_none() {
-                self.failure = Some(format!("world (pid {}) {what}", e.pid));
+                self.failure = Some(format!("{} (pid {}) {what}", e.role.label(), e.pid));
             }
             self.world = Some(e.status);
             return;

@@ -60,13 +60,22 @@ impl Swarm {
         // With hosts, every host's link before the agents: host h's link creates the
         // services of its domain, which its agents open.
         let viewer = s.cfg.viewer.map(|_| Role::Viewer);
-        let links = s.cfg.agents.hosts.as_ref().map_or(0, |h| h.count() as u32);
+        let links = s
+            .cfg
+            .agents
+            .hosts
+            .as_ref()
+            .map_or(Vec::new(), |h| h.links_here());
         let hosts = s.cfg.agent_processes();
-        let roles = [Role::World]
+        let (world, navigator) = match s.cfg.starts_world() {
+            true => (Some(Role::World), Some(Role::Navigator)),
+            false => (None, None),
+        };
+        let roles = world
             .into_iter()
             .chain(viewer)
-            .chain([Role::Navigator])
-            .chain((0..links).map(Role::Link))
+            .chain(navigator)
+            .chain(links.into_iter().map(Role::Link))
             .chain(hosts.iter().map(|r| Role::Agent(*r.start())));
         for role in roles {
             let started = s.spawn_one(role).and_then(|_| match role {

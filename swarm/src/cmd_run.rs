@@ -68,9 +68,9 @@ fn agent_delays(v: &[String], n: usize) -> Result<Vec<(u32, u64)>, Failure> {
 /// `--hosts H` (with `--link-endpoint`): the agents' split and host 0's endpoint.
 fn hosts(a: &RunArgs, n: usize, external: &[u32]) -> Result<Option<Hosts>, Failure> {
     if a.hosts < 2 {
-        if a.link_endpoint.is_some() {
+        if a.link_endpoint.is_some() || a.remote_hosts {
             return Err(Failure::bad_input(anyhow!(
-                "--link-endpoint needs --hosts 2 or more"
+                "--link-endpoint and --remote-hosts need --hosts 2 or more"
             )));
         }
         return Ok(None);
@@ -87,9 +87,45 @@ fn hosts(a: &RunArgs, n: usize, external: &[u32]) -> Result<Option<Hosts>, Failu
         None => launch::hosts::free_loopback_endpoint()
             .map_err(|e| anyhow!("finding a free loopback port for the link: {e}"))?,
     };
-    Hosts::split(n, a.hosts as usize, &endpoint)
-        .map(Some)
-        .map_err(|e| Failure::bad_input(anyhow!(e)))
+    let mut hosts =
+        Hosts::split(n, a.hosts as usize, &endpoint).map_err(|e| Failure::bad_input(anyhow!(e)))?;
+    if a.remote_hosts {
+        hosts.here = launch::hosts::Here::Home;
+    }
+    Ok(Some(hosts))
+}
+
+/// What the other machines run to join (`--remote-hosts`), on stderr.
+fn announce_remote_hosts(cfg: &launch::LaunchConfig) {
+    let Some(h) = cfg
+        .agents
+        .hosts
+        .as_ref()
+        .filter(|h| h.here == launch::hosts::Here::Home)
+    else {
+        return;
+    };
+    eprintln!(
+        "swarm: run {} waits {:.0} s for {}; copy {} to each and run there:",
+        cfg.run_id,
+        cfg.start_timeout.as_secs_f64(),
+        match h.count() {
+            2 => "host 1".to_string(),
+            k => format!("hosts 1-{}", k - 1),
+        },
+        cfg.scenario_file.display()
+    );
+    for (k, r) in h.agents.iter().enumerate().skip(1) {
+        eprintln!(
+            "  swarm host --connect {} --run-id {} --scenario scenario.toml --host {k} --agents {}",
+            h.endpoint,
+            cfg.run_id,
+            launch::hosts::range_text(r)
+        );
+    }
+    if h.endpoint.contains("0.0.0.0") {
+        eprintln!("  (with this machine's address in place of 0.0.0.0)");
+    }
 }
 
 pub fn run(a: &RunArgs) -> CmdResult {
@@ -112,8 +148,15 @@ pub fn run(a: &RunArgs) -> CmdResult {
         ticks: s.ticks,
     };
     launching::announce_viewer(&cfg);
+    announce_remote_hosts(&cfg);
     let viewer = cfg.viewer.is_some();
-    let links = cfg.agents.hosts.as_ref().map_or(0, Hosts::count);
+    let links = cfg
+        .agents
+        .hosts
+        .as_ref()
+        .map_or(0, |h| h.links_here().len());
+    let here = (0..s.n() as u32).filter(|&i| cfg.starts_agent(i)).count();
+    let elsewhere = s.n() - here - cfg.external.len();
     let o = supervise(cfg, &mut view, None)?;
     let (summary, code) = finish::finish(&o, &out, &s, a.mode)?;
     if json {
@@ -127,17 +170,21 @@ pub fn run(a: &RunArgs) -> CmdResult {
             if viewer { "viewer, " } else { "" },
             match links {
                 0 => String::new(),
+                1 => "1 link, ".into(),
                 h => format!("{h} links, "),
             },
-            s.n() - ext.len(),
+            here,
             match a.agents_per_process {
                 1 => String::new(),
-                k => format!(" in {} processes", (s.n() - ext.len()).div_ceil(k as usize)),
+                k => format!(" in {} processes", here.div_ceil(k as usize)),
             },
             if ext.is_empty() {
                 String::new()
             } else {
                 format!(" + {} external agent(s)", ext.len())
+            } + &match elsewhere {
+                0 => String::new(),
+                k => format!(" + {k} agents on the other hosts"),
             }
         );
         println!("  run folder     {}", out.display());

@@ -4,6 +4,7 @@ mod bench;
 mod cli;
 mod cmd_bench;
 mod cmd_clean;
+mod cmd_host;
 mod cmd_plot;
 mod cmd_report;
 mod cmd_run;
@@ -73,6 +74,7 @@ fn main() -> ExitCode {
         cli::Command::Sim(a) => cmd_sim::sim(&a),
         cli::Command::Sweep(a) => cmd_sweep::sweep(&a),
         cli::Command::Run(a) => cmd_run::run(&a),
+        cli::Command::Host(a) => cmd_host::host(&a),
         cli::Command::Clean(a) => cmd_clean::clean(&a),
         cli::Command::Bench(a) => cmd_bench::bench(&a),
         cli::Command::IpcPong(a) => bench::floor::pong(&a),

@@ -127,7 +127,186 @@ fn a_bad_host_count_or_endpoint_is_refused_before_anything_starts() {
     out.expect_code(2);
     assert!(
         out.stderr
-            .contains("--link-endpoint needs --hosts 2 or more"),
+            .contains("--link-endpoint and --remote-hosts need --hosts 2 or more"),
+        "{}",
+        out.stderr
+    );
+    assert_clean(&id);
+}
+
+#[test]
+fn a_second_machine_joins_with_swarm_host_and_the_run_still_equals_sim() {
+    tests::bin("swarm-link");
+    let d = tmp();
+    let (run, far, sim) = (
+        d.path().join("run"),
+        d.path().join("far"),
+        d.path().join("sim"),
+    );
+    let id = run_id("hosts-join");
+    let endpoint = launch::hosts::free_loopback_endpoint().unwrap();
+    let home = tests::Proc::spawn(tests::cmd(
+        "swarm",
+        &[
+            "run",
+            "paper-triangle",
+            "--hosts",
+            "2",
+            "--remote-hosts",
+            "--link-endpoint",
+            &endpoint,
+            "--duration",
+            "10",
+            "--out",
+            &arg(&run),
+            "--run-id",
+            &id,
+            "--no-plots",
+        ],
+    ));
+    // The scenario is written before anything starts; "the other machine" copies it.
+    assert!(
+        tests::wait_until(Duration::from_secs(60), || run
+            .join("scenario.toml")
+            .exists()),
+        "no scenario.toml from host 0"
+    );
+    std::fs::create_dir_all(&far).unwrap();
+    let copy = far.join("scenario.toml");
+    std::fs::copy(run.join("scenario.toml"), &copy).unwrap();
+    let host = swarm(
+        &[
+            "host",
+            "--connect",
+            &endpoint,
+            "--run-id",
+            &id,
+            "--scenario",
+            &arg(&copy),
+            "--host",
+            "1",
+            "--agents",
+            "3-5",
+            "--out",
+            &arg(&far.join("run")),
+        ],
+        WATCHDOG,
+    );
+    host.ok();
+    assert!(
+        host.stdout
+            .contains("host 1: agents 3-5 ran until the run's stop"),
+        "{}",
+        host.stdout
+    );
+    let home = home.wait(WATCHDOG);
+    home.ok();
+    assert!(
+        home.stderr.contains(&format!(
+            "swarm host --connect {endpoint} --run-id {id} --scenario scenario.toml --host 1 --agents 3-5"
+        )),
+        "{}",
+        home.stderr
+    );
+    assert!(
+        home.stdout.contains(
+            "processes      6 (world, navigator, 1 link, 3 agents) + 3 agents on the other hosts"
+        ),
+        "{}",
+        home.stdout
+    );
+    assert_clean(&id);
+    swarm(
+        &[
+            "sim",
+            &arg(&run.join("scenario.toml")),
+            "--no-plots",
+            "--out",
+            &arg(&sim),
+        ],
+        WATCHDOG,
+    )
+    .ok();
+    assert!(
+        read(&run.join("trajectory.csv")) == read(&sim.join("trajectory.csv")),
+        "trajectory.csv with a joining host differs from swarm sim"
+    );
+    assert!(far.join("run/logs/agent-4.log").exists());
+}
+
+#[test]
+fn swarm_host_refuses_bad_input_before_starting() {
+    let d = tmp();
+    let copy = d.path().join("scenario.toml");
+    std::fs::write(&copy, "not = [a scenario").unwrap();
+    let id = run_id("hosts-host-bad");
+    let out = swarm(
+        &[
+            "host",
+            "--connect",
+            "tcp/127.0.0.1:1",
+            "--run-id",
+            &id,
+            "--scenario",
+            &arg(&copy),
+            "--agents",
+            "3-5",
+        ],
+        Duration::from_secs(60),
+    );
+    out.expect_code(2);
+    assert!(out.stderr.contains("scenario"), "{}", out.stderr);
+    swarm(
+        &[
+            "sim",
+            "--no-plots",
+            "--duration",
+            "1",
+            "--out",
+            &arg(&d.path().join("s")),
+        ],
+        WATCHDOG,
+    )
+    .ok();
+    let good = arg(&d.path().join("s/scenario.toml"));
+    let out = swarm(
+        &[
+            "host",
+            "--connect",
+            "tcp/127.0.0.1:1",
+            "--run-id",
+            &id,
+            "--scenario",
+            &good,
+            "--agents",
+            "3-9",
+        ],
+        Duration::from_secs(60),
+    );
+    out.expect_code(2);
+    assert!(
+        out.stderr
+            .contains("--agents 3-9: the scenario has 6 agents (0..5)"),
+        "{}",
+        out.stderr
+    );
+    let out = swarm(
+        &[
+            "host",
+            "--connect",
+            "tcp/127.0.0.1:1",
+            "--run-id",
+            &id,
+            "--scenario",
+            &good,
+            "--agents",
+            "0-2",
+        ],
+        Duration::from_secs(60),
+    );
+    out.expect_code(2);
+    assert!(
+        out.stderr.contains("agent 0 runs on host 0"),
         "{}",
         out.stderr
     );

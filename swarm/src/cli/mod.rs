@@ -41,6 +41,8 @@ pub enum Command {
     Sweep(SweepArgs),
     /// Run the multi-process swarm: world, navigator and one process per agent over iceoryx2.
     Run(RunArgs),
+    /// Join a run on another machine as one of its hosts (`swarm run --hosts --remote-hosts`).
+    Host(HostArgs),
     /// Remove shared-memory resources left by runs that crashed or were killed.
     Clean(CleanArgs),
     /// Latency benchmark of the multi-process swarm, with its compute and IPC floors.
@@ -214,8 +216,50 @@ pub struct RunArgs {
     /// another machine join.
     #[arg(long, value_name = "tcp/HOST:PORT", value_parser = values::endpoint)]
     pub link_endpoint: Option<String>,
+    /// With --hosts: start only host 0 here; every other host joins from its own machine
+    /// with `swarm host` (the commands are printed), within --start-timeout.
+    #[arg(long)]
+    pub remote_hosts: bool,
     #[command(flatten)]
     pub common: RunOptions,
+}
+
+#[derive(Args, Debug)]
+#[command(
+    after_help = "Exit codes: 0 the run on host 0 ended and its stop reached this host; \
+1 a process here failed; 2 bad input; 130 interrupted by SIGINT/SIGTERM."
+)]
+pub struct HostArgs {
+    /// Host 0's link endpoint, as `swarm run --hosts H --remote-hosts --link-endpoint` gave it.
+    #[arg(long, value_name = "tcp/HOST:PORT", value_parser = values::endpoint)]
+    pub connect: String,
+    /// The run's id (printed by `swarm run --remote-hosts`).
+    #[arg(long, value_parser = values::run_id)]
+    pub run_id: RunId,
+    /// The run's resolved scenario (host 0's <run folder>/scenario.toml, copied here).
+    #[arg(long)]
+    pub scenario: PathBuf,
+    /// This host's number (1..H).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub host: u32,
+    /// The agents this host runs, a range A-B (as printed).
+    #[arg(long, value_name = "A-B", value_parser = values::agent_range)]
+    pub agents: std::ops::RangeInclusive<u32>,
+    /// How this host's processes wait: block, spin, hybrid or hybrid:<us>.
+    #[arg(long, default_value = "block", value_parser = values::wait)]
+    pub wait: Wait,
+    /// Agents per process on this host.
+    #[arg(long, default_value_t = 1, value_name = "K", value_parser = clap::value_parser!(u32).range(1..))]
+    pub agents_per_process: u32,
+    /// Seconds the processes wait for each other at start.
+    #[arg(long, default_value = "60", value_name = "SECONDS", value_parser = values::seconds)]
+    pub start_timeout: f64,
+    /// Log level of every process (else RUST_LOG, else info).
+    #[arg(long, value_name = "LEVEL", value_parser = values::log_level)]
+    pub log_level: Option<String>,
+    /// Folder for this host's logs (default: a new folder under runs/).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]

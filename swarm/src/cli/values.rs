@@ -69,6 +69,14 @@ pub fn live_addr(s: &str) -> Result<std::net::SocketAddr, String> {
     Ok(a)
 }
 
+/// One range of agent ids `A-B` (or `A`).
+pub fn agent_range(s: &str) -> Result<std::ops::RangeInclusive<u32>, String> {
+    match launch::hosts::parse_ranges(s)?.as_slice() {
+        [r] => Ok(r.clone()),
+        _ => Err(format!("`{s}`: expected one range of agent ids A-B")),
+    }
+}
+
 /// A Zenoh endpoint `tcp/HOST:PORT` (what the link is built to speak).
 pub fn endpoint(s: &str) -> Result<String, String> {
     launch::hosts::check_endpoint(s).map(|()| s.to_string())
