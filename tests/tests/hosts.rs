@@ -312,3 +312,62 @@ fn swarm_host_refuses_bad_input_before_starting() {
     );
     assert_clean(&id);
 }
+
+#[test]
+fn a_realtime_run_over_two_hosts_stops_on_sigterm_links_included() {
+    use nix::sys::signal::Signal;
+    let d = tmp();
+    let dir = d.path().join("run");
+    let id = run_id("hosts-term");
+    let p = tests::Proc::spawn(tests::cmd(
+        "swarm",
+        &[
+            "run",
+            "paper-triangle",
+            "--hosts",
+            "2",
+            "--mode",
+            "realtime",
+            "--duration",
+            "60",
+            "--out",
+            &arg(&dir),
+            "--run-id",
+            &id,
+            "--no-plots",
+        ],
+    ));
+    let traj = dir.join("trajectory.csv");
+    let going = tests::wait_until(Duration::from_secs(120), || {
+        std::fs::read_to_string(&traj).is_ok_and(|t| t.lines().count() > 6 * 50)
+    });
+    assert!(going, "the run did not reach tick 50");
+    let links: Vec<u32> = tests::processes_mentioning(&id)
+        .into_iter()
+        .filter(|&pid| {
+            std::fs::read(format!("/proc/{pid}/cmdline"))
+                .is_ok_and(|c| String::from_utf8_lossy(&c).contains("swarm-link"))
+        })
+        .collect();
+    assert_eq!(links.len(), 2, "a link per host");
+    p.signal(Signal::SIGTERM);
+    let o = p.wait(Duration::from_secs(60));
+    o.expect_code(130);
+    // The world's stop went through both links: nobody had to be killed.
+    let home = read(&dir.join("logs/link-0.log"));
+    assert!(
+        home.contains("the world's stop went to every far host"),
+        "{home}"
+    );
+    let far = read(&dir.join("logs/link-1.log"));
+    assert!(
+        far.contains("the world's stop reached the agents deserted=true"),
+        "{far}"
+    );
+    for pid in links {
+        assert!(!tests::alive(pid), "link (pid {pid}) outlived the launcher");
+    }
+    assert_clean(&id);
+    let s = json(&dir.join("summary.json"));
+    assert_eq!(s["interrupted"], true);
+}
