@@ -56,8 +56,7 @@ enum Side {
 }
 
 fn settings(a: &Args) -> Result<Side> {
-    let log = a.common.log_file.clone();
-    let c = a.common.start(log)?;
+    let c = a.common.start(None)?;
     let n = c.scenario.n() as u32;
     let beyond = |r: &RangeInclusive<u32>| *r.end() >= n;
     if a.host == 0 {
