@@ -19,7 +19,7 @@ use transport::wait::{Waited, Waiter};
 
 /// An agent process of a swarm run: one agent (`--id`) or a range of them (`--ids`),
 /// each with its own ports and deadline on the process's iceoryx2 node; the process is
-/// woken once a tick (the world must be told with `--hosts`). Normally started by `swarm run`; to
+/// woken once a tick (the world must be told with `--groups`). Normally started by `swarm run`; to
 /// start it by hand, give the same --run-id, --scenario and --wait as the world.
 ///
 /// Faults for tests and soaks (to the whole process): SIGUSR1 corrupts the next command

@@ -58,12 +58,25 @@ impl Swarm {
         // takes nobody else with it. External agents are started by someone else.
         // The viewer right after the world: it serves at once and follows from the start.
         s.write_iox2_config()?;
+        // With hosts, every host's link before the agents: host h's link creates the
+        // services of its domain, which its agents open.
         let viewer = s.cfg.viewer.map(|_| Role::Viewer);
+        let links = s
+            .cfg
+            .agents
+            .hosts
+            .as_ref()
+            .map_or(Vec::new(), |h| h.links_here());
         let hosts = s.cfg.agent_processes();
-        let roles = [Role::World]
+        let (world, navigator) = match s.cfg.starts_world() {
+            true => (Some(Role::World), Some(Role::Navigator)),
+            false => (None, None),
+        };
+        let roles = world
             .into_iter()
             .chain(viewer)
-            .chain([Role::Navigator])
+            .chain(navigator)
+            .chain(links.into_iter().map(Role::Link))
             .chain(hosts.iter().map(|r| Role::Agent(*r.start())));
         for role in roles {
             let started = s.spawn_one(role).and_then(|_| match role {

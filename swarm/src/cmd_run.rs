@@ -7,7 +7,7 @@ use crate::progress::Progress;
 use crate::{finish, launching, load, CmdResult, Failure};
 use anyhow::anyhow;
 use contract::progress::Progress as WorldProgress;
-use launch::{supervise, Ended, Role, Supervisor, Swarm};
+use launch::{supervise, Ended, Hosts, Role, Supervisor, Swarm};
 
 /// `swarm run`'s part of the supervision: the progress line and agent restarts.
 struct RunView {
@@ -65,6 +65,69 @@ fn agent_delays(v: &[String], n: usize) -> Result<Vec<(u32, u64)>, Failure> {
         .collect()
 }
 
+/// `--hosts H` (with `--link-endpoint`): the agents' split and host 0's endpoint.
+fn hosts(a: &RunArgs, n: usize, external: &[u32]) -> Result<Option<Hosts>, Failure> {
+    if a.hosts < 2 {
+        if a.link_endpoint.is_some() || a.remote_hosts {
+            return Err(Failure::bad_input(anyhow!(
+                "--link-endpoint and --remote-hosts need --hosts 2 or more"
+            )));
+        }
+        return Ok(None);
+    }
+    if !external.is_empty() {
+        return Err(Failure::bad_input(anyhow!(
+            "--hosts and --external together are not supported (an external agent joins host 0's domain)"
+        )));
+    }
+    // Before anything starts: the link is only there in the build with the feature.
+    launch::spawn::binary("swarm-link").map_err(Failure::bad_input)?;
+    let endpoint = match &a.link_endpoint {
+        Some(e) => e.clone(),
+        None => launch::hosts::free_loopback_endpoint()
+            .map_err(|e| anyhow!("finding a free loopback port for the link: {e}"))?,
+    };
+    let mut hosts =
+        Hosts::split(n, a.hosts as usize, &endpoint).map_err(|e| Failure::bad_input(anyhow!(e)))?;
+    if a.remote_hosts {
+        hosts.here = launch::hosts::Here::Home;
+    }
+    Ok(Some(hosts))
+}
+
+/// What the other machines run to join (`--remote-hosts`), on stderr.
+fn announce_remote_hosts(cfg: &launch::LaunchConfig) {
+    let Some(h) = cfg
+        .agents
+        .hosts
+        .as_ref()
+        .filter(|h| h.here == launch::hosts::Here::Home)
+    else {
+        return;
+    };
+    eprintln!(
+        "swarm: run {} waits {:.0} s for {}; copy {} to each and run there:",
+        cfg.run_id,
+        cfg.start_timeout.as_secs_f64(),
+        match h.count() {
+            2 => "host 1".to_string(),
+            k => format!("hosts 1-{}", k - 1),
+        },
+        cfg.scenario_file.display()
+    );
+    for (k, r) in h.agents.iter().enumerate().skip(1) {
+        eprintln!(
+            "  swarm host --connect {} --run-id {} --scenario scenario.toml --host {k} --agents {}",
+            h.endpoint,
+            cfg.run_id,
+            launch::hosts::range_text(r)
+        );
+    }
+    if h.endpoint.contains("0.0.0.0") {
+        eprintln!("  (with this machine's address in place of 0.0.0.0)");
+    }
+}
+
 pub fn run(a: &RunArgs) -> CmdResult {
     let s = load::load(&a.scenario)?;
     let delays = agent_delays(&a.agent_delay, s.n())?;
@@ -77,6 +140,7 @@ pub fn run(a: &RunArgs) -> CmdResult {
     let mut cfg = launching::launch_config(&a.common, a.mode, &s, &out)?;
     cfg.agents.delay_us = delays;
     cfg.agents.per_process = a.agents_per_process as usize;
+    cfg.agents.hosts = hosts(a, s.n(), &cfg.external)?;
     let json = a.common.output.json;
     let mut view = RunView {
         on_agent_exit: a.on_agent_exit,
@@ -84,7 +148,15 @@ pub fn run(a: &RunArgs) -> CmdResult {
         ticks: s.ticks,
     };
     launching::announce_viewer(&cfg);
+    announce_remote_hosts(&cfg);
     let viewer = cfg.viewer.is_some();
+    let links = cfg
+        .agents
+        .hosts
+        .as_ref()
+        .map_or(0, |h| h.links_here().len());
+    let here = (0..s.n() as u32).filter(|&i| cfg.starts_agent(i)).count();
+    let elsewhere = s.n() - here - cfg.external.len();
     let o = supervise(cfg, &mut view, None)?;
     let (summary, code) = finish::finish(&o, &out, &s, a.mode)?;
     if json {
@@ -93,18 +165,26 @@ pub fn run(a: &RunArgs) -> CmdResult {
         println!("{}", summary.human());
         let ext = &a.common.processes.external;
         println!(
-            "  processes      {} (world, navigator, {}{} agents{}){}",
+            "  processes      {} (world, navigator, {}{}{} agents{}){}",
             summary.processes.as_ref().map_or(0, Vec::len),
             if viewer { "viewer, " } else { "" },
-            s.n() - ext.len(),
+            match links {
+                0 => String::new(),
+                1 => "1 link, ".into(),
+                h => format!("{h} links, "),
+            },
+            here,
             match a.agents_per_process {
                 1 => String::new(),
-                k => format!(" in {} processes", (s.n() - ext.len()).div_ceil(k as usize)),
+                k => format!(" in {} processes", here.div_ceil(k as usize)),
             },
             if ext.is_empty() {
                 String::new()
             } else {
                 format!(" + {} external agent(s)", ext.len())
+            } + &match elsewhere {
+                0 => String::new(),
+                k => format!(" + {k} agents on the other hosts"),
             }
         );
         println!("  run folder     {}", out.display());

@@ -108,7 +108,7 @@ impl Supervisor for Watch {
     }
 }
 
-/// The PSS of the running processes, by role (the viewer's is left out).
+/// The PSS of the running processes, by role (the viewer's and any link's are left out).
 fn pss_of(swarm: &Swarm) -> PssKb {
     let mut p = PssKb {
         world: 0,
@@ -125,7 +125,7 @@ fn pss_of(swarm: &Swarm) -> PssKb {
                 p.agents_total += kb;
                 p.agent_processes += 1;
             }
-            Role::Viewer => {}
+            Role::Viewer | Role::Link(_) => {}
         }
     }
     p

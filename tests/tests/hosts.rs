@@ -1,0 +1,373 @@
+//! A run spread over two hosts on one machine (`swarm run --hosts 2`): two iceoryx2
+//! domains joined by their links over Zenoh on loopback TCP. Lockstep across the domains
+//! equals the simulator byte for byte, the links are supervised like every process, and
+//! nothing is left on either domain. Built only with the `zenoh` feature.
+#![cfg(feature = "zenoh")]
+
+use std::time::Duration;
+use tests::{arg, assert_clean, json, read, run_id, swarm, tmp, WATCHDOG};
+
+#[test]
+fn lockstep_across_two_domains_equals_sim() {
+    // The launcher starts it; built from the current source like the others.
+    tests::bin("swarm-link");
+    let d = tmp();
+    let (run, sim) = (d.path().join("run"), d.path().join("sim"));
+    let id = run_id("hosts");
+    let out = swarm(
+        &[
+            "run",
+            "paper-triangle",
+            "--hosts",
+            "2",
+            "--duration",
+            "20",
+            "--out",
+            &arg(&run),
+            "--run-id",
+            &id,
+            "--no-plots",
+        ],
+        WATCHDOG,
+    );
+    out.ok();
+    assert!(
+        out.stdout
+            .contains("processes      10 (world, navigator, 2 links, 6 agents)"),
+        "{}",
+        out.stdout
+    );
+    assert_clean(&id);
+    swarm(
+        &[
+            "sim",
+            &arg(&run.join("scenario.toml")),
+            "--no-plots",
+            "--out",
+            &arg(&sim),
+        ],
+        WATCHDOG,
+    )
+    .ok();
+    let (a, b) = (
+        read(&run.join("trajectory.csv")),
+        read(&sim.join("trajectory.csv")),
+    );
+    assert_eq!(
+        a.lines().count(),
+        1 + 6 * 2001,
+        "a header and 6 agents x 2001 ticks"
+    );
+    assert!(
+        a == b,
+        "trajectory.csv across two hosts differs from swarm sim"
+    );
+    let s = json(&run.join("summary.json"));
+    assert_eq!(s["deadline_misses"], 0);
+    assert_eq!(s["interrupted"], false);
+    let procs = s["processes"].as_array().unwrap();
+    let links: Vec<_> = procs.iter().filter(|p| p["role"] == "link").collect();
+    assert_eq!(links.len(), 2, "{procs:?}");
+    assert_eq!(
+        (links[0]["id"].as_u64(), links[1]["id"].as_u64()),
+        (Some(0), Some(1))
+    );
+    // Agents 3-5 ran in domain 1: their logs say so, and host 1's link stood in for the world.
+    let far = read(&run.join("logs/link-1.log"));
+    assert!(far.contains("host 0 stands in for the agents"), "{far}");
+    let home = read(&run.join("logs/link-0.log"));
+    assert!(
+        home.contains("the world's stop went to every far host"),
+        "{home}"
+    );
+}
+
+#[test]
+fn a_bad_host_count_or_endpoint_is_refused_before_anything_starts() {
+    let id = run_id("hosts-bad");
+    let out = swarm(
+        &["run", "paper-triangle", "--hosts", "7", "--run-id", &id],
+        Duration::from_secs(60),
+    );
+    out.expect_code(2);
+    assert!(
+        out.stderr
+            .contains("--hosts 7: more hosts than the scenario's 6 agents"),
+        "{}",
+        out.stderr
+    );
+    let out = swarm(
+        &[
+            "run",
+            "--hosts",
+            "2",
+            "--link-endpoint",
+            "udp/127.0.0.1:1",
+            "--run-id",
+            &id,
+        ],
+        Duration::from_secs(60),
+    );
+    out.expect_code(2);
+    assert!(
+        out.stderr.contains("expected tcp/HOST:PORT"),
+        "{}",
+        out.stderr
+    );
+    let out = swarm(
+        &[
+            "run",
+            "--link-endpoint",
+            "tcp/127.0.0.1:7447",
+            "--run-id",
+            &id,
+        ],
+        Duration::from_secs(60),
+    );
+    out.expect_code(2);
+    assert!(
+        out.stderr
+            .contains("--link-endpoint and --remote-hosts need --hosts 2 or more"),
+        "{}",
+        out.stderr
+    );
+    assert_clean(&id);
+}
+
+#[test]
+fn a_second_machine_joins_with_swarm_host_and_the_run_still_equals_sim() {
+    tests::bin("swarm-link");
+    let d = tmp();
+    let (run, far, sim) = (
+        d.path().join("run"),
+        d.path().join("far"),
+        d.path().join("sim"),
+    );
+    let id = run_id("hosts-join");
+    let endpoint = launch::hosts::free_loopback_endpoint().unwrap();
+    let home = tests::Proc::spawn(tests::cmd(
+        "swarm",
+        &[
+            "run",
+            "paper-triangle",
+            "--hosts",
+            "2",
+            "--remote-hosts",
+            "--link-endpoint",
+            &endpoint,
+            "--duration",
+            "10",
+            "--out",
+            &arg(&run),
+            "--run-id",
+            &id,
+            "--no-plots",
+        ],
+    ));
+    // The scenario is written before anything starts; "the other machine" copies it.
+    assert!(
+        tests::wait_until(Duration::from_secs(60), || run
+            .join("scenario.toml")
+            .exists()),
+        "no scenario.toml from host 0"
+    );
+    std::fs::create_dir_all(&far).unwrap();
+    let copy = far.join("scenario.toml");
+    std::fs::copy(run.join("scenario.toml"), &copy).unwrap();
+    let host = swarm(
+        &[
+            "host",
+            "--connect",
+            &endpoint,
+            "--run-id",
+            &id,
+            "--scenario",
+            &arg(&copy),
+            "--host",
+            "1",
+            "--agents",
+            "3-5",
+            "--out",
+            &arg(&far.join("run")),
+        ],
+        WATCHDOG,
+    );
+    host.ok();
+    assert!(
+        host.stdout
+            .contains("host 1: agents 3-5 ran until the run's stop"),
+        "{}",
+        host.stdout
+    );
+    let home = home.wait(WATCHDOG);
+    home.ok();
+    assert!(
+        home.stderr.contains(&format!(
+            "swarm host --connect {endpoint} --run-id {id} --scenario scenario.toml --host 1 --agents 3-5"
+        )),
+        "{}",
+        home.stderr
+    );
+    assert!(
+        home.stdout.contains(
+            "processes      6 (world, navigator, 1 link, 3 agents) + 3 agents on the other hosts"
+        ),
+        "{}",
+        home.stdout
+    );
+    assert_clean(&id);
+    swarm(
+        &[
+            "sim",
+            &arg(&run.join("scenario.toml")),
+            "--no-plots",
+            "--out",
+            &arg(&sim),
+        ],
+        WATCHDOG,
+    )
+    .ok();
+    assert!(
+        read(&run.join("trajectory.csv")) == read(&sim.join("trajectory.csv")),
+        "trajectory.csv with a joining host differs from swarm sim"
+    );
+    assert!(far.join("run/logs/agent-4.log").exists());
+}
+
+#[test]
+fn swarm_host_refuses_bad_input_before_starting() {
+    let d = tmp();
+    let copy = d.path().join("scenario.toml");
+    std::fs::write(&copy, "not = [a scenario").unwrap();
+    let id = run_id("hosts-host-bad");
+    let out = swarm(
+        &[
+            "host",
+            "--connect",
+            "tcp/127.0.0.1:1",
+            "--run-id",
+            &id,
+            "--scenario",
+            &arg(&copy),
+            "--agents",
+            "3-5",
+        ],
+        Duration::from_secs(60),
+    );
+    out.expect_code(2);
+    assert!(out.stderr.contains("scenario"), "{}", out.stderr);
+    swarm(
+        &[
+            "sim",
+            "--no-plots",
+            "--duration",
+            "1",
+            "--out",
+            &arg(&d.path().join("s")),
+        ],
+        WATCHDOG,
+    )
+    .ok();
+    let good = arg(&d.path().join("s/scenario.toml"));
+    let out = swarm(
+        &[
+            "host",
+            "--connect",
+            "tcp/127.0.0.1:1",
+            "--run-id",
+            &id,
+            "--scenario",
+            &good,
+            "--agents",
+            "3-9",
+        ],
+        Duration::from_secs(60),
+    );
+    out.expect_code(2);
+    assert!(
+        out.stderr
+            .contains("--agents 3-9: the scenario has 6 agents (0..5)"),
+        "{}",
+        out.stderr
+    );
+    let out = swarm(
+        &[
+            "host",
+            "--connect",
+            "tcp/127.0.0.1:1",
+            "--run-id",
+            &id,
+            "--scenario",
+            &good,
+            "--agents",
+            "0-2",
+        ],
+        Duration::from_secs(60),
+    );
+    out.expect_code(2);
+    assert!(
+        out.stderr.contains("agent 0 runs on host 0"),
+        "{}",
+        out.stderr
+    );
+    assert_clean(&id);
+}
+
+#[test]
+fn a_realtime_run_over_two_hosts_stops_on_sigterm_links_included() {
+    use nix::sys::signal::Signal;
+    let d = tmp();
+    let dir = d.path().join("run");
+    let id = run_id("hosts-term");
+    let p = tests::Proc::spawn(tests::cmd(
+        "swarm",
+        &[
+            "run",
+            "paper-triangle",
+            "--hosts",
+            "2",
+            "--mode",
+            "realtime",
+            "--duration",
+            "60",
+            "--out",
+            &arg(&dir),
+            "--run-id",
+            &id,
+            "--no-plots",
+        ],
+    ));
+    let traj = dir.join("trajectory.csv");
+    let going = tests::wait_until(Duration::from_secs(120), || {
+        std::fs::read_to_string(&traj).is_ok_and(|t| t.lines().count() > 6 * 50)
+    });
+    assert!(going, "the run did not reach tick 50");
+    let links: Vec<u32> = tests::processes_mentioning(&id)
+        .into_iter()
+        .filter(|&pid| {
+            std::fs::read(format!("/proc/{pid}/cmdline"))
+                .is_ok_and(|c| String::from_utf8_lossy(&c).contains("swarm-link"))
+        })
+        .collect();
+    assert_eq!(links.len(), 2, "a link per host");
+    p.signal(Signal::SIGTERM);
+    let o = p.wait(Duration::from_secs(60));
+    o.expect_code(130);
+    // The world's stop went through both links: nobody had to be killed.
+    let home = read(&dir.join("logs/link-0.log"));
+    assert!(
+        home.contains("the world's stop went to every far host"),
+        "{home}"
+    );
+    let far = read(&dir.join("logs/link-1.log"));
+    assert!(
+        far.contains("the world's stop reached the agents deserted=true"),
+        "{far}"
+    );
+    for pid in links {
+        assert!(!tests::alive(pid), "link (pid {pid}) outlived the launcher");
+    }
+    assert_clean(&id);
+    let s = json(&dir.join("summary.json"));
+    assert_eq!(s["interrupted"], true);
+}
