@@ -241,13 +241,13 @@ impl LaunchConfig {
 mod tests {
     use super::*;
 
-    #[test]
-    fn agent_processes_leave_out_the_external_agents() {
-        let mut c = LaunchConfig {
+    /// A lockstep config of `n` agents, `per_process` to a process, on `hosts`.
+    fn config(n: usize, per_process: usize, hosts: Option<crate::hosts::Hosts>) -> LaunchConfig {
+        LaunchConfig {
             run_id: crate::run_id::RunId::parse("t-1").unwrap(),
             scenario_file: "/r/scenario.toml".into(),
             out: "/r".into(),
-            n: 7,
+            n,
             mode: Mode::Lockstep,
             wait: Wait::Block,
             placement: Placement::new(crate::placement::PlacementKind::Default).unwrap(),
@@ -255,13 +255,19 @@ mod tests {
             start_timeout: Duration::from_secs(60),
             world: WorldOptions::default(),
             agents: AgentOptions {
-                per_process: 3,
+                per_process,
+                hosts,
                 ..AgentOptions::default()
             },
             external: Vec::new(),
             viewer: None,
             rt: None,
-        };
+        }
+    }
+
+    #[test]
+    fn agent_processes_leave_out_the_external_agents() {
+        let mut c = config(7, 3, None);
         assert_eq!(c.agent_processes(), vec![0..=2, 3..=5, 6..=6]);
         c.external = vec![1, 5];
         assert_eq!(c.agent_processes(), vec![0..=0, 2..=2, 3..=4, 6..=6]);
@@ -272,26 +278,8 @@ mod tests {
 
     #[test]
     fn with_hosts_no_process_spans_two_hosts_and_far_hosts_are_world_groups() {
-        let mut c = LaunchConfig {
-            run_id: crate::run_id::RunId::parse("t-1").unwrap(),
-            scenario_file: "/r/scenario.toml".into(),
-            out: "/r".into(),
-            n: 7,
-            mode: Mode::Lockstep,
-            wait: Wait::Block,
-            placement: Placement::new(crate::placement::PlacementKind::Default).unwrap(),
-            log_level: None,
-            start_timeout: Duration::from_secs(60),
-            world: WorldOptions::default(),
-            agents: AgentOptions {
-                per_process: 3,
-                hosts: Some(crate::hosts::Hosts::split(7, 2, "tcp/127.0.0.1:7447").unwrap()),
-                ..AgentOptions::default()
-            },
-            external: Vec::new(),
-            viewer: None,
-            rt: None,
-        };
+        let hosts = crate::hosts::Hosts::split(7, 2, "tcp/127.0.0.1:7447").unwrap();
+        let mut c = config(7, 3, Some(hosts));
         // Host 0 has 0-3, host 1 has 4-6.
         assert_eq!(c.agent_processes(), vec![0..=2, 3..=3, 4..=6]);
         assert_eq!(c.world_groups(), vec![0..=2, 4..=6]);

@@ -102,15 +102,7 @@ pub fn encode(item: &Item, out: &mut Vec<u8>) {
             out.push(CLOCK);
             c.write(out);
         }
-        Item::Perception { header, neighbours } => {
-            out.push(PERCEPTION);
-            let mut h = *header;
-            h.neighbours = neighbours.len() as u32;
-            h.write(out);
-            for nb in neighbours {
-                nb.write(out);
-            }
-        }
+        Item::Perception { header, neighbours } => encode_perception(header, neighbours, out),
         Item::Command(c) => {
             out.push(COMMAND);
             c.write(out);
@@ -164,6 +156,24 @@ impl<'a> Reader<'a> {
     fn plain<T: Plain>(&mut self, what: &str) -> Result<T, FrameError> {
         Ok(T::read(self.take(std::mem::size_of::<T>(), what)?))
     }
+
+    /// `count` items of `size` bytes each, each read by `one`; refused before any is read
+    /// (or allocated) when they cannot fit in what is left: a corrupt count costs nothing.
+    fn many<T>(
+        &mut self,
+        count: usize,
+        size: usize,
+        what: &str,
+        mut one: impl FnMut(&mut Self) -> Result<T, FrameError>,
+    ) -> Result<Vec<T>, FrameError> {
+        if count > (self.bytes.len() - self.at) / size {
+            return Err(FrameError {
+                at: self.at,
+                why: format!("{count} {what} do not fit in the message"),
+            });
+        }
+        (0..count).map(|_| one(self)).collect()
+    }
 }
 
 /// Every item of the message `bytes`, in order.
@@ -177,16 +187,7 @@ pub fn decode(bytes: &[u8]) -> Result<Vec<Item>, FrameError> {
             READY => {
                 let host = r.u32("a host")?;
                 let count = r.u32("an agent count")? as usize;
-                // Bounded by what is left: a corrupt count cannot allocate much.
-                if count > (bytes.len() - r.at) / 4 {
-                    return Err(FrameError {
-                        at: r.at,
-                        why: format!("{count} agents do not fit in the message"),
-                    });
-                }
-                let agents = (0..count)
-                    .map(|_| r.u32("an agent id"))
-                    .collect::<Result<_, _>>()?;
+                let agents = r.many(count, 4, "agents", |r| r.u32("an agent id"))?;
                 Item::Ready { host, agents }
             }
             WELCOME => Item::Welcome {
@@ -197,15 +198,7 @@ pub fn decode(bytes: &[u8]) -> Result<Vec<Item>, FrameError> {
                 let header: PerceptionHeader = r.plain("a perception header")?;
                 let count = header.neighbours as usize;
                 let size = std::mem::size_of::<NeighbourSample>();
-                if count > (bytes.len() - r.at) / size {
-                    return Err(FrameError {
-                        at: r.at,
-                        why: format!("{count} neighbours do not fit in the message"),
-                    });
-                }
-                let neighbours = (0..count)
-                    .map(|_| r.plain("a neighbour"))
-                    .collect::<Result<_, _>>()?;
+                let neighbours = r.many(count, size, "neighbours", |r| r.plain("a neighbour"))?;
                 Item::Perception { header, neighbours }
             }
             COMMAND => Item::Command(r.plain("a command")?),
