@@ -140,9 +140,12 @@ pub struct Target {
 /// One measured configuration (agents x mode x wait x placement).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BenchResult {
-    /// `n<agents>-<mode>-<wait>-<placement>`: the run folder and hlog name.
+    /// `n<agents>[-k<K>]-<mode>-<wait>-<placement>`: the run folder and hlog name.
     pub label: String,
     pub agents: usize,
+    /// Agents hosted by one agent process (`--agents-per-process`; 1 in files before it).
+    #[serde(default = "one")]
+    pub agents_per_process: usize,
     pub mode: String,
     pub wait: String,
     pub placement: String,
@@ -223,11 +226,17 @@ impl PssKb {
     }
 }
 
+fn one() -> usize {
+    1
+}
+
 /// A configuration that did not complete.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FailedConfig {
     pub label: String,
     pub agents: usize,
+    #[serde(default = "one")]
+    pub agents_per_process: usize,
     pub mode: String,
     pub wait: String,
     pub placement: String,
@@ -312,6 +321,7 @@ impl BenchResult {
     /// What a baseline's result is matched by: the same configuration at the same rate.
     pub fn same_config(&self, o: &BenchResult) -> bool {
         self.agents == o.agents
+            && self.agents_per_process == o.agents_per_process
             && self.mode == o.mode
             && self.wait == o.wait
             && self.placement == o.placement

@@ -79,8 +79,12 @@ fn settings(a: &BenchArgs) -> Result<(Settings, Option<Bench>), Failure> {
         default_waits.iter().filter(rt_ok).copied().collect()
     });
     let rt = launch::rt::plan(a.rt, &waits).map_err(bad)?;
+    let mut per_process: Vec<usize> = a.agents_per_process.iter().map(|&k| k as usize).collect();
+    per_process.sort_unstable();
+    per_process.dedup();
     let st = Settings {
         agents,
+        per_process,
         scenarios,
         modes: a.modes.clone(),
         waits,
@@ -99,7 +103,7 @@ fn settings(a: &BenchArgs) -> Result<(Settings, Option<Bench>), Failure> {
     };
     if st.configurations() >= 10_000 {
         return Err(bad(format!(
-            "{} configurations: at most 9999 (--agents x --modes x --wait x --placement)",
+            "{} configurations: at most 9999 (--agents x --agents-per-process x --modes x --wait x --placement)",
             st.configurations()
         )));
     }

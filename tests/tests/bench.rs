@@ -327,3 +327,67 @@ fn bad_bench_options_exit_2_naming_the_option() {
         "bad input must not start a run"
     );
 }
+
+/// `--agents-per-process 1,4`: each K is its own configuration, labelled and recorded,
+/// and its run hosts the agents K to a process.
+#[test]
+fn agents_per_process_values_are_configurations_side_by_side() {
+    let dir = tmp();
+    let out = dir.path().join("bench");
+    let id = run_id("bench-k");
+    let o = swarm(
+        &[
+            "bench",
+            "--agents",
+            "8",
+            "--agents-per-process",
+            "4,1",
+            "--modes",
+            "lockstep",
+            "--wait",
+            "block",
+            "--ticks",
+            "100",
+            "--out",
+            &arg(&out),
+            "--run-id",
+            &id,
+        ],
+        WATCHDOG,
+    );
+    o.ok();
+    for id in [format!("{id}-c1"), format!("{id}-c2"), format!("{id}-f0")] {
+        assert_clean(&id);
+    }
+    let doc = json(&out.join("bench.json"));
+    let results = doc["results"].as_array().unwrap();
+    let got: Vec<(&str, u64)> = results
+        .iter()
+        .map(|r| {
+            let k = r["agents_per_process"].as_u64().unwrap();
+            (r["label"].as_str().unwrap(), k)
+        })
+        .collect();
+    assert_eq!(
+        got,
+        [
+            ("n8-lockstep-block-default", 1),
+            ("n8-k4-lockstep-block-default", 4)
+        ]
+    );
+    // The K = 4 run started two agent processes (ids 0 and 4), the K = 1 run eight.
+    let agent_processes = |label: &str| {
+        let p = json(&out.join("runs").join(label).join("processes.json"));
+        let ids: Vec<u64> = p
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|p| p["role"] == "agent")
+            .map(|p| p["id"].as_u64().unwrap())
+            .collect();
+        ids
+    };
+    assert_eq!(agent_processes("n8-k4-lockstep-block-default"), [0, 4]);
+    assert_eq!(agent_processes("n8-lockstep-block-default").len(), 8);
+    assert!(o.stdout.contains("     8/4 lockstep block"), "{}", o.stdout);
+}

@@ -58,6 +58,8 @@ pub struct Config<'a> {
     pub external: &'a [u32],
     /// `--rt` where it is in force.
     pub rt: Option<RtPlan>,
+    /// Agents to an agent process (`--agents-per-process`).
+    pub per_process: usize,
 }
 
 /// What one configuration measured.
@@ -209,7 +211,10 @@ pub fn run_config(c: &Config<'_>) -> Result<Measured> {
             bench: Some(c.bench_base.clone()),
             ..WorldOptions::default()
         },
-        agents: AgentOptions::default(),
+        agents: AgentOptions {
+            per_process: c.per_process,
+            ..AgentOptions::default()
+        },
         external: c.external.to_vec(),
         viewer: None,
         rt: c.rt,
@@ -291,6 +296,7 @@ pub fn result(
     BenchResult {
         label: label.into(),
         agents: n,
+        agents_per_process: c.per_process,
         mode: c.mode.to_string(),
         wait: c.wait.to_string(),
         placement: c.placement.name.clone(),

@@ -23,6 +23,8 @@ use transport::wait::Wait;
 /// Validated settings of one benchmark.
 pub struct Settings {
     pub agents: Vec<usize>,
+    /// Agents to an agent process, each value its own configurations.
+    pub per_process: Vec<usize>,
     /// The scenario of each agent count.
     pub scenarios: BTreeMap<usize, Scenario>,
     pub modes: Vec<Mode>,
@@ -43,14 +45,24 @@ pub struct Settings {
 
 impl Settings {
     pub fn configurations(&self) -> usize {
-        self.agents.len() * self.modes.len() * self.waits.len() * self.placements.len()
+        self.agents.len()
+            * self.per_process.len()
+            * self.modes.len()
+            * self.waits.len()
+            * self.placements.len()
     }
 }
 
-/// `n<agents>-<mode>-<wait>-<placement>`: a configuration's folder and hlog name.
-fn label(n: usize, mode: Mode, wait: Wait, placement: &str) -> String {
+/// `n<agents>[-k<K>]-<mode>-<wait>-<placement>` (`-k<K>` for K agents to a process, K > 1):
+/// a configuration's folder and hlog name.
+fn label(n: usize, k: usize, mode: Mode, wait: Wait, placement: &str) -> String {
+    let per = if k > 1 {
+        format!("-k{k}")
+    } else {
+        String::new()
+    };
     format!(
-        "n{n}-{mode}-{}-{placement}",
+        "n{n}{per}-{mode}-{}-{placement}",
         wait.to_string().replace(':', "_")
     )
 }
@@ -151,7 +163,11 @@ pub fn run(st: &Settings) -> Result<Option<Bench>> {
     let mut results = Vec::new();
     let mut failed = Vec::new();
     let mut k = 0;
-    for &n in &st.agents {
+    let combos = st
+        .agents
+        .iter()
+        .flat_map(|&n| st.per_process.iter().map(move |&k| (n, k)));
+    for (n, per_process) in combos {
         for &mode in &st.modes {
             for &w in &st.waits {
                 for p in &st.placements {
@@ -159,7 +175,7 @@ pub fn run(st: &Settings) -> Result<Option<Bench>> {
                         return Ok(None);
                     }
                     k += 1;
-                    let lab = label(n, mode, w, &p.name);
+                    let lab = label(n, per_process, mode, w, &p.name);
                     eprintln!("  [{k}/{total}] {lab} ...");
                     let c = measure::Config {
                         run_id: st.run_id.with_suffix('c', k)?,
@@ -171,6 +187,7 @@ pub fn run(st: &Settings) -> Result<Option<Bench>> {
                         bench_base: st.out.join("hlog").join(&lab),
                         external: &st.external,
                         rt: st.rt,
+                        per_process,
                     };
                     match measure::run_config(&c) {
                         Ok(m) => {
@@ -195,6 +212,7 @@ pub fn run(st: &Settings) -> Result<Option<Bench>> {
                             failed.push(FailedConfig {
                                 label: lab,
                                 agents: n,
+                                agents_per_process: per_process,
                                 mode: mode.to_string(),
                                 wait: w.to_string(),
                                 placement: p.name.clone(),

@@ -19,12 +19,23 @@ fn us(x: f64) -> String {
     }
 }
 
-/// `n mode wait placement` columns of a result.
+/// `n/K mode wait placement` columns of a result (`n`, or `n/K` with K agents to a process).
 fn config_cols(r: &BenchResult) -> String {
     format!(
-        "{:>4} {:<8} {:<7} {:<9}",
-        r.agents, r.mode, r.wait, r.placement
+        "{:>8} {:<8} {:<7} {:<9}",
+        agents_col(r),
+        r.mode,
+        r.wait,
+        r.placement
     )
+}
+
+/// `n`, or `n/K` with K agents to a process.
+fn agents_col(r: &BenchResult) -> String {
+    match r.agents_per_process {
+        0 | 1 => r.agents.to_string(),
+        k => format!("{}/{k}", r.agents),
+    }
 }
 
 fn floors(s: &mut String, doc: &Bench) {
@@ -77,8 +88,8 @@ fn machine(s: &mut String, doc: &Bench) {
     );
     let _ = writeln!(
         s,
-        "{:>4} {:<8} {:<7} {:<9} {:>20} {:>6} {:>4} | {:>6} | {:>6} {:>7} | {:>7} {:>7} {:>7} {:>7}",
-        "n",
+        "{:>8} {:<8} {:<7} {:<9} {:>20} {:>6} {:>4} | {:>6} | {:>6} {:>7} | {:>7} {:>7} {:>7} {:>7}",
+        "n/K",
         "mode",
         "wait",
         "placement",
@@ -136,8 +147,8 @@ fn latencies(s: &mut String, doc: &Bench) {
     );
     let _ = writeln!(
         s,
-        "{:>4} {:<8} {:<7} {:<9} {:>8} {:>7} {:>7} {:>7} {:>7} {:>7} {:>6} | {:>7} {:>7} {:>7} {:>7}",
-        "n", "mode", "wait", "placement", "ticks/s", "p50", "p90", "p99", "p99.9", "max", "miss",
+        "{:>8} {:<8} {:<7} {:<9} {:>8} {:>7} {:>7} {:>7} {:>7} {:>7} {:>6} | {:>7} {:>7} {:>7} {:>7}",
+        "n/K", "mode", "wait", "placement", "ticks/s", "p50", "p90", "p99", "p99.9", "max", "miss",
         "compute", "x comp", "x ipc", "x bound"
     );
     for r in &doc.results {
@@ -167,8 +178,8 @@ fn hops(s: &mut String, doc: &Bench) {
     );
     let _ = writeln!(
         s,
-        "{:>4} {:<8} {:<7} {:<9} {:>13} {:>13} {:>13} {:>13} | {:>6} {:>6} {:>7} {:>7}",
-        "n",
+        "{:>8} {:<8} {:<7} {:<9} {:>13} {:>13} {:>13} {:>13} | {:>6} {:>6} {:>7} {:>7}",
+        "n/K",
         "mode",
         "wait",
         "placement",
@@ -283,8 +294,11 @@ pub fn compare(doc: &Bench, old: &Bench) -> String {
         };
         matched += 1;
         let mut line = format!(
-            "  n={:<4} {:<8} {:<7} {:<9}",
-            r.agents, r.mode, r.wait, r.placement
+            "  n={:<8} {:<8} {:<7} {:<9}",
+            agents_col(r),
+            r.mode,
+            r.wait,
+            r.placement
         );
         let figures: [(&str, Figure); 5] = [
             ("p50", |r| r.tick_p50_us),
@@ -331,7 +345,11 @@ pub fn plots(doc: &Bench, out: &Path) -> Result<Vec<PathBuf>> {
     let mut series: Vec<PercentileSeries> = Vec::new();
     let mut dists = Vec::new();
     for r in &doc.results {
-        let label = format!("{} {} {}", r.mode, r.wait, r.placement);
+        let per = match r.agents_per_process {
+            0 | 1 => String::new(),
+            k => format!(" k{k}"),
+        };
+        let label = format!("{} {} {}{per}", r.mode, r.wait, r.placement);
         let point = (
             r.agents as f64,
             r.tick_p50_us,
@@ -346,7 +364,7 @@ pub fn plots(doc: &Bench, out: &Path) -> Result<Vec<PathBuf>> {
             }),
         }
         dists.push(Distribution {
-            label: format!("n={} {label}", r.agents),
+            label: format!("n={} {label}", agents_col(r)),
             curve: r.distribution.iter().map(|p| (p[0], p[1])).collect(),
         });
     }

@@ -69,6 +69,12 @@ pub struct BenchArgs {
     #[arg(long, value_name = "N,N,..", value_delimiter = ',',
           value_parser = clap::value_parser!(u64).range(2..=2000))]
     pub agents: Option<Vec<u64>>,
+    /// Agents per agent process, comma-separated: each K its own configurations (label
+    /// `n<N>-k<K>-...`), so one process per agent (1) and K to a process are measured side
+    /// by side.
+    #[arg(long, value_name = "K,K,..", value_delimiter = ',', default_value = "1",
+          value_parser = clap::value_parser!(u32).range(1..))]
+    pub agents_per_process: Vec<u32>,
     /// Modes, comma-separated.
     #[arg(
         long,
