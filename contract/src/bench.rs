@@ -143,8 +143,8 @@ pub struct BenchResult {
     /// `n<agents>[-k<K>]-<mode>-<wait>-<placement>`: the run folder and hlog name.
     pub label: String,
     pub agents: usize,
-    /// Agents hosted by one agent process (`--agents-per-process`; 1 in files before it).
-    #[serde(default = "one")]
+    /// Agents hosted by one agent process (`--agents-per-process`); absent when 1.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
     pub agents_per_process: usize,
     pub mode: String,
     pub wait: String,
@@ -230,12 +230,17 @@ fn one() -> usize {
     1
 }
 
+fn is_one(k: &usize) -> bool {
+    *k == 1
+}
+
 /// A configuration that did not complete.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FailedConfig {
     pub label: String,
     pub agents: usize,
-    #[serde(default = "one")]
+    /// As in [`BenchResult`].
+    #[serde(default = "one", skip_serializing_if = "is_one")]
     pub agents_per_process: usize,
     pub mode: String,
     pub wait: String,

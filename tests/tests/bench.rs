@@ -364,7 +364,8 @@ fn agents_per_process_values_are_configurations_side_by_side() {
     let got: Vec<(&str, u64)> = results
         .iter()
         .map(|r| {
-            let k = r["agents_per_process"].as_u64().unwrap();
+            // Absent when 1 (one process per agent, as in bench.json files before K).
+            let k = r["agents_per_process"].as_u64().unwrap_or(1);
             (r["label"].as_str().unwrap(), k)
         })
         .collect();
@@ -374,6 +375,11 @@ fn agents_per_process_values_are_configurations_side_by_side() {
             ("n8-lockstep-block-default", 1),
             ("n8-k4-lockstep-block-default", 4)
         ]
+    );
+    assert!(
+        results[0].get("agents_per_process").is_none(),
+        "{}",
+        results[0]
     );
     // The K = 4 run started two agent processes (ids 0 and 4), the K = 1 run eight.
     let agent_processes = |label: &str| {

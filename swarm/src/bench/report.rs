@@ -294,7 +294,7 @@ pub fn compare(doc: &Bench, old: &Bench) -> String {
         };
         matched += 1;
         let mut line = format!(
-            "  n={:<8} {:<8} {:<7} {:<9}",
+            "  n={:<4} {:<8} {:<7} {:<9}",
             agents_col(r),
             r.mode,
             r.wait,
