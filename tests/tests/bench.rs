@@ -5,6 +5,15 @@
 use base64::Engine;
 use tests::{arg, assert_clean, json, run_id, swarm, tmp, WATCHDOG};
 
+/// `swarm bench ARGS.. --out OUT --run-id ID`.
+fn bench(out: &std::path::Path, id: &str, args: &[&str]) -> tests::Output {
+    let out = arg(out);
+    let mut all = vec!["bench"];
+    all.extend_from_slice(args);
+    all.extend(["--out", &out, "--run-id", id]);
+    swarm(&all, WATCHDOG)
+}
+
 fn num(v: &serde_json::Value, k: &str) -> f64 {
     v[k].as_f64()
         .unwrap_or_else(|| panic!("`{k}` is not a number in {v}"))
@@ -15,9 +24,10 @@ fn tiny_bench_writes_every_key_histogram_log_and_plot() {
     let dir = tmp();
     let out = dir.path().join("bench");
     let id = run_id("bench");
-    let o = swarm(
+    let o = bench(
+        &out,
+        &id,
         &[
-            "bench",
             "--agents",
             "2,3",
             "--modes",
@@ -26,12 +36,7 @@ fn tiny_bench_writes_every_key_histogram_log_and_plot() {
             "block",
             "--ticks",
             "200",
-            "--out",
-            &arg(&out),
-            "--run-id",
-            &id,
         ],
-        WATCHDOG,
     );
     o.ok();
     for id in [format!("{id}-c1"), format!("{id}-c4"), format!("{id}-f0")] {
@@ -154,9 +159,10 @@ fn tiny_bench_writes_every_key_histogram_log_and_plot() {
     // The same folder as a baseline: every configuration is matched.
     let again = dir.path().join("again");
     let base = out.join("bench.json");
-    let o = swarm(
+    let o = bench(
+        &again,
+        &run_id("bench"),
         &[
-            "bench",
             "--agents",
             "2",
             "--modes",
@@ -165,14 +171,9 @@ fn tiny_bench_writes_every_key_histogram_log_and_plot() {
             "block",
             "--ticks",
             "100",
-            "--out",
-            &arg(&again),
-            "--run-id",
-            &run_id("bench"),
             "--baseline",
             &arg(&base),
         ],
-        WATCHDOG,
     );
     o.ok();
     assert!(
@@ -196,24 +197,12 @@ fn a_realtime_bench_reports_the_machine_probe_steal_unexplained_misses_and_pss()
     let out = dir.path().join("bench");
     let id = run_id("bench-probe");
     // 1.5 s of ticks: long enough for the world's first progress report (tick 0's time).
-    let o = swarm(
+    let o = bench(
+        &out,
+        &id,
         &[
-            "bench",
-            "--agents",
-            "2",
-            "--modes",
-            "realtime",
-            "--wait",
-            "block",
-            "--ticks",
-            "1500",
-            "--rt",
-            "--out",
-            &arg(&out),
-            "--run-id",
-            &id,
+            "--agents", "2", "--modes", "realtime", "--wait", "block", "--ticks", "1500", "--rt",
         ],
-        WATCHDOG,
     );
     o.ok();
     assert_clean(&format!("{id}-c1"));
@@ -335,9 +324,10 @@ fn agents_per_process_values_are_configurations_side_by_side() {
     let dir = tmp();
     let out = dir.path().join("bench");
     let id = run_id("bench-k");
-    let o = swarm(
+    let o = bench(
+        &out,
+        &id,
         &[
-            "bench",
             "--agents",
             "8",
             "--agents-per-process",
@@ -348,12 +338,7 @@ fn agents_per_process_values_are_configurations_side_by_side() {
             "block",
             "--ticks",
             "100",
-            "--out",
-            &arg(&out),
-            "--run-id",
-            &id,
         ],
-        WATCHDOG,
     );
     o.ok();
     for id in [format!("{id}-c1"), format!("{id}-c2"), format!("{id}-f0")] {
