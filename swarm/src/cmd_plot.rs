@@ -81,17 +81,21 @@ pub fn after_run(out: &Path, figures: FigureArgs, code: u8, json: bool) -> u8 {
     if figures.no_plots {
         return code;
     }
+    let say = |line: &str| match json {
+        true => eprintln!("{}", line.trim_start()),
+        false => println!("{line}"),
+    };
+    if no_tick_completed(out) {
+        // Nothing to draw; plotting would only fail on the empty tables.
+        say("  figures        none (no tick completed)");
+        return code;
+    }
     match make(out, !figures.no_mcap) {
         Ok(m) => {
             for w in &m.warnings {
                 eprintln!("swarm: warning: {w}");
             }
-            let line = format!("  figures        {}", describe(&m));
-            if json {
-                eprintln!("{}", line.trim_start());
-            } else {
-                println!("{line}");
-            }
+            say(&format!("  figures        {}", describe(&m)));
             code
         }
         Err(f) => {
@@ -109,6 +113,15 @@ pub fn after_run(out: &Path, figures: FigureArgs, code: u8, json: bool) -> u8 {
             }
         }
     }
+}
+
+/// Whether the run folder's `summary.json` says that no tick completed (read as plain
+/// JSON: such a summary has no distances, written as `null`).
+fn no_tick_completed(out: &Path) -> bool {
+    std::fs::read_to_string(out.join(contract::run_folder::SUMMARY_FILE))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .is_some_and(|s| s["ticks_completed"].as_u64() == Some(0))
 }
 
 /// `swarm plot RUN_DIR [--no-mcap]`.

@@ -192,15 +192,10 @@ pub fn run(a: &RunArgs) -> CmdResult {
     if let Some(f) = o.ending.reason() {
         eprintln!("swarm: run stopped: {f}");
     }
-    let mut figures = a.common.figures;
-    if summary.ticks_completed == 0 && !figures.no_plots {
-        // Nothing to draw; `swarm plot` on this folder would only fail.
-        figures.no_plots = true;
-        let line = "  figures        none (no tick completed)";
-        match json {
-            true => eprintln!("{}", line.trim_start()),
-            false => println!("{line}"),
-        }
-    }
-    Ok(crate::cmd_plot::after_run(&out, figures, code, json))
+    Ok(crate::cmd_plot::after_run(
+        &out,
+        a.common.figures,
+        code,
+        json,
+    ))
 }
