@@ -12,13 +12,7 @@ pub struct ProcessInfo {
     pub pid: u32,
 }
 
-/// A number of `summary.json` that may be `null` (how a non-finite one is written), read
-/// back as NaN.
-fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
-    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
-}
-
-/// `summary.json`. Non-finite numbers are written as `null` and read back as NaN.
+/// `summary.json`. Non-finite numbers are written as `null`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     pub scenario: String,
@@ -34,24 +28,17 @@ pub struct Summary {
     pub final_tick: u64,
     pub duration: f64,
     pub contact_distance: f64,
-    #[serde(deserialize_with = "nan_if_null")]
     pub min_distance: f64,
-    #[serde(deserialize_with = "nan_if_null")]
     pub min_distance_time: f64,
     pub min_distance_pair: [usize; 2],
     pub collisions: u64,
     /// All pairs i < j in order, at the final tick.
     pub final_distances: Vec<f64>,
     pub final_laplacian_rank: usize,
-    #[serde(deserialize_with = "nan_if_null")]
     pub final_lambda2: f64,
-    #[serde(deserialize_with = "nan_if_null")]
     pub final_velocity_error: f64,
-    #[serde(deserialize_with = "nan_if_null")]
     pub final_formation_error: f64,
-    #[serde(deserialize_with = "nan_if_null")]
     pub energy_initial: f64,
-    #[serde(deserialize_with = "nan_if_null")]
     pub energy_final: f64,
     pub wall_seconds: f64,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -218,24 +205,5 @@ impl Summary {
         }
         s += &format!("  wall time      {:.2} s", self.wall_seconds);
         s
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_summary_without_distances_reads_back_with_nan_where_it_wrote_null() {
-        let text = shared::scenario::builtin("paper-triangle").unwrap();
-        let mut s = Summary::new(&Scenario::parse(text, &[]).unwrap(), "lockstep");
-        s.min_distance = f64::NAN;
-        s.final_lambda2 = f64::INFINITY;
-        let json = serde_json::to_string(&s).unwrap();
-        assert!(json.contains("\"min_distance\":null"), "{json}");
-        let back: Summary = serde_json::from_str(&json).unwrap();
-        assert!(back.min_distance.is_nan() && back.final_lambda2.is_nan());
-        assert_eq!(back.ticks_completed, s.ticks_completed);
-        assert_eq!(back.scenario, "paper-triangle");
     }
 }

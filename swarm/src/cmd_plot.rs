@@ -115,12 +115,13 @@ pub fn after_run(out: &Path, figures: FigureArgs, code: u8, json: bool) -> u8 {
     }
 }
 
-/// Whether the run folder's `summary.json` says that no tick completed.
+/// Whether the run folder's `summary.json` says that no tick completed (read as plain
+/// JSON: such a summary has no distances, written as `null`).
 fn no_tick_completed(out: &Path) -> bool {
     std::fs::read_to_string(out.join(contract::run_folder::SUMMARY_FILE))
         .ok()
-        .and_then(|t| serde_json::from_str::<contract::summary::Summary>(&t).ok())
-        .is_some_and(|s| s.ticks_completed == 0)
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .is_some_and(|s| s["ticks_completed"].as_u64() == Some(0))
 }
 
 /// `swarm plot RUN_DIR [--no-mcap]`.
