@@ -12,6 +12,7 @@ one Command and wakes the world; it ends when the world's clock says stop. --run
 
 import argparse
 import ctypes
+import gc
 import json
 import os
 import signal
@@ -198,6 +199,11 @@ def run(a) -> int:
     ports = Ports(a.run_id, a.id, a.start_timeout)
     log(a.id, f"connected to run {a.run_id} ({sc.name}, {sc.n} agents)")
     timing = Timing()
+    # Everything allocated so far (modules, the ports, the scenario) lives as long as the
+    # process: moved out of the collector's reach, a collection in the tick loop has only
+    # the loop's own short-lived objects to scan.
+    gc.collect()
+    gc.freeze()
     last_tick = None
     idle_since = time.monotonic()
     code = 0
