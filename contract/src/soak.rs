@@ -15,11 +15,14 @@ pub const SOAK_FILE: &str = "soak.json";
 pub struct PlannedFault {
     /// Agent id for agent faults.
     pub agent: Option<u32>,
+    /// The far host of a `kill-link` (absent otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub host: Option<u32>,
     /// Seconds after tick 0.
     pub at_s: f64,
     /// The fault kind, e.g. `kill-agent`.
     pub fault: String,
-    /// How long a stall or a slow phase lasts (seconds); 0 otherwise.
+    /// How long a stall, a slow phase or a link's absence lasts (seconds); 0 otherwise.
     pub hold_s: f64,
 }
 
@@ -123,6 +126,7 @@ mod tests {
             duration_s: 60.0,
             faults: vec![PlannedFault {
                 agent: Some(2),
+                host: None,
                 at_s: 3.5,
                 fault: "kill-agent".into(),
                 hold_s: 0.0,

@@ -16,6 +16,7 @@ use std::ops::RangeInclusive;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+use transport::error::{CreateError, OpenError};
 use transport::port::{self, Notifier, Publisher};
 use transport::services::{self, Create, Open, PerceptionService, Sizing};
 use transport::time::mono_ns;
@@ -94,7 +95,9 @@ struct Domain {
 }
 
 impl Domain {
-    /// Create every service the host's agents open, as the world creates them.
+    /// Create every service the host's agents open, as the world creates them; a
+    /// restarted link (its predecessor was killed) opens them instead, since its agents
+    /// still hold them.
     fn create(s: &FarSettings) -> Result<Self> {
         let names = ServiceNames::new(&s.run_id);
         let sz = Sizing { agents: s.n };
@@ -103,22 +106,53 @@ impl Domain {
             transport::node::create_node_in(&s.run_id, &format!("link-{}-down", s.host), s.host)
                 .with_context(|| format!("{who}: starting iceoryx2"))?;
         let creating = format!("{who}: creating the run's services in domain {}", s.host);
+        let mut reopened = 0;
         let mut perception = BTreeMap::new();
         let mut wakes = BTreeMap::new();
         let mut wake_services = Vec::new();
         for i in s.agents.clone() {
-            let svc = services::perception(&node, &names, i, Create).context(creating.clone())?;
+            let svc = own(
+                &mut reopened,
+                || services::perception(&node, &names, i, Create),
+                || services::perception(&node, &names, i, Open),
+            )
+            .context(creating.clone())?;
             let publisher = port::slice_publisher(&svc, sz.max_neighbours())?;
             perception.insert(i, (svc, publisher));
-            let w = services::event(&node, &names.agent_wake(i), sz, false, Create)
-                .context(creating.clone())?;
+            let wake = names.agent_wake(i);
+            let w = own(
+                &mut reopened,
+                || services::event(&node, &wake, sz, false, Create),
+                || services::event(&node, &wake, sz, false, Open),
+            )
+            .context(creating.clone())?;
             wakes.insert(i, port::notifier(&w)?);
             wake_services.push(w);
         }
-        let commands = services::commands(&node, &names, sz, Create).context(creating.clone())?;
-        let world_wake = services::event(&node, &names.world_wake(), sz, true, Create)
-            .context(creating.clone())?;
-        let clock_service = services::clock(&node, &names, sz, Create).context(creating)?;
+        let commands = own(
+            &mut reopened,
+            || services::commands(&node, &names, sz, Create),
+            || services::commands(&node, &names, sz, Open),
+        )
+        .context(creating.clone())?;
+        let world_wake = own(
+            &mut reopened,
+            || services::event(&node, &names.world_wake(), sz, true, Create),
+            || services::event(&node, &names.world_wake(), sz, true, Open),
+        )
+        .context(creating.clone())?;
+        let clock_service = own(
+            &mut reopened,
+            || services::clock(&node, &names, sz, Create),
+            || services::clock(&node, &names, sz, Open),
+        )
+        .context(creating.clone())?;
+        if reopened > 0 {
+            tracing::warn!(
+                services = reopened,
+                "a restarted link: the agents still held the domain's services; reopened them"
+            );
+        }
         let clock = port::publisher(&clock_service)?;
         Ok(Self {
             perception,
@@ -149,6 +183,24 @@ impl Domain {
         self.perception
             .values()
             .all(|(svc, _)| svc.dynamic_config().number_of_subscribers() == 0)
+    }
+}
+
+/// `create`, or `open` where the service exists and live processes hold it: a restarted
+/// link (its predecessor was killed) finds its agents still holding the domain's
+/// services. Counts the reopened ones in `reopened`.
+fn own<S>(
+    reopened: &mut usize,
+    create: impl FnOnce() -> Result<S, CreateError>,
+    open: impl FnOnce() -> Result<S, OpenError>,
+) -> Result<S> {
+    match create() {
+        Ok(s) => Ok(s),
+        Err(CreateError::RunIdInUse { .. }) => {
+            *reopened += 1;
+            Ok(open()?)
+        }
+        Err(e) => Err(e.into()),
     }
 }
 

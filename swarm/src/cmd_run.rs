@@ -7,7 +7,7 @@ use crate::progress::Progress;
 use crate::{finish, launching, load, CmdResult, Failure};
 use anyhow::anyhow;
 use contract::progress::Progress as WorldProgress;
-use launch::{supervise, Ended, Hosts, Role, Supervisor, Swarm};
+use launch::{supervise, Ended, Role, Supervisor, Swarm};
 
 /// `swarm run`'s part of the supervision: the progress line and agent restarts.
 struct RunView {
@@ -65,36 +65,6 @@ fn agent_delays(v: &[String], n: usize) -> Result<Vec<(u32, u64)>, Failure> {
         .collect()
 }
 
-/// `--hosts H` (with `--link-endpoint`): the agents' split and host 0's endpoint.
-fn hosts(a: &RunArgs, n: usize, external: &[u32]) -> Result<Option<Hosts>, Failure> {
-    if a.hosts < 2 {
-        if a.link_endpoint.is_some() || a.remote_hosts {
-            return Err(Failure::bad_input(anyhow!(
-                "--link-endpoint and --remote-hosts need --hosts 2 or more"
-            )));
-        }
-        return Ok(None);
-    }
-    if !external.is_empty() {
-        return Err(Failure::bad_input(anyhow!(
-            "--hosts and --external together are not supported (an external agent joins host 0's domain)"
-        )));
-    }
-    // Before anything starts: the link is only there in the build with the feature.
-    launch::spawn::binary("swarm-link").map_err(Failure::bad_input)?;
-    let endpoint = match &a.link_endpoint {
-        Some(e) => e.clone(),
-        None => launch::hosts::free_loopback_endpoint()
-            .map_err(|e| anyhow!("finding a free loopback port for the link: {e}"))?,
-    };
-    let mut hosts =
-        Hosts::split(n, a.hosts as usize, &endpoint).map_err(|e| Failure::bad_input(anyhow!(e)))?;
-    if a.remote_hosts {
-        hosts.here = launch::hosts::Here::Home;
-    }
-    Ok(Some(hosts))
-}
-
 /// What the other machines run to join (`--remote-hosts`), on stderr.
 fn announce_remote_hosts(cfg: &launch::LaunchConfig) {
     let Some(h) = cfg
@@ -140,7 +110,7 @@ pub fn run(a: &RunArgs) -> CmdResult {
     let mut cfg = launching::launch_config(&a.common, a.mode, &s, &out)?;
     cfg.agents.delay_us = delays;
     cfg.agents.per_process = a.agents_per_process as usize;
-    cfg.agents.hosts = hosts(a, s.n(), &cfg.external)?;
+    cfg.agents.hosts = launching::hosts(&a.hosts, a.remote_hosts, s.n(), &cfg.external)?;
     let json = a.common.output.json;
     let mut view = RunView {
         on_agent_exit: a.on_agent_exit,

@@ -12,7 +12,7 @@ use launch::Mode;
 
 fn settings(a: &SoakArgs) -> Result<Settings, Failure> {
     let Seconds(duration) = a.duration;
-    let spec = ChaosSpec::parse(&a.chaos).map_err(Failure::bad_input)?;
+    let spec = ChaosSpec::parse(&a.chaos, a.hosts.hosts as usize).map_err(Failure::bad_input)?;
     let mut sets = a.set.clone();
     sets.push(format!("run.duration={duration:?}"));
     if let Some(r) = a.rate {
@@ -33,7 +33,8 @@ fn settings(a: &SoakArgs) -> Result<Settings, Failure> {
         .out
         .clone()
         .unwrap_or_else(|| load::default_out("soak", &s.name));
-    let launch = launching::launch_config(&a.common, Mode::Realtime, &s, &out)?;
+    let mut launch = launching::launch_config(&a.common, Mode::Realtime, &s, &out)?;
+    launch.agents.hosts = launching::hosts(&a.hosts, false, s.n(), &launch.external)?;
     launching::announce_viewer(&launch);
     Ok(Settings {
         scenario: s,
@@ -43,6 +44,7 @@ fn settings(a: &SoakArgs) -> Result<Settings, Failure> {
         duration,
         stall_for: a.stall_for,
         slow_for: a.slow_for,
+        link_down_for: a.link_down_for,
         launch,
         show_progress: !a.common.output.json,
     })

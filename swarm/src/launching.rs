@@ -2,11 +2,13 @@
 //! (checked before anything starts), the run folder the processes read their scenario
 //! from, and where to watch the run live.
 
-use crate::cli::RunOptions;
+use crate::cli::{HostOptions, RunOptions};
 use crate::Failure;
 use anyhow::{anyhow, Context, Result};
 use contract::run_folder::SCENARIO_FILE;
-use launch::{AgentOptions, LaunchConfig, Mode, Placement, RunId, ViewerOptions, WorldOptions};
+use launch::{
+    AgentOptions, Hosts, LaunchConfig, Mode, Placement, RunId, ViewerOptions, WorldOptions,
+};
 use shared::scenario::Scenario;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -85,4 +87,40 @@ pub fn prepare_out(out: &Path, s: &Scenario) -> Result<PathBuf> {
     let p = out.join(SCENARIO_FILE);
     std::fs::write(&p, s.resolved_toml()).with_context(|| format!("writing {}", p.display()))?;
     Ok(p)
+}
+
+/// `--hosts H` (with `--link-endpoint`; `remote_hosts`: only host 0 starts here): the
+/// agents' split and host 0's endpoint, checked before anything starts.
+pub fn hosts(
+    o: &HostOptions,
+    remote_hosts: bool,
+    n: usize,
+    external: &[u32],
+) -> Result<Option<Hosts>, Failure> {
+    if o.hosts < 2 {
+        if o.link_endpoint.is_some() || remote_hosts {
+            return Err(Failure::bad_input(anyhow!(
+                "--link-endpoint and --remote-hosts need --hosts 2 or more"
+            )));
+        }
+        return Ok(None);
+    }
+    if !external.is_empty() {
+        return Err(Failure::bad_input(anyhow!(
+            "--hosts and --external together are not supported (an external agent joins host 0's domain)"
+        )));
+    }
+    // Before anything starts: the link is only there in the build with the feature.
+    launch::spawn::binary("swarm-link").map_err(Failure::bad_input)?;
+    let endpoint = match &o.link_endpoint {
+        Some(e) => e.clone(),
+        None => launch::hosts::free_loopback_endpoint()
+            .map_err(|e| anyhow!("finding a free loopback port for the link: {e}"))?,
+    };
+    let mut hosts =
+        Hosts::split(n, o.hosts as usize, &endpoint).map_err(|e| Failure::bad_input(anyhow!(e)))?;
+    if remote_hosts {
+        hosts.here = launch::hosts::Here::Home;
+    }
+    Ok(Some(hosts))
 }

@@ -371,3 +371,75 @@ fn a_realtime_run_over_two_hosts_stops_on_sigterm_links_included() {
     let s = json(&dir.join("summary.json"));
     assert_eq!(s["interrupted"], true);
 }
+
+/// `swarm soak --hosts 2 --chaos kill-link`: host 1's link is killed and kept down past
+/// the watchdog, so host 1's agents miss their deadlines and get the failsafe; the new
+/// link reopens the domain's services, the agents recover, and nothing is left behind.
+#[test]
+fn a_soak_over_two_hosts_recovers_every_killed_link() {
+    tests::bin("swarm-link");
+    let d = tmp();
+    let run = d.path().join("soak");
+    let id = run_id("hosts-kl");
+    let out = swarm(
+        &[
+            "soak",
+            "--hosts",
+            "2",
+            "--chaos",
+            "kill-link=6s",
+            "--link-down-for",
+            "1.5s",
+            "--watchdog",
+            "0.5",
+            "--duration",
+            "20",
+            "--out",
+            &arg(&run),
+            "--run-id",
+            &id,
+            "--no-plots",
+            "--json",
+        ],
+        WATCHDOG,
+    );
+    out.ok();
+    let r: serde_json::Value = serde_json::from_str(&out.stdout).expect("the report");
+    assert_eq!(r["ok"], true, "{}", out.stdout);
+    let kills = r["faults_injected"]["kill-link"].as_u64().unwrap();
+    assert!(kills >= 2, "{}", r["faults_injected"]);
+    assert_eq!(r["faults_planned"]["kill-link"], kills);
+    assert_eq!(r["faults_recovered"]["kill-link"], kills);
+    assert_eq!(r["process_restarts"], kills);
+    // Host 1 runs agents 3-5: each kill braked all three, and each was released.
+    assert_eq!(r["failsafe_engaged"], 3 * kills, "{}", out.stdout);
+    assert_eq!(r["failsafe_released"], 3 * kills);
+    assert!(r["deadline_misses"].as_u64().unwrap() >= 3 * 50 * kills);
+    assert_eq!(r["shm_files_end"], 0);
+    // Each kill: the link's end, then (1.5 s later) a new one, and only far agents missed.
+    let events = read(&run.join("events.jsonl"));
+    let lines: Vec<serde_json::Value> = events
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let link = |kind: &str| {
+        lines
+            .iter()
+            .filter(|e| e["kind"] == kind && e["role"] == "link")
+            .map(|e| (e["id"].as_u64().unwrap(), e["t"].as_f64().unwrap()))
+            .collect::<Vec<_>>()
+    };
+    let (ends, starts) = (link("process_exit"), link("process_start"));
+    assert_eq!((ends.len(), starts.len()), (kills as usize, kills as usize));
+    for (e, s) in ends.iter().zip(&starts) {
+        assert_eq!((e.0, s.0), (1, 1));
+        assert!(s.1 - e.1 >= 1.4, "kept down 1.5 s: {e:?} -> {s:?}");
+    }
+    let missed: std::collections::BTreeSet<u64> = lines
+        .iter()
+        .filter(|e| e["kind"] == "deadline_miss")
+        .map(|e| e["agent"].as_u64().unwrap())
+        .collect();
+    assert!(missed.is_superset(&[3, 4, 5].into()), "{missed:?}");
+    assert_clean(&id);
+}

@@ -310,6 +310,10 @@ fn bad_soak_arguments_are_refused_with_exit_2() {
         (vec!["--duration", "0"], "--duration must be > 0"),
         (vec!["--rate=-5"], "--rate -5"),
         (vec!["--chaos", "kill-world=5s"], "kill-world ends the run"),
+        (
+            vec!["--chaos", "kill-link=5s"],
+            "--chaos `kill-link=5s`: kill-link needs a run over hosts (--hosts 2 or more)",
+        ),
     ] {
         let mut a = vec!["soak"];
         a.extend(args);

@@ -152,8 +152,9 @@ pub struct ReportArgs {
 #[command(
     after_help = "Fault kinds: kill-agent (SIGKILL, restarted), stall-agent (SIGSTOP for --stall-for, then SIGCONT), \
 slow-agent (compute delay of 3 ticks for --slow-for), corrupt-command (next command NaN, inf or 1e300), \
-kill-navigator (SIGKILL, restarted), kill-world (SIGKILL; ends the run, the rest is stopped cleanly).\n\
---chaos all: every kind (kill-world once, near the end). The soak needs --watchdog > 0. Exit codes: 0 every invariant held; 1 one broke \
+kill-navigator (SIGKILL, restarted), kill-link (SIGKILL a far host's link, started again after --link-down-for; needs --hosts), \
+kill-world (SIGKILL; ends the run, the rest is stopped cleanly).\n\
+--chaos all: every kind (kill-world once, near the end; kill-link only with --hosts). The soak needs --watchdog > 0. Exit codes: 0 every invariant held; 1 one broke \
 (see soak.json); 2 bad input; 130 interrupted."
 )]
 pub struct SoakArgs {
@@ -182,12 +183,33 @@ pub struct SoakArgs {
     /// How long a slow-agent fault keeps the compute delay on.
     #[arg(long, default_value = "3s", value_name = "DURATION", value_parser = values::seconds_or_zero)]
     pub slow_for: f64,
+    /// How long a kill-link fault keeps the link down before it is started again.
+    #[arg(long, default_value = "2s", value_name = "DURATION", value_parser = values::seconds_or_zero)]
+    pub link_down_for: f64,
     /// Record every K-th tick (default: the scenario's run.record_every).
     #[arg(long, value_name = "K")]
     pub record_every: Option<u64>,
+    #[command(flatten)]
+    pub hosts: HostOptions,
     // The soak needs `--watchdog` > 0: a stalled agent must be braked.
     #[command(flatten)]
     pub common: RunOptions,
+}
+
+/// A run spread over hosts (`swarm run`, `swarm soak`).
+#[derive(Args, Debug, Clone, Default)]
+pub struct HostOptions {
+    /// Spread the run over H hosts on this machine: H iceoryx2 domains joined by a link
+    /// process each (`swarm-link`, over Zenoh on loopback TCP; needs the build with
+    /// `--features zenoh`). Host 0 runs the world, the navigator and the first agents;
+    /// the others split the rest (docs/hosts.md).
+    #[arg(long, default_value_t = 1, value_name = "H", value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub hosts: u32,
+    /// With --hosts: where host 0's link listens for the other hosts' links
+    /// (default: a free port on 127.0.0.1); tcp/0.0.0.0:PORT lets `swarm host` on
+    /// another machine join.
+    #[arg(long, value_name = "tcp/HOST:PORT", value_parser = values::endpoint)]
+    pub link_endpoint: Option<String>,
 }
 
 /// When an agent process dies during `swarm run`.
@@ -216,17 +238,8 @@ pub struct RunArgs {
     /// ports and deadline), woken once a tick instead of K times. 1: a process per agent.
     #[arg(long, default_value_t = 1, value_name = "K", value_parser = clap::value_parser!(u32).range(1..))]
     pub agents_per_process: u32,
-    /// Spread the run over H hosts on this machine: H iceoryx2 domains joined by a link
-    /// process each (`swarm-link`, over Zenoh on loopback TCP; needs the build with
-    /// `--features zenoh`). Host 0 runs the world, the navigator and the first agents;
-    /// the others split the rest (docs/hosts.md).
-    #[arg(long, default_value_t = 1, value_name = "H", value_parser = clap::value_parser!(u32).range(1..=64))]
-    pub hosts: u32,
-    /// With --hosts: where host 0's link listens for the other hosts' links
-    /// (default: a free port on 127.0.0.1); tcp/0.0.0.0:PORT lets `swarm host` on
-    /// another machine join.
-    #[arg(long, value_name = "tcp/HOST:PORT", value_parser = values::endpoint)]
-    pub link_endpoint: Option<String>,
+    #[command(flatten)]
+    pub hosts: HostOptions,
     /// With --hosts: start only host 0 here; every other host joins from its own machine
     /// with `swarm host` (the commands are printed), within --start-timeout.
     #[arg(long)]

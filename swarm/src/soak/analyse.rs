@@ -276,7 +276,9 @@ fn pair_faults(a: &mut Analysis, mut raw_faults: Vec<RawFault>) {
             }
             continue;
         }
-        let held = matches!(kind, FaultKind::StallAgent | FaultKind::SlowAgent);
+        // A fault held for a while (a stall, a slow phase, a link kept down) logs its
+        // `begin:` and its `end:`.
+        let held = detail.starts_with("begin:");
         if held {
             open.insert((kind, agent), a.faults.len());
         }
@@ -298,7 +300,11 @@ fn find_recoveries(a: &mut Analysis, bad: &[BTreeSet<u64>], window: u64, end_of_
         let Some(from) = f.end_tick else { continue };
         f.recovered_tick = match f.kind {
             FaultKind::KillWorld => None,
-            FaultKind::KillNavigator => recovered(&any_bad, from, window, end_of_log),
+            // The navigator feeds every agent, a link every agent of its host: the swarm
+            // is whole again when no agent is bad.
+            FaultKind::KillNavigator | FaultKind::KillLink => {
+                recovered(&any_bad, from, window, end_of_log)
+            }
             FaultKind::CorruptCommand => {
                 let b = &bad[f.agent.unwrap_or(0) as usize % n.max(1)];
                 // The corrupt command must have been seen (and rejected) after the signal.

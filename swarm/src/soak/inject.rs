@@ -75,7 +75,8 @@ pub struct Injector {
     /// CLOCK_MONOTONIC ns of tick 0 (from the world's first progress report).
     start_ns: Option<u64>,
     events: EventLog,
-    /// A stall or slow phase in progress: (plan index, ends at run second, pid).
+    /// A stall, slow phase or link kept down in progress: (plan index, ends at run
+    /// second, pid).
     holding: Option<(usize, f64, u32)>,
     /// Pids killed on purpose.
     killed: BTreeSet<u32>,
@@ -167,9 +168,17 @@ impl Injector {
     /// The signal and the logged detail of fault `f` on process `pid`.
     fn signal_of(&mut self, f: &Planned, pid: u32) -> (Signal, String) {
         match f.kind {
-            FaultKind::KillAgent | FaultKind::KillNavigator | FaultKind::KillWorld => {
-                (Signal::SIGKILL, format!("SIGKILL pid {pid}"))
-            }
+            FaultKind::KillLink if f.hold > 0.0 => (
+                Signal::SIGKILL,
+                format!(
+                    "begin: SIGKILL pid {pid}; started again after {:.2} s",
+                    f.hold
+                ),
+            ),
+            FaultKind::KillAgent
+            | FaultKind::KillNavigator
+            | FaultKind::KillLink
+            | FaultKind::KillWorld => (Signal::SIGKILL, format!("SIGKILL pid {pid}")),
             FaultKind::StallAgent => (
                 Signal::SIGSTOP,
                 format!("begin: SIGSTOP pid {pid} for {:.2} s", f.hold),
@@ -195,11 +204,8 @@ impl Injector {
 
     fn inject(&mut self, swarm: &mut Swarm, idx: usize) {
         let f = self.plan[idx].clone();
-        let role = match (f.kind, f.agent) {
-            (FaultKind::KillNavigator, _) => Role::Navigator,
-            (FaultKind::KillWorld, _) => Role::World,
-            (_, Some(i)) => Role::Agent(i),
-            (_, None) => return,
+        let Some(role) = target(&f) else {
+            return;
         };
         let Some(pid) = swarm.pid_of(role) else {
             self.seen.skipped.push(format!(
@@ -216,7 +222,10 @@ impl Injector {
         if f.kind == FaultKind::KillWorld {
             self.seen.world_killed = Some((Instant::now(), self.tick_now()));
         }
-        if matches!(f.kind, FaultKind::KillAgent | FaultKind::KillNavigator) {
+        if matches!(
+            f.kind,
+            FaultKind::KillAgent | FaultKind::KillNavigator | FaultKind::KillLink
+        ) {
             self.killed.insert(pid);
         }
         if let Err(e) = swarm.signal(role, sig) {
@@ -227,19 +236,33 @@ impl Injector {
         }
         *self.seen.injected.entry(f.kind.name().into()).or_default() += 1;
         self.last_injected = self.run_s();
-        if matches!(f.kind, FaultKind::StallAgent | FaultKind::SlowAgent) {
+        if matches!(f.kind, FaultKind::StallAgent | FaultKind::SlowAgent)
+            || (f.kind == FaultKind::KillLink && f.hold > 0.0)
+        {
             let now = self.run_s().unwrap_or(f.at);
             self.holding = Some((idx, now + f.hold, pid));
         }
     }
 
-    /// End a stall (SIGCONT) or a slow phase (SIGUSR2 again).
+    /// End a stall (SIGCONT), a slow phase (SIGUSR2 again) or a link's absence (a new
+    /// link started).
     fn release(&mut self, swarm: &mut Swarm) {
-        let Some((idx, _, pid)) = self.holding.take() else {
+        let Some((idx, until, pid)) = self.holding.take() else {
             return;
         };
         let f = self.plan[idx].clone();
-        let role = Role::Agent(f.agent.unwrap_or(0));
+        let Some(role) = target(&f) else {
+            return;
+        };
+        if f.kind == FaultKind::KillLink {
+            if swarm.pid_of(role) == Some(pid) {
+                // Killed but not reaped yet: its end comes first (on_exit).
+                self.holding = Some((idx, until, pid));
+            } else {
+                self.start_again(swarm, role, Some(f.kind));
+            }
+            return;
+        }
         if swarm.pid_of(role) != Some(pid) {
             return; // it died meanwhile; its successor starts normal
         }
@@ -311,6 +334,46 @@ impl Injector {
     }
 }
 
+impl Injector {
+    /// Start a new process in `role`'s place and log it (`held`: the fault kept it down,
+    /// whose end is logged too); false if it could not be started.
+    fn start_again(&mut self, swarm: &mut Swarm, role: Role, held: Option<FaultKind>) -> bool {
+        match swarm.restart(role) {
+            Ok(new) => {
+                let tick = self.tick_now();
+                self.log(Event::ProcessStart {
+                    tick,
+                    t: tick as f64 * self.dt,
+                    role: role.name().into(),
+                    id: role.id(),
+                    pid: new,
+                });
+                if let Some(kind) = held {
+                    self.fault_event(kind, role.label(), format!("end: started as pid {new}"));
+                }
+                true
+            }
+            Err(err) => {
+                self.seen
+                    .restart_errors
+                    .push(format!("restarting {}: {err:#}", role.label()));
+                false
+            }
+        }
+    }
+}
+
+/// The process fault `f` goes to.
+fn target(f: &Planned) -> Option<Role> {
+    match (f.kind, f.agent) {
+        (FaultKind::KillNavigator, _) => Some(Role::Navigator),
+        (FaultKind::KillLink, _) => Some(Role::Link(f.host.unwrap_or(1))),
+        (FaultKind::KillWorld, _) => Some(Role::World),
+        (_, Some(i)) => Some(Role::Agent(i)),
+        (_, None) => None,
+    }
+}
+
 impl Supervisor for Injector {
     fn on_progress(&mut self, p: &WorldProgress) {
         self.start_ns.get_or_insert(p.start_ns);
@@ -353,29 +416,23 @@ impl Supervisor for Injector {
         if role == Role::World || self.seen.world_killed.is_some() {
             return false;
         }
-        match swarm.restart(role) {
-            Ok(new) => {
-                let tick = self.tick_now();
-                self.log(Event::ProcessStart {
-                    tick,
-                    t: tick as f64 * self.dt,
-                    role: role.name().into(),
-                    id: role.id(),
-                    pid: new,
-                });
-                true
-            }
-            Err(err) => {
-                self.seen
-                    .restart_errors
-                    .push(format!("restarting {}: {err:#}", role.label()));
-                false
+        if let Some((idx, _, held)) = self.holding {
+            if held == pid && self.plan[idx].kind == FaultKind::KillLink {
+                return true; // kept down: started again by `release`
             }
         }
+        self.start_again(swarm, role, None)
     }
 
     fn on_stop(&mut self, swarm: &mut Swarm) {
-        // Never leave a stopped agent behind: it could not even take a SIGTERM.
+        // Never leave a stopped agent behind: it could not even take a SIGTERM. A link
+        // kept down stays down: the run is ending.
+        if self
+            .holding
+            .is_some_and(|(idx, _, _)| self.plan[idx].kind == FaultKind::KillLink)
+        {
+            self.holding = None;
+        }
         self.release(swarm);
         if let Some(line) = &mut self.display {
             line.finish();

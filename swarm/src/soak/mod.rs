@@ -33,6 +33,7 @@ pub struct Settings {
     pub duration: f64,
     pub stall_for: f64,
     pub slow_for: f64,
+    pub link_down_for: f64,
     /// The run's launch (its folder holds the scenario already).
     pub launch: LaunchConfig,
     /// Show a progress line on stderr.
@@ -49,10 +50,12 @@ pub fn run(st: Settings) -> Result<(SoakReport, u8)> {
         &PlanParams {
             duration: st.duration,
             agents: s.n(),
+            hosts: st.launch.agents.hosts.as_ref().map_or(1, |h| h.count()),
             external: st.launch.external.clone(),
             seed: st.seed,
             stall_for: st.stall_for,
             slow_for: st.slow_for,
+            link_down_for: st.link_down_for,
             warmup: WARMUP_S,
             settle: SETTLE_S,
         },

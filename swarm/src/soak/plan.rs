@@ -21,17 +21,21 @@ pub enum FaultKind {
     CorruptCommand,
     /// SIGKILL the navigator; the launcher starts a new one.
     KillNavigator,
+    /// SIGKILL a far host's link (`--hosts`); after `link_down_for` the launcher starts
+    /// a new one, which reopens its domain's services and joins host 0's link again.
+    KillLink,
     /// SIGKILL the world: the run ends, the launcher stops the rest cleanly.
     KillWorld,
 }
 
 impl FaultKind {
-    pub const ALL: [FaultKind; 6] = [
+    pub const ALL: [FaultKind; 7] = [
         FaultKind::KillAgent,
         FaultKind::StallAgent,
         FaultKind::SlowAgent,
         FaultKind::CorruptCommand,
         FaultKind::KillNavigator,
+        FaultKind::KillLink,
         FaultKind::KillWorld,
     ];
 
@@ -42,6 +46,7 @@ impl FaultKind {
             FaultKind::SlowAgent => "slow-agent",
             FaultKind::CorruptCommand => "corrupt-command",
             FaultKind::KillNavigator => "kill-navigator",
+            FaultKind::KillLink => "kill-link",
             FaultKind::KillWorld => "kill-world",
         }
     }
@@ -58,6 +63,7 @@ impl FaultKind {
             FaultKind::SlowAgent => 90.0,
             FaultKind::CorruptCommand => 20.0,
             FaultKind::KillNavigator => 120.0,
+            FaultKind::KillLink => 60.0,
             FaultKind::KillWorld => f64::INFINITY,
         }
     }
@@ -99,7 +105,9 @@ pub struct ChaosSpec {
 impl ChaosSpec {
     /// `none`, `all`, or a comma list of `KIND`, `KIND=EVERY` (e.g. `kill-agent=30s`)
     /// and `KIND@TIME` (once, e.g. `kill-world@50s`); `all,corrupt-command=5s` overrides.
-    pub fn parse(s: &str) -> Result<Self> {
+    /// `hosts`: the run's hosts (`--hosts`, 1 without): `all` has `kill-link` only with
+    /// two or more, and naming it without them is an error.
+    pub fn parse(s: &str, hosts: usize) -> Result<Self> {
         let mut spec = ChaosSpec::default();
         let kinds: Vec<&str> = FaultKind::ALL.iter().map(|k| k.name()).collect();
         for item in s.split(',').map(str::trim).filter(|x| !x.is_empty()) {
@@ -108,6 +116,9 @@ impl ChaosSpec {
             }
             if item == "all" {
                 for k in FaultKind::ALL {
+                    if k == FaultKind::KillLink && hosts < 2 {
+                        continue;
+                    }
                     let w = if k == FaultKind::KillWorld {
                         When::End
                     } else {
@@ -135,6 +146,9 @@ impl ChaosSpec {
                     kinds.join(", ")
                 )
             })?;
+            if k == FaultKind::KillLink && hosts < 2 {
+                bail!("--chaos `{item}`: kill-link needs a run over hosts (--hosts 2 or more)");
+            }
             let when = match (k, when) {
                 (FaultKind::KillWorld, When::Every(_)) => {
                     bail!("--chaos `{item}`: kill-world ends the run; give a time (kill-world@50s) or none (near the end)")
@@ -162,7 +176,9 @@ pub struct Planned {
     pub kind: FaultKind,
     /// Agent id for agent faults.
     pub agent: Option<u32>,
-    /// How long a stall or a slow phase lasts (seconds); 0 otherwise.
+    /// The far host whose link a `kill-link` kills (1..hosts).
+    pub host: Option<u32>,
+    /// How long a stall, a slow phase or a link's absence lasts (seconds); 0 otherwise.
     pub hold: f64,
 }
 
@@ -171,12 +187,16 @@ pub struct Planned {
 pub struct PlanParams {
     pub duration: f64,
     pub agents: usize,
+    /// The run's hosts (1 without `--hosts`): `kill-link` kills the link of one of
+    /// hosts 1.. (host 0's runs beside the world).
+    pub hosts: usize,
     /// Agents started from outside (`--external`): the launcher cannot signal them, so
     /// agent faults go to the others.
     pub external: Vec<u32>,
     pub seed: u64,
     pub stall_for: f64,
     pub slow_for: f64,
+    pub link_down_for: f64,
     /// No fault before this (the swarm settles in).
     pub warmup: f64,
     /// Time given to each fault to recover before the next one starts.
@@ -206,6 +226,7 @@ pub fn plan(spec: &ChaosSpec, p: &PlanParams) -> Vec<Planned> {
     let hold_of = |k: FaultKind| match k {
         FaultKind::StallAgent => p.stall_for,
         FaultKind::SlowAgent => p.slow_for,
+        FaultKind::KillLink => p.link_down_for,
         _ => 0.0,
     };
     let mut drafts: Vec<Planned> = Vec::new();
@@ -216,13 +237,18 @@ pub fn plan(spec: &ChaosSpec, p: &PlanParams) -> Vec<Planned> {
         if k.targets_agent() && owned.is_empty() {
             return; // every agent is external: nothing to signal
         }
+        if k == FaultKind::KillLink && p.hosts < 2 {
+            return;
+        }
         let agent = k
             .targets_agent()
             .then(|| owned[rng.random_range(0..owned.len())]);
+        let host = (k == FaultKind::KillLink).then(|| rng.random_range(1..p.hosts as u32));
         drafts.push(Planned {
             at,
             kind: k,
             agent,
+            host,
             hold: hold_of(k),
         });
     };
@@ -279,6 +305,7 @@ pub fn plan(spec: &ChaosSpec, p: &PlanParams) -> Vec<Planned> {
             at: at.max(free_at.min(end)),
             kind: FaultKind::KillWorld,
             agent: None,
+            host: None,
             hold: 0.0,
         });
     }
@@ -293,10 +320,12 @@ mod tests {
         PlanParams {
             duration,
             agents: 6,
+            hosts: 3,
             external: Vec::new(),
             seed,
             stall_for: 2.0,
             slow_for: 3.0,
+            link_down_for: 2.0,
             warmup: 3.0,
             settle: 2.0,
         }
@@ -304,13 +333,13 @@ mod tests {
 
     #[test]
     fn spec_all_has_every_kind_and_overrides_apply() {
-        let s = ChaosSpec::parse("all,corrupt-command=5s").unwrap();
+        let s = ChaosSpec::parse("all,corrupt-command=5s", 3).unwrap();
         assert_eq!(s.kinds.len(), FaultKind::ALL.len());
         assert!(s
             .kinds
             .contains(&(FaultKind::CorruptCommand, When::Every(5.0))));
         assert!(s.kinds.contains(&(FaultKind::KillWorld, When::End)));
-        let s = ChaosSpec::parse("kill-world@50s,stall-agent").unwrap();
+        let s = ChaosSpec::parse("kill-world@50s,stall-agent", 3).unwrap();
         assert_eq!(
             s.kinds,
             vec![
@@ -318,16 +347,18 @@ mod tests {
                 (FaultKind::KillWorld, When::At(50.0))
             ]
         );
-        assert!(ChaosSpec::parse("none").unwrap().kinds.is_empty());
-        let e = ChaosSpec::parse("kill-everything").unwrap_err().to_string();
+        assert!(ChaosSpec::parse("none", 3).unwrap().kinds.is_empty());
+        let e = ChaosSpec::parse("kill-everything", 3)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("unknown fault `kill-everything`"), "{e}");
-        assert!(ChaosSpec::parse("kill-world=10s").is_err());
-        assert!(ChaosSpec::parse("kill-agent=0s").is_err());
+        assert!(ChaosSpec::parse("kill-world=10s", 3).is_err());
+        assert!(ChaosSpec::parse("kill-agent=0s", 3).is_err());
     }
 
     #[test]
     fn a_one_minute_plan_has_every_kind_one_at_a_time() {
-        let spec = ChaosSpec::parse("all").unwrap();
+        let spec = ChaosSpec::parse("all", 3).unwrap();
         for seed in 0..50 {
             let p = params(60.0, seed);
             let plan = plan(&spec, &p);
@@ -354,8 +385,36 @@ mod tests {
     }
 
     #[test]
+    fn kill_link_needs_hosts_and_targets_a_far_one() {
+        let all = ChaosSpec::parse("all", 1).unwrap();
+        assert_eq!(all.kinds.len(), FaultKind::ALL.len() - 1);
+        assert!(all.kinds.iter().all(|(k, _)| *k != FaultKind::KillLink));
+        let e = ChaosSpec::parse("kill-link=10s", 1)
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "--chaos `kill-link=10s`: kill-link needs a run over hosts (--hosts 2 or more)"
+        );
+        let spec = ChaosSpec::parse("kill-link=5s", 3).unwrap();
+        let plan = plan(&spec, &params(120.0, 4));
+        assert!(plan.len() > 10, "{plan:?}");
+        for f in &plan {
+            assert_eq!((f.kind, f.agent), (FaultKind::KillLink, None));
+            assert!(matches!(f.host, Some(1 | 2)), "{f:?}");
+        }
+        assert!(plan.iter().any(|f| f.host == Some(1)) && plan.iter().any(|f| f.host == Some(2)));
+        // Without hosts a plan has none, even from a spec that has the kind.
+        let p = PlanParams {
+            hosts: 1,
+            ..params(120.0, 4)
+        };
+        assert!(super::plan(&spec, &p).is_empty());
+    }
+
+    #[test]
     fn the_same_seed_gives_the_same_plan() {
-        let spec = ChaosSpec::parse("all").unwrap();
+        let spec = ChaosSpec::parse("all", 3).unwrap();
         let a = plan(&spec, &params(3600.0, 7));
         let b = plan(&spec, &params(3600.0, 7));
         let c = plan(&spec, &params(3600.0, 8));

@@ -21,6 +21,7 @@ pub fn write_plan(out: &Path, st: &Settings, plan: &[Planned]) -> Result<()> {
             .iter()
             .map(|f| PlannedFault {
                 agent: f.agent,
+                host: f.host,
                 at_s: f.at,
                 fault: f.kind.name().into(),
                 hold_s: f.hold,
