@@ -104,6 +104,9 @@ pub struct CpuSeconds {
     pub agents_total: f64,
     #[serde(deserialize_with = "nan_if_null")]
     pub agent_mean: f64,
+    /// Over hosts: the links (every host's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub links: Option<f64>,
 }
 
 /// The floors of one configuration: compute (in-process) and one-way IPC, and the bound
@@ -190,6 +193,42 @@ pub struct BenchResult {
     /// Realtime: proportional set size per role near the end of the run.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pss_kb: Option<PssKb>,
+    /// Placement `remote`: what the links added (host 0's link's measurement).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub link: Option<LinkLatency>,
+    /// CPU per agent-tick while the swarm ticks (start-up and stop left out), beside the
+    /// compute floor per agent-tick.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cpu_per_agent_tick: Option<CpuPerAgentTick>,
+}
+
+/// The CPU (user + system) every process of a configuration used between two of the
+/// world's progress reports, the first after the warm-up and the last before the end
+/// (`/proc/PID/stat`, clock ticks of 10 ms), per agent-tick of that span.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CpuPerAgentTick {
+    /// Ticks between the two samples.
+    pub ticks: u64,
+    /// Every process of the run (world, navigator, agents, links), per agent-tick (us).
+    pub all_us: f64,
+    pub world_us: f64,
+    pub agents_us: f64,
+    /// The compute floor per agent-tick: the in-process simulator's time per tick / n.
+    pub floor_us: f64,
+    /// `all_us / floor_us`.
+    pub to_floor: f64,
+}
+
+/// What the links of a run over hosts add, from the timestamps every command carries
+/// (one machine: one CLOCK_MONOTONIC), as host 0's link measured it: `link-latency.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LinkLatency {
+    /// World -> agent on host 0 (iceoryx2 only): the floor the far ones compare with.
+    pub local_deliver: Hop,
+    /// World -> agent on a far host (iceoryx2, host 0's link, Zenoh, host h's link, iceoryx2).
+    pub far_deliver: Hop,
+    /// Far agent's command -> published in the world's domain (the same way back).
+    pub far_return: Hop,
 }
 
 /// The machine probe beside one realtime configuration: one thread per CPU sleeping to
@@ -310,6 +349,10 @@ pub struct Floors {
     pub timer_wake_p99_us: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub timer_wake_max_us: Option<f64>,
+    /// Placement `remote`: a Zenoh-only ping-pong between two processes over a session
+    /// like the links' (wait `zenoh`, placement `remote`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub zenoh: Option<IpcRoundTrip>,
 }
 
 /// `bench.json`.

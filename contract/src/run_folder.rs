@@ -24,6 +24,9 @@ pub const LOGS_DIR: &str = "logs";
 /// `config/` because iceoryx2 0.10 reads `config/iceoryx2.toml` of the working directory
 /// first: `cd RUN_DIR && iox2 service list` lists the run's services.
 pub const IOX2_CONFIG_FILE: &str = "config/iceoryx2.toml";
+/// A run over hosts: what the links added, measured by host 0's link
+/// ([`crate::bench::LinkLatency`]), written when it ends.
+pub const LINK_LATENCY_FILE: &str = "link-latency.json";
 
 /// A CSV file of the run folder: its name and its header line, the column names.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -24,6 +24,20 @@ pub fn rss_kb(pid: u32) -> Option<u64> {
         .ok()
 }
 
+/// CPU time (user + system, every thread) process `pid` has used so far, in seconds
+/// (`utime` and `stime` of /proc/PID/stat, in clock ticks of 1/CLK_TCK s).
+pub fn cpu_seconds(pid: u32) -> Option<f64> {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // The name (field 2) is in parentheses and may hold spaces: count from after it.
+    let rest = &s[s.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    // Fields 14 and 15 of the line are 12 and 13 after the name.
+    let (user, system): (u64, u64) = (f.get(11)?.parse().ok()?, f.get(12)?.parse().ok()?);
+    // SAFETY: sysconf reads a constant of the C library; it has no preconditions.
+    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
+    (hz > 0).then(|| (user + system) as f64 / hz as f64)
+}
+
 /// Proportional set size of process `pid` (kB): its private pages plus its share of
 /// each shared one (`Pss:` of /proc/PID/smaps_rollup), so that the PSS of the processes
 /// of a run adds up to the memory they use together.
@@ -50,6 +64,21 @@ mod tests {
     use super::*;
 
     #[test]
+    fn cpu_time_grows_by_what_a_busy_thread_spends() {
+        let me = std::process::id();
+        let before = cpu_seconds(me).unwrap();
+        let t0 = std::time::Instant::now();
+        let mut x = 0u64;
+        while t0.elapsed() < std::time::Duration::from_millis(300) {
+            x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+        }
+        let spent = cpu_seconds(me).unwrap() - before;
+        // 0.3 s of wall time busy on one thread (less if the host took the CPU away;
+        // the clock-tick resolution is 10 ms; other tests' threads may add some).
+        assert!(spent >= 0.1 && spent < 5.0, "{spent} s");
+    }
+
+    #[test]
     fn this_process_is_alive_with_memory_and_a_dead_one_is_not() {
         let me = std::process::id();
         assert!(alive(me));
@@ -62,6 +91,7 @@ mod tests {
         assert!(!alive(pid));
         assert_eq!(rss_kb(pid), None);
         assert_eq!(pss_kb(pid), None);
+        assert_eq!(cpu_seconds(pid), None);
         assert!(!catches(pid, Signal::SIGUSR1));
     }
 }

@@ -142,6 +142,13 @@ pub fn command_line(cfg: &LaunchConfig, role: Role) -> CommandLine {
             if let Some(hosts) = &cfg.agents.hosts {
                 if h == 0 {
                     push(&mut a, "--listen", &hosts.endpoint);
+                    push(
+                        &mut a,
+                        "--latency-out",
+                        cfg.out
+                            .join(contract::run_folder::LINK_LATENCY_FILE)
+                            .display(),
+                    );
                     push(&mut a, "--remote", hosts.remote_ranges());
                 } else {
                     push(&mut a, "--connect", &hosts.endpoint);
@@ -349,7 +356,7 @@ mod tests {
         let home = command_line(&c, Role::Link(0));
         assert_eq!(home.binary, "swarm-link");
         assert!(home.args.join(" ").contains(
-            "--host 0 --listen tcp/127.0.0.1:7447 --remote 3-5 --log-file /r/logs/link-0.log"
+            "--host 0 --listen tcp/127.0.0.1:7447 --latency-out /r/link-latency.json --remote 3-5 --log-file /r/logs/link-0.log"
         ));
         let far = command_line(&c, Role::Link(1)).args.join(" ");
         assert!(

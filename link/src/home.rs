@@ -33,6 +33,8 @@ pub struct HomeSettings {
     /// The agents of host `h + 1` at index `h`.
     pub remote: Vec<RangeInclusive<u32>>,
     pub listen: String,
+    /// Where to write the latencies at the end (`link-latency.json`), if anywhere.
+    pub latency_out: Option<std::path::PathBuf>,
 }
 
 /// A far host whose agents are ready: the up side made their command publishers.
@@ -52,9 +54,10 @@ pub fn run(s: &HomeSettings) -> Result<i32> {
     let up = std::thread::Builder::new().name("up".into()).spawn({
         let (session, done) = (session.clone(), done.clone());
         let (run_id, n, wait, remote) = (s.run_id.clone(), s.n, s.wait, s.remote.clone());
-        let timeout = s.start_timeout;
+        let (timeout, latency_out) = (s.start_timeout, s.latency_out.clone());
         move || {
-            let r = up_loop(&session, &run_id, n, wait, timeout, &remote, &done, &tx);
+            let r = up_loop(&session, &run_id, n, wait, timeout, &remote, &done, &tx)
+                .and_then(|latency| write_latency(&latency, latency_out.as_deref()));
             done.store(true, Ordering::Relaxed);
             r
         }
@@ -218,7 +221,7 @@ fn up_loop(
     remote: &[RangeInclusive<u32>],
     done: &AtomicBool,
     joined: &mpsc::Sender<Joined>,
-) -> Result<()> {
+) -> Result<crate::latency::Latency> {
     let names = ServiceNames::new(run_id);
     let sz = Sizing { agents: n };
     let node = transport::node::create_node_in(run_id, "link-0-up", 0)
@@ -291,8 +294,17 @@ fn up_loop(
             let _ = world_wake.notify();
         }
     }
+    Ok(latency)
+}
+
+/// Log the latencies, and write them to `out` if given.
+fn write_latency(latency: &crate::latency::Latency, out: Option<&std::path::Path>) -> Result<()> {
     for line in latency.report() {
         tracing::info!("latency {line}");
+    }
+    if let Some(p) = out {
+        let text = serde_json::to_string_pretty(&latency.summary())?;
+        std::fs::write(p, text + "\n").with_context(|| format!("writing {}", p.display()))?;
     }
     Ok(())
 }

@@ -56,6 +56,15 @@ impl Latency {
         }
     }
 
+    /// The three as `link-latency.json` holds them.
+    pub fn summary(&self) -> contract::bench::LinkLatency {
+        contract::bench::LinkLatency {
+            local_deliver: hop(&self.local_deliver),
+            far_deliver: hop(&self.far_deliver),
+            far_return: hop(&self.far_return),
+        }
+    }
+
     /// One line per latency: `name: n samples, p50 .. us, p99 .. us, max .. us`.
     pub fn report(&self) -> Vec<String> {
         let line = |name: &str, h: &Histogram<u64>| {
@@ -73,6 +82,19 @@ impl Latency {
             line("world -> agent on a far host", &self.far_deliver),
             line("far agent -> world's domain", &self.far_return),
         ]
+    }
+}
+
+/// A histogram's percentiles (us).
+fn hop(h: &Histogram<u64>) -> contract::bench::Hop {
+    let us = |q: f64| h.value_at_quantile(q) as f64 / 1e3;
+    contract::bench::Hop {
+        p50_us: us(0.5),
+        p90_us: us(0.9),
+        p99_us: us(0.99),
+        p999_us: us(0.999),
+        max_us: h.max() as f64 / 1e3,
+        count: h.len(),
     }
 }
 
@@ -113,6 +135,12 @@ mod tests {
         assert_eq!(
             r[2],
             "far agent -> world's domain: 1 samples, p50 600.1 us, p99 600.1 us, max 600.1 us"
+        );
+        let s = l.summary();
+        assert_eq!((s.far_deliver.count, s.far_deliver.p50_us), (1, 300.0));
+        assert_eq!(
+            (s.local_deliver.p99_us, s.far_return.max_us),
+            (20.0, 600.063)
         );
     }
 }

@@ -15,6 +15,8 @@ pub mod keys;
 #[cfg(feature = "zenoh")]
 pub mod far;
 #[cfg(feature = "zenoh")]
+pub mod floor;
+#[cfg(feature = "zenoh")]
 pub mod home;
 #[cfg(feature = "zenoh")]
 pub mod latency;

@@ -25,6 +25,9 @@ struct Args {
     /// Host 0: the Zenoh endpoint to listen on, tcp/HOST:PORT.
     #[arg(long, value_name = "tcp/HOST:PORT", value_parser = endpoint)]
     listen: Option<String>,
+    /// Host 0: write what the links added (latencies) to this file at the end.
+    #[arg(long, value_name = "FILE")]
+    latency_out: Option<std::path::PathBuf>,
     /// Host 0: the agents of hosts 1, 2, ... in host order (e.g. 3-5 or 4-5,6-7).
     #[arg(long, value_name = "A-B,..", value_parser = ranges)]
     remote: Option<Ranges>,
@@ -92,6 +95,7 @@ fn settings(a: &Args) -> Result<Side> {
             start_timeout: c.start_timeout,
             remote: remote.0.clone(),
             listen: listen.clone(),
+            latency_out: a.latency_out.clone(),
         }));
     }
     let (Some(connect), Some(agents)) = (&a.connect, &a.agents) else {

@@ -3,11 +3,11 @@
 
 use crate::bench::{self, report, Settings};
 use crate::cli::values::Seconds;
-use crate::cli::BenchArgs;
+use crate::cli::{BenchArgs, BenchPlacement};
 use crate::{exit, load, CmdResult, Failure};
 use anyhow::{anyhow, Context};
 use contract::bench::{to_sorted_json, Bench, BENCH_FILE};
-use launch::{Placement, RunId};
+use launch::{Placement, PlacementKind, RunId};
 use transport::wait::Wait;
 
 /// `--rate`: a tick rate in Hz, > 0 and at most `max`.
@@ -57,8 +57,13 @@ fn settings(a: &BenchArgs) -> Result<(Settings, Option<Bench>), Failure> {
     let placements = a
         .placement
         .iter()
-        .map(|&k| Placement::new(k).map_err(|e| bad(format!("--placement: {e}"))))
+        .map(|&k| placement(k).map_err(|e| bad(format!("--placement: {e:#}"))))
         .collect::<Result<Vec<_>, _>>()?;
+    if a.placement.contains(&BenchPlacement::Remote) && !a.external.is_empty() {
+        return Err(bad(
+            "--placement remote and --external together are not supported (an external agent joins host 0's domain)".into(),
+        ));
+    }
     let agents: Vec<usize> = a
         .agents
         .as_deref()
@@ -109,6 +114,25 @@ fn settings(a: &BenchArgs) -> Result<(Settings, Option<Bench>), Failure> {
     }
     let base = a.baseline.as_deref().map(baseline).transpose()?;
     Ok((st, base))
+}
+
+/// The processes' placement of `k` on this machine; `remote` needs the link's binaries
+/// (the build with `--features zenoh`), looked for before anything starts.
+fn placement(k: BenchPlacement) -> anyhow::Result<Placement> {
+    let cpus = |k| Placement::new(k);
+    match k {
+        BenchPlacement::Default => cpus(PlacementKind::Default),
+        BenchPlacement::Split => cpus(PlacementKind::Split),
+        BenchPlacement::OneCore => cpus(PlacementKind::OneCore),
+        BenchPlacement::Remote => {
+            launch::spawn::binary("swarm-link")?;
+            launch::spawn::binary("swarm-zenoh-floor")?;
+            Ok(Placement {
+                name: bench::REMOTE.into(),
+                ..cpus(PlacementKind::Default)?
+            })
+        }
+    }
 }
 
 pub fn bench(a: &BenchArgs) -> CmdResult {

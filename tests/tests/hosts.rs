@@ -443,3 +443,86 @@ fn a_soak_over_two_hosts_recovers_every_killed_link() {
     assert!(missed.is_superset(&[3, 4, 5].into()), "{missed:?}");
     assert_clean(&id);
 }
+
+/// `swarm bench --placement remote`: the swarm over two hosts beside the local one, the
+/// Zenoh-only floor measured in the same run, and what the links add read from host 0's
+/// link into the result.
+#[test]
+fn bench_with_placement_remote_measures_the_links_against_a_zenoh_floor() {
+    tests::bin("swarm-link");
+    tests::bin("swarm-zenoh-floor");
+    let d = tmp();
+    let out = d.path().join("bench");
+    let id = run_id("hosts-bench");
+    let o = swarm(
+        &[
+            "bench",
+            "--agents",
+            "6",
+            "--modes",
+            "lockstep,realtime",
+            "--wait",
+            "block",
+            "--rate",
+            "100",
+            "--ticks",
+            "300",
+            "--placement",
+            "default,remote",
+            "--out",
+            &arg(&out),
+            "--run-id",
+            &id,
+        ],
+        WATCHDOG,
+    );
+    o.ok();
+    for word in [
+        "Zenoh round trip (1 KiB, loopback TCP)",
+        "links p50/p99 (us)",
+    ] {
+        assert!(o.stdout.contains(word), "`{word}` missing:\n{}", o.stdout);
+    }
+    let b = json(&out.join("bench.json"));
+    let z = &b["floors"]["zenoh"];
+    assert_eq!(
+        (z["wait"].as_str(), z["placement"].as_str()),
+        (Some("zenoh"), Some("remote"))
+    );
+    let rt = z["round_trips"].as_u64().unwrap();
+    assert!(rt >= 1000, "{z}");
+    let p50 = z["rtt_p50_us"].as_f64().unwrap();
+    assert!(p50 > 0.0 && p50 <= z["rtt_p99_us"].as_f64().unwrap(), "{z}");
+    assert!((z["one_way_p50_us"].as_f64().unwrap() - p50 / 2.0).abs() < 1e-9);
+    let results = b["results"].as_array().unwrap();
+    assert_eq!(results.len(), 4, "2 modes x 2 placements");
+    for r in results {
+        let remote = r["placement"] == "remote";
+        assert_eq!(r["link"].is_object(), remote, "{r}");
+        assert_eq!(r["cpu_s"]["links"].is_number(), remote, "{r}");
+        if !remote {
+            continue;
+        }
+        assert!(r["cpu_s"]["links"].as_f64().unwrap() > 0.0);
+        let l = &r["link"];
+        // 301 ticks of 3 far and 3 local agents, every command seen by host 0's link.
+        let (far, local) = (
+            l["far_deliver"]["count"].as_u64().unwrap(),
+            l["local_deliver"]["count"].as_u64().unwrap(),
+        );
+        if r["mode"] == "lockstep" {
+            assert_eq!((far, local), (3 * 301, 3 * 301), "{l}");
+            assert_eq!(l["far_return"]["count"].as_u64().unwrap(), 3 * 301);
+        } else {
+            assert!(far >= 3 * 250 && local >= 3 * 250, "{l}");
+        }
+        // The far way crosses two links and Zenoh: slower than the local one.
+        let p50 = |k: &str| l[k]["p50_us"].as_f64().unwrap();
+        assert!(p50("far_deliver") > p50("local_deliver"), "{l}");
+        assert!(p50("far_return") > 0.0);
+    }
+    for k in 1..=4 {
+        assert_clean(&format!("{id}-c{k}"));
+    }
+    assert_clean(&format!("{id}-z0"));
+}

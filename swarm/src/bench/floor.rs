@@ -1,9 +1,10 @@
 //! The floors `swarm bench` divides by, measured in the same run on the same machine:
 //! the compute floor (the in-process simulator's time per tick for the same n) and the
 //! IPC floor (a raw iceoryx2 round trip between this process and a `swarm ipc-pong`
-//! child, with the same wait strategy and placement as the swarm).
+//! child, with the same wait strategy and placement as the swarm), and for placement
+//! `remote` the Zenoh floor (a ping-pong over Zenoh alone).
 
-use anyhow::{anyhow, Context, Result};
+use anyhow::{anyhow, bail, Context, Result};
 use contract::bench::IpcRoundTrip;
 use hdrhistogram::Histogram;
 use launch::{Placement, RunId};
@@ -43,19 +44,86 @@ impl IpcFloor {
     }
     /// Its row in `bench.json`.
     pub fn row(&self) -> IpcRoundTrip {
-        let us = |q: f64| self.rtt.value_at_quantile(q) as f64 / 1e3;
-        IpcRoundTrip {
-            wait: self.wait.to_string(),
-            placement: self.placement.clone(),
-            round_trips: self.rtt.len(),
-            rtt_p50_us: us(0.5),
-            rtt_p90_us: us(0.9),
-            rtt_p99_us: us(0.99),
-            rtt_p999_us: us(0.999),
-            rtt_max_us: self.rtt.max() as f64 / 1e3,
-            one_way_p50_us: self.one_way_us(),
-        }
+        row(&self.wait.to_string(), &self.placement, &self.rtt)
     }
+}
+
+/// A round-trip distribution's row in `bench.json`.
+fn row(wait: &str, placement: &str, rtt: &Histogram<u64>) -> IpcRoundTrip {
+    let us = |q: f64| rtt.value_at_quantile(q) as f64 / 1e3;
+    IpcRoundTrip {
+        wait: wait.into(),
+        placement: placement.into(),
+        round_trips: rtt.len(),
+        rtt_p50_us: us(0.5),
+        rtt_p90_us: us(0.9),
+        rtt_p99_us: us(0.99),
+        rtt_p999_us: us(0.999),
+        rtt_max_us: rtt.max() as f64 / 1e3,
+        one_way_p50_us: us(0.5) / 2.0,
+    }
+}
+
+/// A histogram of round trips (ns).
+fn histogram(rtt_ns: impl IntoIterator<Item = u64>) -> Result<Histogram<u64>> {
+    let mut h = Histogram::<u64>::new_with_bounds(1, 60_000_000_000, 3)
+        .map_err(|e| anyhow!("histogram: {e}"))?;
+    for v in rtt_ns {
+        h.saturating_record(v);
+    }
+    Ok(h)
+}
+
+/// The Zenoh floor of placement `remote`: a ping-pong of a 1 KiB message between two
+/// `swarm-zenoh-floor` processes over loopback TCP, their sessions made as the links'
+/// (`link::floor`); the row has wait `zenoh` and placement `remote`.
+pub fn zenoh_floor(run_id: &RunId, round_trips: u64) -> Result<IpcRoundTrip> {
+    let exe = launch::spawn::binary("swarm-zenoh-floor")?;
+    let endpoint = launch::hosts::free_loopback_endpoint()
+        .map_err(|e| anyhow!("finding a free loopback port: {e}"))?;
+    let id = run_id.as_str();
+    let rt = round_trips.to_string();
+    let ping = Command::new(&exe)
+        .args([
+            "ping",
+            "--listen",
+            &endpoint,
+            "--run-id",
+            id,
+            "--round-trips",
+            &rt,
+        ])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .context("starting the Zenoh floor's ping process")?;
+    let pong = Command::new(&exe)
+        .args(["pong", "--connect", &endpoint, "--run-id", id])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::inherit())
+        .spawn();
+    let out = ping.wait_with_output();
+    if let Ok(mut p) = pong {
+        // It ends on the ping's stop, or on its own 20 s timeout; never left behind.
+        let deadline = Instant::now() + Duration::from_secs(3);
+        while p.try_wait()?.is_none() && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let _ = p.kill();
+        let _ = p.wait();
+    }
+    let out = out.context("waiting for the Zenoh floor's ping process")?;
+    if !out.status.success() {
+        bail!(
+            "the Zenoh floor's ping process {}",
+            launch::describe(out.status)
+        );
+    }
+    let rtt: Vec<u64> =
+        serde_json::from_slice(&out.stdout).context("reading the Zenoh floor's round trips")?;
+    Ok(row("zenoh", "remote", &histogram(rtt)?))
 }
 
 /// Pin the calling thread (this is the ping side) to `cpus`, or to all CPUs.
@@ -115,16 +183,10 @@ pub fn ipc_floor(
         let _ = child.wait();
     }
     let _ = transport::clean::clean_run(run_id.as_str());
-    let rtt_ns = result?;
-    let mut rtt = Histogram::<u64>::new_with_bounds(1, 60_000_000_000, 3)
-        .map_err(|e| anyhow!("histogram: {e}"))?;
-    for v in rtt_ns {
-        rtt.saturating_record(v);
-    }
     Ok(IpcFloor {
         wait,
         placement: placement.name.clone(),
-        rtt,
+        rtt: histogram(result?)?,
     })
 }
 

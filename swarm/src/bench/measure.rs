@@ -9,16 +9,17 @@ use crate::launching::prepare_out;
 use crate::{load, Failure};
 use anyhow::{bail, Context, Result};
 use contract::bench::{
-    BenchResult, CpuSeconds, Floor, Hop, Hops, ProbeStats, PssKb, Ratio, WorldBench,
+    BenchResult, CpuPerAgentTick, CpuSeconds, Floor, Hop, Hops, LinkLatency, ProbeStats, PssKb,
+    Ratio, WorldBench,
 };
 use contract::events::Event;
 use contract::progress::Progress;
-use contract::run_folder::EVENTS_FILE;
+use contract::run_folder::{EVENTS_FILE, LINK_LATENCY_FILE};
 use hdrhistogram::Histogram;
 use launch::reap::Cpu;
 use launch::{
-    read_summary, supervise, AgentOptions, LaunchConfig, Mode, Placement, Role, RtPlan, RunId,
-    Supervisor, Swarm, WorldOptions,
+    read_summary, supervise, AgentOptions, Hosts, LaunchConfig, Mode, Placement, Role, RtPlan,
+    RunId, Supervisor, Swarm, WorldOptions,
 };
 use shared::scenario::Scenario;
 use std::path::{Path, PathBuf};
@@ -60,6 +61,8 @@ pub struct Config<'a> {
     pub rt: Option<RtPlan>,
     /// Agents to an agent process (`--agents-per-process`).
     pub per_process: usize,
+    /// Hosts the agents are split over on this machine (placement `remote`: 2), 1 for none.
+    pub hosts: usize,
 }
 
 /// What one configuration measured.
@@ -73,6 +76,10 @@ pub struct Measured {
     /// Realtime: what the probe saw over the recorded ticks.
     pub probe: Option<Probed>,
     pub pss_kb: Option<PssKb>,
+    /// The first and the last CPU sample while the swarm ticked.
+    cpu_ticking: (Option<CpuSample>, Option<CpuSample>),
+    /// Over hosts: what the links added (host 0's link's `link-latency.json`).
+    pub link: Option<LinkLatency>,
 }
 
 /// The machine probe over one realtime configuration's recorded ticks.
@@ -93,11 +100,32 @@ struct Watch {
     sample_pss: bool,
     start_ns: Option<u64>,
     pss_kb: Option<PssKb>,
+    /// CPU samples from the world's progress: no sample before this tick.
+    warmup: u64,
+    /// The tick of the last progress report, and whether it has been sampled.
+    progress_tick: Option<u64>,
+    sampled: bool,
+    /// The first sample after the warm-up, and the latest one.
+    cpu_first: Option<CpuSample>,
+    cpu_last: Option<CpuSample>,
+}
+
+/// The CPU seconds of the run's processes at one progress report.
+#[derive(Debug, Clone, Copy)]
+struct CpuSample {
+    tick: u64,
+    world: f64,
+    agents: f64,
+    all: f64,
 }
 
 impl Supervisor for Watch {
     fn on_progress(&mut self, p: &Progress) {
         self.start_ns.get_or_insert(p.start_ns);
+        if self.progress_tick != Some(p.tick) {
+            self.progress_tick = Some(p.tick);
+            self.sampled = false;
+        }
     }
 
     fn round(&mut self, swarm: &mut Swarm) -> Option<String> {
@@ -106,8 +134,63 @@ impl Supervisor for Watch {
                 self.pss_kb = Some(pss_of(swarm));
             }
         }
+        if let (Some(tick), false) = (self.progress_tick, self.sampled) {
+            self.sampled = true;
+            if tick >= self.warmup && tick < self.ticks {
+                let s = cpu_of(swarm, tick);
+                self.cpu_first.get_or_insert(s);
+                self.cpu_last = Some(s);
+            }
+        }
         None
     }
+}
+
+/// The CPU seconds the running processes have used so far, by role.
+fn cpu_of(swarm: &Swarm, tick: u64) -> CpuSample {
+    let mut s = CpuSample {
+        tick,
+        world: 0.0,
+        agents: 0.0,
+        all: 0.0,
+    };
+    for (role, pid) in swarm.running_roles() {
+        let cpu = launch::procfs::cpu_seconds(pid).unwrap_or(0.0);
+        match role {
+            Role::World => s.world += cpu,
+            Role::Agent(_) => s.agents += cpu,
+            Role::Viewer => continue,
+            Role::Navigator | Role::Link(_) => {}
+        }
+        s.all += cpu;
+    }
+    s
+}
+
+/// CPU per agent-tick between two samples, beside the compute floor per agent-tick;
+/// `None` without two samples a tick apart or if a process was restarted between them.
+fn per_agent_tick(
+    first: Option<CpuSample>,
+    last: Option<CpuSample>,
+    n: usize,
+    compute_tick_us: f64,
+) -> Option<CpuPerAgentTick> {
+    let (a, b) = (first?, last?);
+    let ticks = b.tick.checked_sub(a.tick).filter(|&t| t > 0)?;
+    if b.all < a.all {
+        return None;
+    }
+    let per = |x: f64, y: f64| (y - x) * 1e6 / (ticks as f64 * n as f64);
+    let floor_us = compute_tick_us / n as f64;
+    let all_us = per(a.all, b.all);
+    Some(CpuPerAgentTick {
+        ticks,
+        all_us,
+        world_us: per(a.world, b.world),
+        agents_us: per(a.agents, b.agents),
+        floor_us,
+        to_floor: all_us / floor_us,
+    })
 }
 
 /// The PSS of the running processes, by role (the viewer's and any link's are left out).
@@ -219,6 +302,13 @@ pub fn run_config(c: &Config<'_>) -> Result<Measured> {
         viewer: None,
         rt: c.rt,
     };
+    let mut cfg = cfg;
+    if c.hosts > 1 {
+        let endpoint = launch::hosts::free_loopback_endpoint()
+            .map_err(|e| anyhow::anyhow!("finding a free loopback port for the link: {e}"))?;
+        cfg.agents.hosts =
+            Some(Hosts::split(s.n(), c.hosts, &endpoint).map_err(|e| anyhow::anyhow!(e))?);
+    }
     // Start-up (n processes) may take long on a loaded machine; then ten times the nominal.
     let limit = Duration::from_secs(90) + Duration::from_secs_f64(10.0 * s.ticks as f64 * s.dt);
     let realtime = c.mode == Mode::Realtime;
@@ -229,6 +319,11 @@ pub fn run_config(c: &Config<'_>) -> Result<Measured> {
         sample_pss: realtime,
         start_ns: None,
         pss_kb: None,
+        warmup: (s.ticks / 20).min(200),
+        progress_tick: None,
+        sampled: false,
+        cpu_first: None,
+        cpu_last: None,
     };
     let probe = if realtime {
         let fifo = c.rt.map(|_| transport::rt::PROBE_PRIORITY);
@@ -247,10 +342,7 @@ pub fn run_config(c: &Config<'_>) -> Result<Measured> {
             c.dir.join(contract::run_folder::LOGS_DIR).display()
         );
     }
-    let wj = c.bench_base.with_extension("json");
-    let text = std::fs::read_to_string(&wj).with_context(|| format!("reading {}", wj.display()))?;
-    let world: WorldBench =
-        serde_json::from_str(&text).with_context(|| format!("parsing {}", wj.display()))?;
+    let world: WorldBench = read_json(&c.bench_base.with_extension("json"))?;
     let probe = match probe {
         Some((fifo, threads)) => {
             let threads = threads?;
@@ -274,7 +366,18 @@ pub fn run_config(c: &Config<'_>) -> Result<Measured> {
         steal_percent: o.steal_percent,
         probe,
         pss_kb: watch.pss_kb,
+        cpu_ticking: (watch.cpu_first, watch.cpu_last),
+        link: if c.hosts > 1 {
+            Some(read_json(&c.dir.join(LINK_LATENCY_FILE))?)
+        } else {
+            None
+        },
     })
+}
+
+fn read_json<T: serde::de::DeserializeOwned>(p: &std::path::Path) -> Result<T> {
+    let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("parsing {}", p.display()))
 }
 
 /// The row of `bench.json` for a measured configuration; `floor` is (compute us/tick,
@@ -328,6 +431,7 @@ pub fn result(
             navigator: m.cpu.navigator,
             agents_total: m.cpu.agents,
             agent_mean: m.cpu.agents / n as f64,
+            links: (c.hosts > 1).then_some(m.cpu.links),
         },
         wall_s: m.wall_s,
         floor: Floor {
@@ -347,5 +451,7 @@ pub fn result(
         steal_percent: m.steal_percent,
         misses_unexplained: m.probe.as_ref().and_then(|p| p.misses_unexplained),
         pss_kb: m.pss_kb,
+        link: m.link.clone(),
+        cpu_per_agent_tick: per_agent_tick(m.cpu_ticking.0, m.cpu_ticking.1, n, compute),
     }
 }

@@ -20,6 +20,19 @@ use std::path::PathBuf;
 use std::time::Instant;
 use transport::wait::Wait;
 
+/// The placement whose agents are split over two hosts on this machine (two iceoryx2
+/// domains joined by links over Zenoh); its processes are not pinned.
+pub const REMOTE: &str = "remote";
+
+/// How many hosts a placement spreads the agents over.
+fn hosts_of(p: &Placement) -> usize {
+    if p.name == REMOTE {
+        2
+    } else {
+        1
+    }
+}
+
 /// Validated settings of one benchmark.
 pub struct Settings {
     pub agents: Vec<usize>,
@@ -151,6 +164,17 @@ pub fn run(st: &Settings) -> Result<Option<Bench>> {
     let Some(ipc) = ipc_floors(st)? else {
         return Ok(None);
     };
+    let zenoh = if st.placements.iter().any(|p| hosts_of(p) > 1) {
+        let id = st.run_id.with_suffix('z', 0)?;
+        let z = floor::zenoh_floor(&id, st.round_trips / 4).context("Zenoh floor")?;
+        eprintln!(
+            "  floor: Zenoh round trip  remote    p50 {:.1} us, p99 {:.1} us",
+            z.rtt_p50_us, z.rtt_p99_us
+        );
+        Some(z)
+    } else {
+        None
+    };
     let one_way = |w: Wait, p: &str| {
         ipc.iter()
             .find(|f| f.wait == w && f.placement == p)
@@ -188,6 +212,7 @@ pub fn run(st: &Settings) -> Result<Option<Bench>> {
                         external: &st.external,
                         rt: st.rt,
                         per_process,
+                        hosts: hosts_of(p),
                     };
                     match measure::run_config(&c) {
                         Ok(m) => {
@@ -256,6 +281,7 @@ pub fn run(st: &Settings) -> Result<Option<Bench>> {
             timer_wake_p50_us: wake_us(&timer_wake, |h| h.value_at_quantile(0.5)),
             timer_wake_p99_us: wake_us(&timer_wake, |h| h.value_at_quantile(0.99)),
             timer_wake_max_us: wake_us(&timer_wake, Histogram::max),
+            zenoh,
         },
         results,
         failed,

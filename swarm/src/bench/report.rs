@@ -56,6 +56,16 @@ fn floors(s: &mut String, doc: &Bench) {
         );
     }
     let f = &doc.floors;
+    if let Some(z) = &f.zenoh {
+        let _ = writeln!(
+            s,
+            "  Zenoh round trip (1 KiB, loopback TCP)  p50 {:>6} us  p99 {:>6} us  p99.9 {:>6} us  max {:>6} us",
+            us(z.rtt_p50_us),
+            us(z.rtt_p99_us),
+            us(z.rtt_p999_us),
+            us(z.rtt_max_us),
+        );
+    }
     if let (Some(p50), Some(p99), Some(max)) = (
         f.timer_wake_p50_us,
         f.timer_wake_p99_us,
@@ -242,6 +252,55 @@ fn targets(s: &mut String, doc: &Bench) {
     }
 }
 
+/// What the links added in each configuration over hosts, beside the Zenoh floor.
+fn links(s: &mut String, doc: &Bench) {
+    let over_hosts: Vec<_> = doc
+        .results
+        .iter()
+        .filter_map(|r| Some((r, r.link.as_ref()?)))
+        .collect();
+    if over_hosts.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "\nlinks p50/p99 (us): world -> agent on host 0 (iceoryx2 only), world -> far agent, \
+         far agent -> world's domain; Zenoh one way (round trip / 2); what the links add \
+         (p50 far - p50 host 0); CPU s of the links"
+    );
+    let _ = writeln!(
+        s,
+        "{:>8} {:<8} {:<7} {:<9} {:>13} {:>13} {:>13} {:>13} {:>7} {:>6}",
+        "n/K",
+        "mode",
+        "wait",
+        "placement",
+        "host 0",
+        "far",
+        "far return",
+        "zenoh 1-way",
+        "added",
+        "links"
+    );
+    let pair = |h: &Hop| format!("{}/{}", us(h.p50_us), us(h.p99_us));
+    let zenoh = doc.floors.zenoh.as_ref().map_or("-".to_string(), |z| {
+        format!("{}/{}", us(z.rtt_p50_us / 2.0), us(z.rtt_p99_us / 2.0))
+    });
+    for (r, l) in over_hosts {
+        let _ = writeln!(
+            s,
+            "{} {:>13} {:>13} {:>13} {:>13} {:>7} {:>6.2}",
+            config_cols(r),
+            pair(&l.local_deliver),
+            pair(&l.far_deliver),
+            pair(&l.far_return),
+            zenoh,
+            us(l.far_deliver.p50_us - l.local_deliver.p50_us),
+            r.cpu_s.links.unwrap_or(f64::NAN),
+        );
+    }
+}
+
 /// The readable table.
 pub fn table(doc: &Bench) -> String {
     let mut s = String::new();
@@ -262,6 +321,7 @@ pub fn table(doc: &Bench) -> String {
     floors(&mut s, doc);
     latencies(&mut s, doc);
     hops(&mut s, doc);
+    links(&mut s, doc);
     machine(&mut s, doc);
     for r in &doc.failed {
         let _ = writeln!(s, "FAILED {}: {}", r.label, r.error);

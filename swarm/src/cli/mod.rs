@@ -8,7 +8,7 @@ pub mod values;
 pub use groups::{FigureArgs, OutputArgs, RunOptions, ScenarioArgs};
 
 use clap::{Args, Parser, Subcommand};
-use launch::{Mode, PlacementKind, RunId};
+use launch::{Mode, RunId};
 use std::path::PathBuf;
 use transport::wait::Wait;
 use values::Seconds;
@@ -96,7 +96,7 @@ pub struct BenchArgs {
     pub rt: bool,
     /// Placements, comma-separated.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "default")]
-    pub placement: Vec<PlacementKind>,
+    pub placement: Vec<BenchPlacement>,
     /// Ticks per configuration (default 3 s worth at --rate; --quick 1000).
     #[arg(long, conflicts_with = "duration",
           value_parser = clap::value_parser!(u64).range(20..=100_000_000))]
@@ -121,6 +121,21 @@ pub struct BenchArgs {
     /// fails naming any that does not connect within --start-timeout.
     #[arg(long, value_name = "ID,ID,..", value_delimiter = ',')]
     pub external: Vec<u32>,
+}
+
+/// Where `swarm bench` runs a configuration's processes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum BenchPlacement {
+    /// The kernel decides.
+    Default,
+    /// World and navigator on CPU 0, agents on the other CPUs.
+    Split,
+    /// Everything on CPU 0.
+    OneCore,
+    /// The agents split over two hosts on this machine: two iceoryx2 domains joined by
+    /// their links over Zenoh on loopback TCP (as `swarm run --hosts 2`; needs the build
+    /// with `--features zenoh`), with a Zenoh-only ping-pong floor beside them.
+    Remote,
 }
 
 #[derive(Args, Debug)]
