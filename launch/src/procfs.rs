@@ -75,7 +75,7 @@ mod tests {
         let spent = cpu_seconds(me).unwrap() - before;
         // 0.3 s of wall time busy on one thread (less if the host took the CPU away;
         // the clock-tick resolution is 10 ms; other tests' threads may add some).
-        assert!(spent >= 0.1 && spent < 5.0, "{spent} s");
+        assert!((0.1..5.0).contains(&spent), "{spent} s");
     }
 
     #[test]

@@ -382,3 +382,52 @@ fn agents_per_process_values_are_configurations_side_by_side() {
     assert_eq!(agent_processes("n8-lockstep-block-default").len(), 8);
     assert!(o.stdout.contains("     8/4 lockstep block"), "{}", o.stdout);
 }
+
+/// Realtime for 3 s: the CPU every process spent per agent-tick while the swarm ticked,
+/// beside the compute floor per agent-tick of the same run, and its target.
+#[test]
+fn realtime_bench_reports_cpu_per_agent_tick_beside_its_floor() {
+    let dir = tmp();
+    let out = dir.path().join("bench");
+    let id = run_id("bench-cpu");
+    let o = bench(
+        &out,
+        &id,
+        &[
+            "--agents", "6", "--modes", "realtime", "--wait", "block", "--rate", "100", "--ticks",
+            "300",
+        ],
+    );
+    o.ok();
+    assert!(
+        o.stdout.contains("CPU per agent-tick while ticking"),
+        "{}",
+        o.stdout
+    );
+    let b = json(&out.join("bench.json"));
+    let r = &b["results"][0];
+    let c = &r["cpu_per_agent_tick"];
+    // Progress reports come every 0.5 s: samples from after the warm-up (tick 15) to
+    // before the end (tick 300) span at least 150 ticks.
+    let ticks = c["ticks"].as_u64().unwrap();
+    assert!((150..=285).contains(&ticks), "{c}");
+    let (all, world, agents, floor) = (
+        num(c, "all_us"),
+        num(c, "world_us"),
+        num(c, "agents_us"),
+        num(c, "floor_us"),
+    );
+    assert!(all > 0.0 && world > 0.0 && agents > 0.0, "{c}");
+    assert!(world + agents <= all + 1e-9, "{c}");
+    let compute = num(&b["floors"]["compute_tick_us"], "6");
+    assert!((floor - compute / 6.0).abs() < 1e-9, "{c}");
+    assert!((num(c, "to_floor") - all / floor).abs() < 1e-6, "{c}");
+    let t = r["targets"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|t| t["target"] == "realtime: CPU per agent-tick <= 3x the compute floor")
+        .expect("the CPU target");
+    assert_eq!(t["met"], all / floor <= 3.0, "{t}");
+    assert_clean(&format!("{id}-c1"));
+}

@@ -252,6 +252,41 @@ fn targets(s: &mut String, doc: &Bench) {
     }
 }
 
+/// CPU per agent-tick while the swarm ticked, against the compute floor per agent-tick.
+fn cpu(s: &mut String, doc: &Bench) {
+    let rows: Vec<_> = doc
+        .results
+        .iter()
+        .filter_map(|r| Some((r, r.cpu_per_agent_tick.as_ref()?)))
+        .collect();
+    if rows.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "\nCPU per agent-tick while ticking (us; every process, from /proc between two progress \
+         reports), against the compute floor per agent-tick (in-process sim / n)"
+    );
+    let _ = writeln!(
+        s,
+        "{:>8} {:<8} {:<7} {:<9} {:>7} {:>8} {:>8} {:>8} {:>8} {:>8}",
+        "n/K", "mode", "wait", "placement", "ticks", "all", "world", "agents", "floor", "x floor"
+    );
+    for (r, c) in rows {
+        let _ = writeln!(
+            s,
+            "{} {:>7} {:>8.2} {:>8.2} {:>8.2} {:>8.3} {:>8.1}",
+            config_cols(r),
+            c.ticks,
+            c.all_us,
+            c.world_us,
+            c.agents_us,
+            c.floor_us,
+            c.to_floor,
+        );
+    }
+}
+
 /// What the links added in each configuration over hosts, beside the Zenoh floor.
 fn links(s: &mut String, doc: &Bench) {
     let over_hosts: Vec<_> = doc
@@ -321,6 +356,7 @@ pub fn table(doc: &Bench) -> String {
     floors(&mut s, doc);
     latencies(&mut s, doc);
     hops(&mut s, doc);
+    cpu(&mut s, doc);
     links(&mut s, doc);
     machine(&mut s, doc);
     for r in &doc.failed {

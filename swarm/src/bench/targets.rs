@@ -55,6 +55,17 @@ pub fn targets(r: &BenchResult, rate: f64, ticks: u64) -> Vec<Target> {
                     t.push(machine_target(r, probe.p99_us, unexplained, secs));
                 }
             }
+            // Spinning burns the CPU it waits with by design: the target is for the others.
+            if let (Some(c), false) = (&r.cpu_per_agent_tick, r.wait == "spin") {
+                t.push(target(
+                    "realtime: CPU per agent-tick <= 3x the compute floor",
+                    c.to_floor <= 3.0,
+                    format!(
+                        "{:.2} us per agent-tick vs floor {:.3} us: {:.1}x",
+                        c.all_us, c.floor_us, c.to_floor
+                    ),
+                ));
+            }
             if n == 384 && (rate - 100.0).abs() < 1e-9 {
                 let pct = 100.0 * r.deadline_miss_rate;
                 t.push(target(
