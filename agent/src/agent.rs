@@ -18,7 +18,6 @@ use transport::time::mono_ns;
 pub struct Agent {
     pub id: u32,
     perception: Subscriber<[contract::wire::NeighbourSample], PerceptionHeader>,
-    publisher: Publisher<Command>,
     clock: Subscriber<contract::wire::Clock>,
     neighbours: Vec<Neighbour>,
     /// The newest perception not yet answered, and when it arrived.
@@ -37,14 +36,17 @@ pub struct Faults {
     pub corrupt: Option<f64>,
 }
 
-/// What the agents of one process share: one iceoryx2 node, and the run-wide services
-/// opened once (each agent still has its own ports on them). With a node per agent,
-/// every new node made iceoryx2 read the details of every node already on the shared
-/// services: quadratic in the agents at start.
+/// What the agents of one process share: one iceoryx2 node, the run-wide services
+/// opened once, and one publisher for all their commands (the world binds each agent to
+/// it). With a node per agent, every new node made iceoryx2 read the details of every
+/// node already on the shared services: quadratic in the agents at start. With a command
+/// publisher per agent, the world's one subscriber had n connections to look through for
+/// every command it took: quadratic in the agents every tick.
 pub struct Shared {
     node: iceoryx2::prelude::Node<transport::Ipc>,
     names: ServiceNames,
-    commands: services::CommandService,
+    _commands: services::CommandService,
+    publisher: Publisher<Command>,
     clock: ClockService,
     n: usize,
     timeout: Duration,
@@ -58,14 +60,17 @@ impl Shared {
         let node = transport::node::create_node(run_id, name)
             .with_context(|| format!("{name}: starting iceoryx2"))?;
         let opening = |what: &str| format!("{name}: opening the {what} service");
-        let commands = services::retry(timeout, || services::commands(&node, &names, sz, Open))
+        let commands = services::retry(timeout, || services::commands(&node, &names, sz, 1, Open))
             .with_context(|| opening("commands"))?;
+        let publisher = transport::port::publisher(&commands)
+            .with_context(|| format!("{name}: a port on the commands service"))?;
         let clock = services::retry(timeout, || services::clock(&node, &names, sz, Open))
             .with_context(|| opening("clock"))?;
         Ok(Self {
             node,
             names,
-            commands,
+            _commands: commands,
+            publisher,
             clock,
             n,
             timeout,
@@ -90,7 +95,7 @@ impl Shared {
 
 impl Agent {
     /// Agent `id`'s ports: its perception service (the world has created it), and its
-    /// own publisher and clock subscriber on the shared services.
+    /// own clock subscriber on the shared clock service.
     pub fn open(shared: &Shared, id: u32) -> Result<Self> {
         let node = &shared.node;
         let perception = services::retry(shared.timeout, || {
@@ -102,8 +107,6 @@ impl Agent {
             id,
             perception: transport::port::subscriber(&perception)
                 .with_context(|| port_on("perception"))?,
-            publisher: transport::port::publisher(&shared.commands)
-                .with_context(|| port_on("commands"))?,
             clock: transport::port::subscriber(&shared.clock).with_context(|| port_on("clock"))?,
             neighbours: Vec::with_capacity(shared.n),
             pending: None,
@@ -155,8 +158,9 @@ impl Agent {
         self.pending.is_some()
     }
 
-    /// Answer the pending perception, if any: the control law, then the command.
-    pub fn answer(&mut self, s: &Scenario, faults: Faults) -> Result<bool> {
+    /// Answer the pending perception, if any: the control law, then the command, sent
+    /// through the process's publisher (`shared`).
+    pub fn answer(&mut self, shared: &Shared, s: &Scenario, faults: Faults) -> Result<bool> {
         let Some((h, received)) = self.pending.take() else {
             return Ok(false);
         };
@@ -183,7 +187,8 @@ impl Agent {
             u = Vec3::new(bad, bad, bad);
         }
         let sent_ns = mono_ns();
-        self.publisher
+        shared
+            .publisher
             .send_copy(Command {
                 tick: h.tick,
                 agent: self.id,

@@ -143,7 +143,7 @@ fn run(a: &Args) -> Result<u8> {
                     None
                 },
             };
-            sent |= ag.answer(sc, f)?;
+            sent |= ag.answer(&shared, sc, f)?;
         }
         if sent && notify {
             let _ = world_wake.notify();

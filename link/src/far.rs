@@ -86,6 +86,8 @@ struct Domain {
     /// After agent i's perception: the wake to notify, if any (see [`wake_plan`]).
     plan: BTreeMap<u32, Option<u32>>,
     commands: services::CommandService,
+    /// The command publishers the host's agents have when ready (one per process).
+    speakers: usize,
     clock_service: services::ClockService,
     clock: Publisher<Clock>,
     // Kept for the life of the link: the services of the domain stay while it lives.
@@ -129,10 +131,18 @@ impl Domain {
             wakes.insert(i, port::notifier(&w)?);
             wake_services.push(w);
         }
+        // The host's agent processes: one command publisher each, with its agents' batch.
+        let here: Vec<RangeInclusive<u32>> = s
+            .groups
+            .iter()
+            .filter(|g| s.agents.contains(g.start()))
+            .map(|g| g.start() - s.agents.start()..=g.end() - s.agents.start())
+            .collect();
+        let (speakers, batch) = services::command_speakers(s.agents.clone().count(), &here);
         let commands = own(
             &mut reopened,
-            || services::commands(&node, &names, sz, Create),
-            || services::commands(&node, &names, sz, Open),
+            || services::commands(&node, &names, sz, batch, Create),
+            || services::commands(&node, &names, sz, 1, Open),
         )
         .context(creating.clone())?;
         let world_wake = own(
@@ -159,6 +169,7 @@ impl Domain {
             wakes,
             plan: wake_plan(&s.agents, &s.groups),
             commands,
+            speakers,
             clock_service,
             clock,
             _world_wake: world_wake,
@@ -168,13 +179,13 @@ impl Domain {
     }
 
     /// Do the host's agents have every port the world waits for (a perception
-    /// subscriber each, a command publisher each, a clock subscriber each)?
+    /// subscriber each, a command publisher per process, a clock subscriber each)?
     fn ready(&self) -> bool {
         let k = self.perception.len();
         self.perception
             .values()
             .all(|(svc, _)| svc.dynamic_config().number_of_subscribers() >= 1)
-            && self.commands.dynamic_config().number_of_publishers() >= k
+            && self.commands.dynamic_config().number_of_publishers() >= self.speakers
             && self.clock_service.dynamic_config().number_of_subscribers() >= k
     }
 
@@ -326,7 +337,7 @@ fn up_loop(
     let who = format!("link {host}");
     let node = transport::node::create_node_in(run_id, &format!("link-{host}-up"), host)
         .with_context(|| format!("{who}: starting iceoryx2"))?;
-    let commands = services::retry(timeout, || services::commands(&node, &names, sz, Open))
+    let commands = services::retry(timeout, || services::commands(&node, &names, sz, 1, Open))
         .with_context(|| format!("{who}: opening the commands service"))?;
     let commands = port::subscriber(&commands)?;
     let wake = services::retry(timeout, || {

@@ -1,10 +1,11 @@
 //! Host 0's link: in the world's iceoryx2 domain it stands in for the far agents. Once a
 //! far host says its agents are ready, the link subscribes to their perceptions and the
-//! clock and opens a command publisher for each, so the world's start condition (every
-//! agent's ports) holds exactly when theirs do. Down: woken once a tick on the far
-//! agents' group wake, it sends each host its clock samples and perceptions in one
-//! message. Up: every command that arrives is published by the agent's own stand-in
-//! publisher (the world binds an agent to it) and wakes the world.
+//! clock (and has one command publisher for every far agent), so the world's start
+//! condition (every agent's ports) holds exactly when theirs do. Down: woken once a tick
+//! on the far agents' group wake, it sends each host its clock samples and perceptions in
+//! one message. Up: every command that arrives is published by that one publisher (the
+//! world, which takes the far agents as one process, binds each far agent to it) and
+//! wakes the world.
 
 use crate::frame::{self, Item};
 use crate::keys;
@@ -226,7 +227,7 @@ fn up_loop(
     let sz = Sizing { agents: n };
     let node = transport::node::create_node_in(run_id, "link-0-up", 0)
         .context("link 0: starting iceoryx2")?;
-    let commands = services::retry(timeout, || services::commands(&node, &names, sz, Open))
+    let commands = services::retry(timeout, || services::commands(&node, &names, sz, 1, Open))
         .context("link 0: opening the commands service")?;
     let world_wake = services::retry(timeout, || {
         services::event(&node, &names.world_wake(), sz, true, Open)
@@ -239,7 +240,10 @@ fn up_loop(
     let far = |i: u32| remote.iter().any(|r| r.contains(&i));
     let mut latency = crate::latency::Latency::default();
     let inbox = session::subscriber(session, keys::every_up(run_id))?;
-    let mut stand_in: BTreeMap<u32, Publisher<Command>> = BTreeMap::new();
+    // One publisher speaks for every far agent (the world takes the far agents as one
+    // process), made when the first far host is ready; `joined`: the agents it speaks for.
+    let mut stand_in: Option<Publisher<Command>> = None;
+    let mut speaks_for: std::collections::BTreeSet<u32> = std::collections::BTreeSet::new();
     let mut unknown = 0u64;
     while !done.load(Ordering::Relaxed) && !transport::signals::stop_requested() {
         while let Some(c) = observer.receive()? {
@@ -264,29 +268,30 @@ fn up_loop(
                             "host {host} says it runs agents {agents:?}; this run gives it {expected:?}"
                         );
                     }
-                    for &i in &agents {
-                        if let std::collections::btree_map::Entry::Vacant(e) = stand_in.entry(i) {
-                            e.insert(port::publisher(&commands)?);
-                        }
+                    if stand_in.is_none() {
+                        stand_in = Some(port::publisher(&commands)?);
                     }
+                    speaks_for.extend(agents);
                     let _ = joined.send(Joined { host });
                 }
-                Item::Command(c) => match stand_in.get(&c.agent) {
-                    Some(p) => {
-                        p.send_copy(c)?;
-                        latency.far(&c, mono_ns());
-                        sent = true;
-                    }
-                    None => {
-                        unknown += 1;
-                        if unknown == 1 {
-                            tracing::warn!(
-                                agent = c.agent,
-                                "command for an agent no far host runs; dropped"
-                            );
+                Item::Command(c) => {
+                    match stand_in.as_ref().filter(|_| speaks_for.contains(&c.agent)) {
+                        Some(p) => {
+                            p.send_copy(c)?;
+                            latency.far(&c, mono_ns());
+                            sent = true;
+                        }
+                        None => {
+                            unknown += 1;
+                            if unknown == 1 {
+                                tracing::warn!(
+                                    agent = c.agent,
+                                    "command for an agent no far host runs; dropped"
+                                );
+                            }
                         }
                     }
-                },
+                }
                 other => tracing::warn!(?other, "unexpected item from a far host; ignored"),
             }
         }

@@ -286,14 +286,36 @@ fn fan(publishers: usize, subscribers: usize, buffer: usize, history: usize) -> 
     }
 }
 
-/// Every agent -> world: the commands.
+/// Every agent -> world: the commands. `batch` (for the creator): the most commands one
+/// publisher sends in a tick, the agents of the largest process (an agent process
+/// publishes its agents' commands through one publisher, host 0's link those of every
+/// far agent); each subscriber buffers twice that per publisher, so a tick's commands and
+/// a late tick's fit without one being lost.
 pub fn commands<A: Access>(
     node: &Node<Ipc>,
     names: &ServiceNames,
     sz: Sizing,
+    batch: usize,
     access: A,
 ) -> Result<CommandService, A::Error> {
-    pubsub(node, &names.commands(), &fan(sz.many(), 4, 8, 0), access)
+    let buffer = (2 * batch + 4).max(8);
+    pubsub(
+        node,
+        &names.commands(),
+        &fan(sz.many(), 4, buffer, 0),
+        access,
+    )
+}
+
+/// The publishers of commands of agents `0..n` when `groups` share a process each (one
+/// publisher per process; every other agent its own), and the largest group's size.
+pub fn command_speakers(n: usize, groups: &[std::ops::RangeInclusive<u32>]) -> (usize, usize) {
+    let shared: usize = groups
+        .iter()
+        .map(|g| g.clone().count().saturating_sub(1))
+        .sum();
+    let batch = groups.iter().map(|g| g.clone().count()).max().unwrap_or(1);
+    (n.saturating_sub(shared), batch.max(1))
 }
 
 /// Navigator -> world and agents: the reference, a few ticks ahead.
@@ -429,6 +451,40 @@ mod tests {
     }
 
     const SZ: Sizing = Sizing { agents: 2 };
+
+    #[test]
+    fn a_process_of_k_agents_is_one_speaker_with_a_batch_of_k() {
+        assert_eq!(command_speakers(6, &[]), (6, 1));
+        assert_eq!(command_speakers(6, &[0..=1, 3..=5]), (3, 3));
+        assert_eq!(command_speakers(1000, &[0..=124, 125..=249]), (752, 125));
+    }
+
+    #[test]
+    fn one_publisher_s_batch_of_commands_reaches_the_world_whole() {
+        let (_clean, id, names) = run("batch");
+        let node = create_node(&id, "world").unwrap();
+        let sz = Sizing { agents: 300 };
+        let svc = commands(&node, &names, sz, 125, Create).unwrap();
+        let world = crate::port::subscriber(&svc).unwrap();
+        let agents = create_node(&id, "agents").unwrap();
+        let theirs = commands(&agents, &names, sz, 1, Open).unwrap();
+        let publisher = crate::port::publisher(&theirs).unwrap();
+        // Two ticks of 125 agents before the world looks: none may be overwritten.
+        for k in 0..250u32 {
+            let c = Command {
+                agent: k % 125,
+                tick: u64::from(k / 125),
+                ..Command::default()
+            };
+            publisher.send_copy(c).unwrap();
+        }
+        let mut got = Vec::new();
+        while let Some(s) = world.receive().unwrap() {
+            got.push((s.payload().tick, s.payload().agent));
+        }
+        let want: Vec<(u64, u32)> = (0..250u32).map(|k| (u64::from(k / 125), k % 125)).collect();
+        assert_eq!(got, want);
+    }
 
     #[test]
     fn opening_a_service_not_yet_created_retries_until_another_thread_creates_it() {

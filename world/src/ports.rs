@@ -37,14 +37,23 @@ pub struct WorldPorts {
     pub clock: Publisher<Clock>,
     pub navigator_wake_service: EventService,
     pub navigator_wake: Notifier,
+    /// The command publishers tick 0 waits for: one per agent process (its agents share
+    /// it; host 0's link speaks for every far agent), one per agent alone.
+    pub speakers: usize,
     // Dropped last: the ports above hold the node's resources.
     pub node: Node<Ipc>,
 }
 
 impl WorldPorts {
-    /// Create every service of the run and the world's ports on them. Fails at once if
-    /// the run's services exist already (the run id is in use).
-    pub fn create(run_id: &str, names: &ServiceNames, n: usize) -> Result<Self> {
+    /// Create every service of the run and the world's ports on them; `groups`: the
+    /// agents that share a process (and one publisher of commands). Fails at once if the
+    /// run's services exist already (the run id is in use).
+    pub fn create(
+        run_id: &str,
+        names: &ServiceNames,
+        n: usize,
+        groups: &[std::ops::RangeInclusive<u32>],
+    ) -> Result<Self> {
         let node =
             transport::node::create_node(run_id, "world").context("world: starting iceoryx2")?;
         let sz = Sizing { agents: n };
@@ -64,7 +73,9 @@ impl WorldPorts {
                 wake,
             });
         }
-        let commands_service = services::commands(&node, names, sz, Create).context(creating)?;
+        let (speakers, batch) = services::command_speakers(n, groups);
+        let commands_service =
+            services::commands(&node, names, sz, batch, Create).context(creating)?;
         let commands = port::subscriber(&commands_service)?;
         let wake_service =
             services::event(&node, &names.world_wake(), sz, true, Create).context(creating)?;
@@ -88,6 +99,7 @@ impl WorldPorts {
             clock,
             navigator_wake_service,
             navigator_wake,
+            speakers,
             node,
         })
     }
@@ -121,10 +133,10 @@ impl WorldPorts {
             .commands_service
             .dynamic_config()
             .number_of_publishers();
-        if pubs < self.agents.len() {
+        if pubs < self.speakers {
             missing.push(format!(
-                "{pubs} of {} command publishers",
-                self.agents.len()
+                "{pubs} of {} command publishers (one per agent process)",
+                self.speakers
             ));
         }
         if self

@@ -142,7 +142,7 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
     let sc = &s.scenario;
     let n = sc.n();
     let names = ServiceNames::new(&s.run_id);
-    let mut ports = WorldPorts::create(&s.run_id, &names, n)?;
+    let mut ports = WorldPorts::create(&s.run_id, &names, n, &s.hosts)?;
     let mut state = if s.state {
         Some(StatePort::create(&ports.node, &names, n)?)
     } else {

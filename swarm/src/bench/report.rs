@@ -252,13 +252,20 @@ fn targets(s: &mut String, doc: &Bench) {
     }
 }
 
+/// The results that have `part`, each with it.
+fn having<'a, T>(
+    doc: &'a Bench,
+    part: impl Fn(&'a BenchResult) -> Option<&'a T>,
+) -> Vec<(&'a BenchResult, &'a T)> {
+    doc.results
+        .iter()
+        .filter_map(|r| Some((r, part(r)?)))
+        .collect()
+}
+
 /// CPU per agent-tick while the swarm ticked, against the compute floor per agent-tick.
 fn cpu(s: &mut String, doc: &Bench) {
-    let rows: Vec<_> = doc
-        .results
-        .iter()
-        .filter_map(|r| Some((r, r.cpu_per_agent_tick.as_ref()?)))
-        .collect();
+    let rows = having(doc, |r| r.cpu_per_agent_tick.as_ref());
     if rows.is_empty() {
         return;
     }
@@ -289,11 +296,7 @@ fn cpu(s: &mut String, doc: &Bench) {
 
 /// What the links added in each configuration over hosts, beside the Zenoh floor.
 fn links(s: &mut String, doc: &Bench) {
-    let over_hosts: Vec<_> = doc
-        .results
-        .iter()
-        .filter_map(|r| Some((r, r.link.as_ref()?)))
-        .collect();
+    let over_hosts = having(doc, |r| r.link.as_ref());
     if over_hosts.is_empty() {
         return;
     }
