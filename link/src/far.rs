@@ -40,6 +40,9 @@ pub struct FarSettings {
 const LINGER: Duration = Duration::from_secs(2);
 /// How often a Ready is repeated until host 0 welcomes it.
 const READY_EVERY: Duration = Duration::from_millis(100);
+/// Nothing from host 0 for this long once welcomed: say Ready again (a restarted host 0
+/// link knows nothing of this host until it does; a live one just welcomes it again).
+const SILENCE: Duration = Duration::from_millis(300);
 
 /// Run the link until the world's stop has reached the agents (Ok(0)), a signal
 /// (Ok(130)) or an error.
@@ -242,6 +245,7 @@ fn down_loop(
     let notify = s.wait.needs_notify();
     let mut welcomed = false;
     let mut last_ready: Option<Instant> = None;
+    let mut last_heard = Instant::now();
     let mut stopped_at: Option<Instant> = None;
     let mut unknown = 0u64;
     loop {
@@ -259,6 +263,13 @@ fn down_loop(
                 );
                 return Ok(0);
             }
+        }
+        if welcomed && stopped_at.is_none() && last_heard.elapsed() >= SILENCE {
+            tracing::warn!(
+                silent_ms = last_heard.elapsed().as_millis() as u64,
+                "nothing from host 0; saying Ready again"
+            );
+            welcomed = false;
         }
         if !welcomed && last_ready.is_none_or(|t| t.elapsed() >= READY_EVERY) && d.ready() {
             let mut buf = Vec::new();
@@ -278,6 +289,7 @@ fn down_loop(
         let Some(items) = session::receive(&inbox, Duration::from_millis(10))? else {
             continue;
         };
+        last_heard = Instant::now();
         let mut stop = false;
         for item in items {
             match item {

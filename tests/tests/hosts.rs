@@ -372,9 +372,10 @@ fn a_realtime_run_over_two_hosts_stops_on_sigterm_links_included() {
     assert_eq!(s["interrupted"], true);
 }
 
-/// `swarm soak --hosts 2 --chaos kill-link`: host 1's link is killed and kept down past
-/// the watchdog, so host 1's agents miss their deadlines and get the failsafe; the new
-/// link reopens the domain's services, the agents recover, and nothing is left behind.
+/// `swarm soak --hosts 2 --chaos kill-link`: a link (host 0's or host 1's, as the seed
+/// draws) is killed and kept down past the watchdog, so host 1's agents miss their
+/// deadlines and get the failsafe; the new link joins again, the agents recover, and
+/// nothing is left behind.
 #[test]
 fn a_soak_over_two_hosts_recovers_every_killed_link() {
     tests::bin("swarm-link");
@@ -388,6 +389,8 @@ fn a_soak_over_two_hosts_recovers_every_killed_link() {
             "2",
             "--chaos",
             "kill-link=6s",
+            "--seed",
+            "6",
             "--link-down-for",
             "1.5s",
             "--watchdog",
@@ -431,8 +434,17 @@ fn a_soak_over_two_hosts_recovers_every_killed_link() {
     };
     let (ends, starts) = (link("process_exit"), link("process_start"));
     assert_eq!((ends.len(), starts.len()), (kills as usize, kills as usize));
+    // Seed 6 kills host 1's link, then host 0's (its plan says so before tick 0).
+    let plan = json(&run.join("chaos-plan.json"));
+    let hosts: std::collections::BTreeSet<u64> = plan["faults"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["host"].as_u64().unwrap())
+        .collect();
+    assert_eq!(hosts, [0, 1].into(), "{plan}");
     for (e, s) in ends.iter().zip(&starts) {
-        assert_eq!((e.0, s.0), (1, 1));
+        assert_eq!(e.0, s.0, "the link killed is the one started again");
         assert!(s.1 - e.1 >= 1.4, "kept down 1.5 s: {e:?} -> {s:?}");
     }
     let missed: std::collections::BTreeSet<u64> = lines

@@ -167,7 +167,7 @@ pub struct ReportArgs {
 #[command(
     after_help = "Fault kinds: kill-agent (SIGKILL, restarted), stall-agent (SIGSTOP for --stall-for, then SIGCONT), \
 slow-agent (compute delay of 3 ticks for --slow-for), corrupt-command (next command NaN, inf or 1e300), \
-kill-navigator (SIGKILL, restarted), kill-link (SIGKILL a far host's link, started again after --link-down-for; needs --hosts), \
+kill-navigator (SIGKILL, restarted), kill-link (SIGKILL a host's link, started again after --link-down-for; needs --hosts), \
 kill-world (SIGKILL; ends the run, the rest is stopped cleanly).\n\
 --chaos all: every kind (kill-world once, near the end; kill-link only with --hosts). The soak needs --watchdog > 0. Exit codes: 0 every invariant held; 1 one broke \
 (see soak.json); 2 bad input; 130 interrupted."

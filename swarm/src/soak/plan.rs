@@ -21,8 +21,9 @@ pub enum FaultKind {
     CorruptCommand,
     /// SIGKILL the navigator; the launcher starts a new one.
     KillNavigator,
-    /// SIGKILL a far host's link (`--hosts`); after `link_down_for` the launcher starts
-    /// a new one, which reopens its domain's services and joins host 0's link again.
+    /// SIGKILL a host's link (`--hosts`); after `link_down_for` the launcher starts a new
+    /// one. A far host's reopens its domain's services and joins host 0's again; host 0's
+    /// is joined again by every far link (they say Ready again when it falls silent).
     KillLink,
     /// SIGKILL the world: the run ends, the launcher stops the rest cleanly.
     KillWorld,
@@ -187,8 +188,7 @@ pub struct Planned {
 pub struct PlanParams {
     pub duration: f64,
     pub agents: usize,
-    /// The run's hosts (1 without `--hosts`): `kill-link` kills the link of one of
-    /// hosts 1.. (host 0's runs beside the world).
+    /// The run's hosts (1 without `--hosts`): `kill-link` kills the link of one of them.
     pub hosts: usize,
     /// Agents started from outside (`--external`): the launcher cannot signal them, so
     /// agent faults go to the others.
@@ -243,7 +243,7 @@ pub fn plan(spec: &ChaosSpec, p: &PlanParams) -> Vec<Planned> {
         let agent = k
             .targets_agent()
             .then(|| owned[rng.random_range(0..owned.len())]);
-        let host = (k == FaultKind::KillLink).then(|| rng.random_range(1..p.hosts as u32));
+        let host = (k == FaultKind::KillLink).then(|| rng.random_range(0..p.hosts as u32));
         drafts.push(Planned {
             at,
             kind: k,
@@ -385,7 +385,7 @@ mod tests {
     }
 
     #[test]
-    fn kill_link_needs_hosts_and_targets_a_far_one() {
+    fn kill_link_needs_hosts_and_targets_every_host_s_link() {
         let all = ChaosSpec::parse("all", 1).unwrap();
         assert_eq!(all.kinds.len(), FaultKind::ALL.len() - 1);
         assert!(all.kinds.iter().all(|(k, _)| *k != FaultKind::KillLink));
@@ -401,9 +401,14 @@ mod tests {
         assert!(plan.len() > 10, "{plan:?}");
         for f in &plan {
             assert_eq!((f.kind, f.agent), (FaultKind::KillLink, None));
-            assert!(matches!(f.host, Some(1 | 2)), "{f:?}");
+            assert!(matches!(f.host, Some(0..=2)), "{f:?}");
         }
-        assert!(plan.iter().any(|f| f.host == Some(1)) && plan.iter().any(|f| f.host == Some(2)));
+        for h in 0..3 {
+            assert!(
+                plan.iter().any(|f| f.host == Some(h)),
+                "no host {h} in {plan:?}"
+            );
+        }
         // Without hosts a plan has none, even from a spec that has the kind.
         let p = PlanParams {
             hosts: 1,
