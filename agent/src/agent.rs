@@ -18,7 +18,6 @@ use transport::time::mono_ns;
 pub struct Agent {
     pub id: u32,
     perception: Subscriber<[contract::wire::NeighbourSample], PerceptionHeader>,
-    clock: Subscriber<contract::wire::Clock>,
     neighbours: Vec<Neighbour>,
     /// The newest perception not yet answered, and when it arrived.
     pending: Option<(PerceptionHeader, u64)>,
@@ -37,17 +36,19 @@ pub struct Faults {
 }
 
 /// What the agents of one process share: one iceoryx2 node, the run-wide services
-/// opened once, and one publisher for all their commands (the world binds each agent to
-/// it). With a node per agent, every new node made iceoryx2 read the details of every
-/// node already on the shared services: quadratic in the agents at start. With a command
-/// publisher per agent, the world's one subscriber had n connections to look through for
-/// every command it took: quadratic in the agents every tick.
+/// opened once, one publisher for all their commands (the world binds each agent to it)
+/// and one clock subscriber. With a node per agent, every new node made iceoryx2 read the
+/// details of every node already on the shared services: quadratic in the agents at
+/// start. With a command publisher per agent, the world's one subscriber had n
+/// connections to look through for every command it took: quadratic in the agents every
+/// tick; with a clock subscriber per agent, every clock sample went out n times.
 pub struct Shared {
     node: iceoryx2::prelude::Node<transport::Ipc>,
     names: ServiceNames,
     _commands: services::CommandService,
     publisher: Publisher<Command>,
     clock: ClockService,
+    clock_sub: Subscriber<contract::wire::Clock>,
     n: usize,
     timeout: Duration,
 }
@@ -66,12 +67,15 @@ impl Shared {
             .with_context(|| format!("{name}: a port on the commands service"))?;
         let clock = services::retry(timeout, || services::clock(&node, &names, sz, Open))
             .with_context(|| opening("clock"))?;
+        let clock_sub = transport::port::subscriber(&clock)
+            .with_context(|| format!("{name}: a port on the clock service"))?;
         Ok(Self {
             node,
             names,
             _commands: commands,
             publisher,
             clock,
+            clock_sub,
             n,
             timeout,
         })
@@ -91,11 +95,19 @@ impl Shared {
     pub fn world_alive(&self) -> bool {
         self.clock.dynamic_config().number_of_publishers() > 0
     }
+
+    /// Take the clock samples that arrived: whether the world asked to stop.
+    pub fn stop_requested(&self) -> Result<bool> {
+        let mut stop = false;
+        while let Some(c) = self.clock_sub.receive()? {
+            stop |= c.payload().stop != 0;
+        }
+        Ok(stop)
+    }
 }
 
 impl Agent {
-    /// Agent `id`'s ports: its perception service (the world has created it), and its
-    /// own clock subscriber on the shared clock service.
+    /// Agent `id`'s port: a subscriber on its perception service (the world has created it).
     pub fn open(shared: &Shared, id: u32) -> Result<Self> {
         let node = &shared.node;
         let perception = services::retry(shared.timeout, || {
@@ -107,7 +119,6 @@ impl Agent {
             id,
             perception: transport::port::subscriber(&perception)
                 .with_context(|| port_on("perception"))?,
-            clock: transport::port::subscriber(&shared.clock).with_context(|| port_on("clock"))?,
             neighbours: Vec::with_capacity(shared.n),
             pending: None,
             last_tick: None,
@@ -116,13 +127,9 @@ impl Agent {
         })
     }
 
-    /// Take what arrived: returns whether the world asked to stop, and keeps the newest
-    /// perception of a tick this agent has not answered yet.
-    pub fn receive(&mut self) -> Result<bool> {
-        let mut stop = false;
-        while let Some(c) = self.clock.receive()? {
-            stop |= c.payload().stop != 0;
-        }
+    /// Take what arrived: keeps the newest perception of a tick this agent has not
+    /// answered yet.
+    pub fn receive(&mut self) -> Result<()> {
         let id = self.id;
         while let Some(s) = self.perception.receive()? {
             let h = *s.user_header();
@@ -150,7 +157,7 @@ impl Agent {
                 }));
             self.pending = Some((h, mono_ns()));
         }
-        Ok(stop)
+        Ok(())
     }
 
     /// Is a perception waiting for its answer?

@@ -114,9 +114,9 @@ fn run(a: &Args) -> Result<u8> {
     loop {
         // Wait for new perceptions (they carry the tick's reference) or the stop.
         let got = waiter.wait(Some(mono_ns() + 1_000_000_000), || {
-            let mut stop = false;
+            let stop = shared.stop_requested()?;
             for ag in agents.iter_mut() {
-                stop |= ag.receive()?;
+                ag.receive()?;
             }
             Ok((stop || agents.iter().any(Agent::has_pending)).then_some(stop))
         })?;

@@ -89,7 +89,8 @@ struct Domain {
     /// After agent i's perception: the wake to notify, if any (see [`wake_plan`]).
     plan: BTreeMap<u32, Option<u32>>,
     commands: services::CommandService,
-    /// The command publishers the host's agents have when ready (one per process).
+    /// The command publishers (and clock subscribers) the host's agents have when ready:
+    /// one per process.
     speakers: usize,
     clock_service: services::ClockService,
     clock: Publisher<Clock>,
@@ -182,14 +183,13 @@ impl Domain {
     }
 
     /// Do the host's agents have every port the world waits for (a perception
-    /// subscriber each, a command publisher per process, a clock subscriber each)?
+    /// subscriber each, a command publisher and a clock subscriber per process)?
     fn ready(&self) -> bool {
-        let k = self.perception.len();
         self.perception
             .values()
             .all(|(svc, _)| svc.dynamic_config().number_of_subscribers() >= 1)
             && self.commands.dynamic_config().number_of_publishers() >= self.speakers
-            && self.clock_service.dynamic_config().number_of_subscribers() >= k
+            && self.clock_service.dynamic_config().number_of_subscribers() >= self.speakers
     }
 
     /// Has every agent left (no perception subscriber)?

@@ -76,12 +76,12 @@ pub fn run(s: &HomeSettings) -> Result<i32> {
     Ok(code)
 }
 
-/// A joined host's ports on the down side: a perception subscriber per agent and a
-/// clock subscriber per agent (the world counts one each; the first one's samples are
-/// forwarded).
+/// A joined host's ports on the down side: a perception subscriber per agent and one
+/// clock subscriber, whose samples are forwarded (the world counts a clock subscriber
+/// per agent process; it takes the far agents as one).
 type StandIn = (
     Vec<Subscriber<[NeighbourSample], PerceptionHeader>>,
-    Vec<Subscriber<Clock>>,
+    Subscriber<Clock>,
 );
 
 /// The far hosts' state on the down side.
@@ -146,12 +146,7 @@ fn down_loop(
                 for i in host.agents.clone() {
                     subs.push(port::subscriber(&perception[&i])?);
                 }
-                let clocks = host
-                    .agents
-                    .clone()
-                    .map(|_| port::subscriber(&clock))
-                    .collect::<Result<Vec<_>, _>>()?;
-                host.ports = Some((subs, clocks));
+                host.ports = Some((subs, port::subscriber(&clock)?));
                 tracing::info!(host = j.host, agents = ?host.agents, "far host joined");
             }
             // Again for a repeated Ready: the first welcome may have been lost.
@@ -188,17 +183,14 @@ fn down_loop(
 /// Send `host` what arrived for it (its clock samples first, then its perceptions);
 /// whether anything went.
 fn forward(host: &mut FarHost, buf: &mut Vec<u8>) -> Result<bool> {
-    let Some((subs, clocks)) = &host.ports else {
+    let Some((subs, clock)) = &host.ports else {
         return Ok(false);
     };
     buf.clear();
-    while let Some(c) = clocks[0].receive()? {
+    while let Some(c) = clock.receive()? {
         let c = *c.payload();
         host.stopped |= c.stop != 0;
         frame::encode(&Item::Clock(c), buf);
-    }
-    for other in &clocks[1..] {
-        while other.receive()?.is_some() {}
     }
     for sub in subs {
         while let Some(p) = sub.receive()? {

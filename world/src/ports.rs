@@ -37,8 +37,9 @@ pub struct WorldPorts {
     pub clock: Publisher<Clock>,
     pub navigator_wake_service: EventService,
     pub navigator_wake: Notifier,
-    /// The command publishers tick 0 waits for: one per agent process (its agents share
-    /// it; host 0's link speaks for every far agent), one per agent alone.
+    /// The command publishers (and clock subscribers, the navigator's aside) tick 0 waits
+    /// for: one per agent process (its agents share them; host 0's link speaks for every
+    /// far agent), one per agent alone.
     pub speakers: usize,
     // Dropped last: the ports above hold the node's resources.
     pub node: Node<Ipc>,
@@ -148,10 +149,10 @@ impl WorldPorts {
             missing.push("the navigator's reference publisher".into());
         }
         let subs = self.clock_service.dynamic_config().number_of_subscribers();
-        if subs < self.agents.len() + 1 {
+        if subs < self.speakers + 1 {
             missing.push(format!(
-                "{subs} of {} clock subscribers (agents + navigator)",
-                self.agents.len() + 1
+                "{subs} of {} clock subscribers (one per agent process + navigator)",
+                self.speakers + 1
             ));
         }
         missing
