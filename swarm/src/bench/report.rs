@@ -233,12 +233,10 @@ fn targets(s: &mut String, doc: &Bench) {
             any = true;
             let _ = writeln!(
                 s,
-                "  [{}] {} ({} {} {}): {}",
+                "  [{}] {} ({}): {}",
                 if t.met { "met" } else { "NOT MET" },
                 t.target,
-                r.mode,
-                r.wait,
-                r.placement,
+                r.label,
                 t.detail,
             );
         }
