@@ -249,8 +249,9 @@ pub struct RunArgs {
     /// Test only: make agent ID sleep US microseconds before each command (ID:US, repeatable).
     #[arg(long, value_name = "ID:US", hide = true)]
     pub agent_delay: Vec<String>,
-    /// Agents per process: K agents share one process (each still its own iceoryx2 node,
-    /// ports and deadline), woken once a tick instead of K times. 1: a process per agent.
+    /// Agents per process: K agents share one process (each still its own perception and
+    /// deadline; one command publisher and one clock subscriber for all), woken once a tick
+    /// instead of K times. 1: a process per agent.
     #[arg(long, default_value_t = 1, value_name = "K", value_parser = clap::value_parser!(u32).range(1..))]
     pub agents_per_process: u32,
     #[command(flatten)]
