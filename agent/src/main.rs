@@ -111,6 +111,7 @@ fn run(a: &Args) -> Result<u8> {
     let notify = c.wait.needs_notify();
     tracing::info!(agents = %who, wait = %c.wait, "connected");
 
+    let mut gone_once = false;
     loop {
         // Wait for new perceptions (they carry the tick's reference) or the stop.
         let got = waiter.wait(Some(mono_ns() + 1_000_000_000), || {
@@ -125,7 +126,11 @@ fn run(a: &Args) -> Result<u8> {
             Waited::Got(false) => {}
             Waited::Stopped => return Ok(130),
             Waited::Timeout => {
-                if !shared.world_alive() {
+                // Gone at two looks a second apart: a far host's link that is being
+                // started again has no clock publisher for a moment.
+                if shared.world_alive() {
+                    gone_once = false;
+                } else if std::mem::replace(&mut gone_once, true) {
                     anyhow::bail!("{who}: the world is gone (no clock publisher)");
                 }
                 continue;

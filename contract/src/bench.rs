@@ -214,8 +214,10 @@ pub struct CpuPerAgentTick {
     pub world_us: f64,
     pub agents_us: f64,
     /// The compute floor per agent-tick: the in-process simulator's time per tick / n.
+    #[serde(deserialize_with = "nan_if_null")]
     pub floor_us: f64,
-    /// `all_us / floor_us`.
+    /// `all_us / floor_us` (null, read back as NaN, if the floor was not measured).
+    #[serde(deserialize_with = "nan_if_null")]
     pub to_floor: f64,
 }
 

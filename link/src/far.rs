@@ -113,6 +113,15 @@ impl Domain {
                 .with_context(|| format!("{who}: starting iceoryx2"))?;
         let creating = format!("{who}: creating the run's services in domain {}", s.host);
         let mut reopened = 0;
+        // The clock first: creating the node removed a killed predecessor's clock
+        // publisher, and an agent that finds none for long takes the world for gone.
+        let clock_service = own(
+            &mut reopened,
+            || services::clock(&node, &names, sz, Create),
+            || services::clock(&node, &names, sz, Open),
+        )
+        .context(creating.clone())?;
+        let clock = port::publisher(&clock_service)?;
         let mut perception = BTreeMap::new();
         let mut wakes = BTreeMap::new();
         let mut wake_services = Vec::new();
@@ -155,19 +164,6 @@ impl Domain {
             || services::event(&node, &names.world_wake(), sz, true, Open),
         )
         .context(creating.clone())?;
-        let clock_service = own(
-            &mut reopened,
-            || services::clock(&node, &names, sz, Create),
-            || services::clock(&node, &names, sz, Open),
-        )
-        .context(creating.clone())?;
-        if reopened > 0 {
-            tracing::warn!(
-                services = reopened,
-                "a restarted link: the agents still held the domain's services; reopened them"
-            );
-        }
-        let clock = port::publisher(&clock_service)?;
         Ok(Self {
             perception,
             wakes,

@@ -375,7 +375,8 @@ fn a_realtime_run_over_two_hosts_stops_on_sigterm_links_included() {
 /// `swarm soak --hosts 2 --chaos kill-link`: a link (host 0's or host 1's, as the seed
 /// draws) is killed and kept down past the watchdog, so host 1's agents miss their
 /// deadlines and get the failsafe; the new link joins again, the agents recover, and
-/// nothing is left behind.
+/// nothing is left behind. Kept down 1.9 s: the new far link starts right when its agents
+/// look for the world a second time (every second without a perception).
 #[test]
 fn a_soak_over_two_hosts_recovers_every_killed_link() {
     tests::bin("swarm-link");
@@ -392,7 +393,7 @@ fn a_soak_over_two_hosts_recovers_every_killed_link() {
             "--seed",
             "6",
             "--link-down-for",
-            "1.5s",
+            "1.9s",
             "--watchdog",
             "0.5",
             "--duration",
@@ -445,7 +446,7 @@ fn a_soak_over_two_hosts_recovers_every_killed_link() {
     assert_eq!(hosts, [0, 1].into(), "{plan}");
     for (e, s) in ends.iter().zip(&starts) {
         assert_eq!(e.0, s.0, "the link killed is the one started again");
-        assert!(s.1 - e.1 >= 1.4, "kept down 1.5 s: {e:?} -> {s:?}");
+        assert!(s.1 - e.1 >= 1.8, "kept down 1.9 s: {e:?} -> {s:?}");
     }
     let missed: std::collections::BTreeSet<u64> = lines
         .iter()

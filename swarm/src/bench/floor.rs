@@ -83,7 +83,7 @@ pub fn zenoh_floor(run_id: &RunId, round_trips: u64) -> Result<IpcRoundTrip> {
         .map_err(|e| anyhow!("finding a free loopback port: {e}"))?;
     let id = run_id.as_str();
     let rt = round_trips.to_string();
-    let ping = Command::new(&exe)
+    let mut ping = Command::new(&exe)
         .args([
             "ping",
             "--listen",
@@ -98,22 +98,28 @@ pub fn zenoh_floor(run_id: &RunId, round_trips: u64) -> Result<IpcRoundTrip> {
         .stderr(Stdio::inherit())
         .spawn()
         .context("starting the Zenoh floor's ping process")?;
-    let pong = Command::new(&exe)
+    let mut pong = match Command::new(&exe)
         .args(["pong", "--connect", &endpoint, "--run-id", id])
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(Stdio::inherit())
-        .spawn();
-    let out = ping.wait_with_output();
-    if let Ok(mut p) = pong {
-        // It ends on the ping's stop, or on its own 20 s timeout; never left behind.
-        let deadline = Instant::now() + Duration::from_secs(3);
-        while p.try_wait()?.is_none() && Instant::now() < deadline {
-            std::thread::sleep(Duration::from_millis(5));
+        .spawn()
+    {
+        Ok(p) => p,
+        Err(e) => {
+            let _ = ping.kill();
+            let _ = ping.wait();
+            return Err(e).context("starting the Zenoh floor's pong process");
         }
-        let _ = p.kill();
-        let _ = p.wait();
+    };
+    let out = ping.wait_with_output();
+    // The pong ends on the ping's stop, or on its own 20 s timeout; never left behind.
+    let deadline = Instant::now() + Duration::from_secs(3);
+    while matches!(pong.try_wait(), Ok(None)) && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(5));
     }
+    let _ = pong.kill();
+    let _ = pong.wait();
     let out = out.context("waiting for the Zenoh floor's ping process")?;
     if !out.status.success() {
         bail!(

@@ -177,7 +177,7 @@ pub struct Planned {
     pub kind: FaultKind,
     /// Agent id for agent faults.
     pub agent: Option<u32>,
-    /// The far host whose link a `kill-link` kills (1..hosts).
+    /// The host whose link a `kill-link` kills (0..hosts).
     pub host: Option<u32>,
     /// How long a stall, a slow phase or a link's absence lasts (seconds); 0 otherwise.
     pub hold: f64,
