@@ -27,11 +27,8 @@ pub fn rss_kb(pid: u32) -> Option<u64> {
 /// CPU time (user + system, every thread) process `pid` has used so far, in seconds
 /// (`utime` and `stime` of /proc/PID/stat, in clock ticks of 1/CLK_TCK s).
 pub fn cpu_seconds(pid: u32) -> Option<f64> {
-    let s = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
-    // The name (field 2) is in parentheses and may hold spaces: count from after it.
-    let rest = &s[s.rfind(')')? + 2..];
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    // Fields 14 and 15 of the line are 12 and 13 after the name.
+    let f = transport::process::stat_fields(pid)?;
+    // Fields 14 and 15 of the line; `f[0]` is field 3.
     let (user, system): (u64, u64) = (f.get(11)?.parse().ok()?, f.get(12)?.parse().ok()?);
     // SAFETY: sysconf reads a constant of the C library; it has no preconditions.
     let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };

@@ -149,7 +149,7 @@ impl Domain {
             .groups
             .iter()
             .filter(|g| s.agents.contains(g.start()))
-            .map(|g| g.start() - s.agents.start()..=g.end() - s.agents.start())
+            .cloned()
             .collect();
         let (speakers, batch) = services::command_speakers(s.agents.clone().count(), &here);
         let commands = own(

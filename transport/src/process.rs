@@ -1,16 +1,18 @@
 //! Whether a process is alive, read from /proc (the one test every supervisor and
 //! check of the swarm uses).
 
+/// The fields of `/proc/PID/stat` after the command name, from the state (field 3) on:
+/// the name is in parentheses and may hold any byte, so the fields start after the last
+/// `)`. `None` if the process does not exist.
+pub fn stat_fields(pid: u32) -> Option<Vec<String>> {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let rest = s.rsplit(')').next().unwrap_or("");
+    Some(rest.split_whitespace().map(str::to_string).collect())
+}
+
 /// Whether process `pid` exists and is not a zombie (an exited, unreaped child is gone).
 pub fn alive(pid: u32) -> bool {
-    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| {
-        // The state follows the command name, which is in parentheses and may hold any byte.
-        !s.rsplit(')')
-            .next()
-            .unwrap_or("")
-            .trim_start()
-            .starts_with('Z')
-    })
+    stat_fields(pid).is_some_and(|f| f.first().is_some_and(|state| state != "Z"))
 }
 
 #[cfg(test)]
