@@ -80,6 +80,13 @@ pub struct Summary {
     /// (`mlockall`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub memory_locked: Option<bool>,
+    /// Multi-process runs: how the processes waited (`block`, `spin`, `hybrid`,
+    /// `paced`, with `:<us>` when not the default window), as `--wait auto` resolved it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wait: Option<String>,
+    /// Multi-process runs: the most agents one process hosted (1: a process per agent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub agents_per_process: Option<usize>,
 }
 
 /// The SCHED_FIFO priority (1..=99, higher runs first) of each role of a run.
@@ -131,6 +138,8 @@ impl Summary {
             realtime_scheduling: None,
             rt_priorities: None,
             memory_locked: None,
+            wait: None,
+            agents_per_process: None,
         }
     }
 
@@ -194,6 +203,15 @@ impl Summary {
                     ", memory locked"
                 } else {
                     ""
+                }
+            );
+        }
+        if let Some(w) = &self.wait {
+            s += &format!(
+                "  wait           {w}{}\n",
+                match self.agents_per_process {
+                    Some(k) if k > 1 => format!(", up to {k} agents a process"),
+                    _ => String::new(),
                 }
             );
         }

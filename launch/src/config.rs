@@ -35,7 +35,8 @@ impl std::fmt::Display for Mode {
     }
 }
 
-/// A wait strategy, or `auto`: the one measured best for the mode.
+/// A wait strategy, or `auto`: the one measured best for the mode, the tick and the
+/// agent processes on this machine ([`crate::auto::wait`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum WaitChoice {
     Auto,
@@ -43,22 +44,20 @@ pub enum WaitChoice {
 }
 
 impl WaitChoice {
-    /// `auto`: hybrid in lockstep (fastest on 2 cores), block in realtime (least CPU,
-    /// fewest misses).
-    pub fn resolve(self, mode: Mode) -> Wait {
-        match (self, mode) {
-            (WaitChoice::Fixed(w), _) => w,
-            (WaitChoice::Auto, Mode::Lockstep) => Wait::Hybrid {
-                spin: transport::wait::HYBRID_SPIN,
-            },
-            (WaitChoice::Auto, Mode::Realtime) => Wait::Block,
+    /// The strategy of a run in `mode` with ticks of `dt_s` and `agent_processes`.
+    pub fn resolve(self, mode: Mode, dt_s: f64, agent_processes: usize) -> Wait {
+        match self {
+            WaitChoice::Fixed(w) => w,
+            WaitChoice::Auto => {
+                crate::auto::wait(mode, dt_s, agent_processes, crate::auto::cores())
+            }
         }
     }
 }
 
 impl FromStr for WaitChoice {
     type Err = anyhow::Error;
-    /// `auto`, or a wait strategy: block, spin, hybrid, hybrid:<us>.
+    /// `auto`, or a wait strategy: block, spin, hybrid, hybrid:<us>, paced, paced:<us>.
     fn from_str(s: &str) -> anyhow::Result<Self> {
         if s == "auto" {
             return Ok(WaitChoice::Auto);
@@ -295,12 +294,14 @@ mod tests {
     #[test]
     fn auto_waits_by_mode_and_a_fixed_wait_stays() {
         let auto: WaitChoice = "auto".parse().unwrap();
-        assert_eq!(auto.resolve(Mode::Lockstep).to_string(), "hybrid");
-        assert_eq!(auto.resolve(Mode::Realtime), Wait::Block);
+        assert_eq!(auto.resolve(Mode::Lockstep, 0.01, 6).to_string(), "hybrid");
+        assert_eq!(auto.resolve(Mode::Realtime, 0.01, 6), Wait::Block);
         let spin: WaitChoice = "spin".parse().unwrap();
-        assert_eq!(spin.resolve(Mode::Lockstep), Wait::Spin);
+        assert_eq!(spin.resolve(Mode::Lockstep, 0.01, 6), Wait::Spin);
         let h: WaitChoice = "hybrid:20".parse().unwrap();
-        assert_eq!(h.resolve(Mode::Realtime).to_string(), "hybrid:20");
+        assert_eq!(h.resolve(Mode::Realtime, 0.001, 1).to_string(), "hybrid:20");
+        let p: WaitChoice = "paced:150".parse().unwrap();
+        assert_eq!(p.resolve(Mode::Realtime, 0.01, 6).to_string(), "paced:150");
         let e = "sleepy".parse::<WaitChoice>().unwrap_err().to_string();
         assert!(e.contains("sleepy") && e.contains("auto"), "{e}");
     }

@@ -3,6 +3,7 @@
 //! and, if asked for, the live viewer. `swarm run`, `bench` and `soak` all
 //! launch through [`supervise::supervise`]; the children's own command line is [`child`].
 
+pub mod auto;
 pub mod child;
 pub mod config;
 pub mod external;
@@ -21,6 +22,7 @@ pub mod summary;
 pub mod supervise;
 pub mod swarm;
 
+pub use auto::PerProcess;
 pub use config::{AgentOptions, LaunchConfig, Mode, ViewerOptions, WaitChoice, WorldOptions};
 pub use hosts::Hosts;
 pub use placement::{Placement, PlacementKind};

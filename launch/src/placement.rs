@@ -6,6 +6,9 @@ use anyhow::{bail, Result};
 /// The placements a user chooses from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum PlacementKind {
+    /// `split` when the processes wait `paced` (the agents poll on CPUs of their own),
+    /// else `default`.
+    Auto,
     /// The kernel decides.
     Default,
     /// World and navigator on CPU 0, agents on the other CPUs.
@@ -15,9 +18,10 @@ pub enum PlacementKind {
 }
 
 impl PlacementKind {
-    /// `default`, `split` or `one-core`.
+    /// `auto`, `default`, `split` or `one-core`.
     pub fn name(self) -> &'static str {
         match self {
+            PlacementKind::Auto => "auto",
             PlacementKind::Default => "default",
             PlacementKind::Split => "split",
             PlacementKind::OneCore => "one-core",
@@ -37,11 +41,11 @@ pub struct Placement {
 impl Placement {
     /// The placement on this machine.
     pub fn new(kind: PlacementKind) -> Result<Self> {
-        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-        Self::for_cores(kind, cores)
+        Self::for_cores(kind, crate::auto::cores())
     }
 
-    /// The placement on a machine with `cores` CPUs (`split` needs two or more).
+    /// The placement on a machine with `cores` CPUs (`split` needs two or more; `auto`
+    /// is resolved first, by [`crate::auto::placement`], else taken as `default`).
     pub fn for_cores(kind: PlacementKind, cores: usize) -> Result<Self> {
         let all = |c: Option<&str>| Placement {
             name: kind.name().into(),
@@ -50,7 +54,7 @@ impl Placement {
             agents: c.map(String::from),
         };
         Ok(match kind {
-            PlacementKind::Default => all(None),
+            PlacementKind::Default | PlacementKind::Auto => all(None),
             PlacementKind::OneCore => all(Some("0")),
             PlacementKind::Split => {
                 if cores < 2 {

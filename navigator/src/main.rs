@@ -51,8 +51,10 @@ fn run(a: &Args) -> Result<u8> {
     let clock_sub = port::subscriber_with_history(&clock, 1).with_context(|| port_on("clock"))?;
     let listener = port::listener(&wake).with_context(|| port_on("navigator wake-up"))?;
     let world_wake = port::notifier(&world_wake).with_context(|| port_on("world wake-up"))?;
-    let waiter = Waiter::new(c.wait, listener);
-    let notify = c.wait.needs_notify();
+    // The navigator runs ticks ahead of the world: nothing waits on its wake-up.
+    let wait = c.wait.off_tick_path();
+    let waiter = Waiter::new(wait, listener);
+    let notify = wait.needs_notify();
     tracing::info!(trajectory = ?sc.trajectory, "connected");
     let mut next: Option<u64> = None;
     loop {

@@ -107,9 +107,8 @@ pub fn run(a: &RunArgs) -> CmdResult {
         .out
         .clone()
         .unwrap_or_else(|| load::default_out("run", &s.name));
-    let mut cfg = launching::launch_config(&a.common, a.mode, &s, &out)?;
+    let mut cfg = launching::launch_config(&a.common, a.mode, &s, a.agents_per_process, &out)?;
     cfg.agents.delay_us = delays;
-    cfg.agents.per_process = a.agents_per_process as usize;
     cfg.agents.hosts = launching::hosts(&a.hosts, a.remote_hosts, s.n(), &cfg.external)?;
     let json = a.common.output.json;
     let mut view = RunView {
@@ -120,6 +119,7 @@ pub fn run(a: &RunArgs) -> CmdResult {
     launching::announce_viewer(&cfg);
     announce_remote_hosts(&cfg);
     let viewer = cfg.viewer.is_some();
+    let per_process = cfg.agents.per_process;
     let links = cfg
         .agents
         .hosts
@@ -128,7 +128,7 @@ pub fn run(a: &RunArgs) -> CmdResult {
     let here = (0..s.n() as u32).filter(|&i| cfg.starts_agent(i)).count();
     let elsewhere = s.n() - here - cfg.external.len();
     let o = supervise(cfg, &mut view, None)?;
-    let (summary, code) = finish::finish(&o, &out, &s, a.mode)?;
+    let (summary, code) = finish::finish(&o, &out, &s, a.mode, per_process)?;
     if json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
@@ -144,9 +144,10 @@ pub fn run(a: &RunArgs) -> CmdResult {
                 h => format!("{h} links, "),
             },
             here,
-            match a.agents_per_process {
-                1 => String::new(),
-                k => format!(" in {} processes", here.div_ceil(k as usize)),
+            match (per_process, here.div_ceil(per_process)) {
+                (1, _) => String::new(),
+                (_, 1) => " in 1 process".to_string(),
+                (_, p) => format!(" in {p} processes"),
             },
             if ext.is_empty() {
                 String::new()

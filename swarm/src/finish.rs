@@ -9,10 +9,18 @@ use launch::{read_summary, Ending, Mode, Outcome};
 use shared::scenario::Scenario;
 use std::path::Path;
 
-/// The run's summary as written to `out/summary.json`, and its exit code.
-pub fn finish(o: &Outcome, out: &Path, s: &Scenario, mode: Mode) -> Result<(Summary, u8)> {
+/// The run's summary as written to `out/summary.json`, and its exit code; the run's
+/// agent processes hosted up to `per_process` agents each.
+pub fn finish(
+    o: &Outcome,
+    out: &Path,
+    s: &Scenario,
+    mode: Mode,
+    per_process: usize,
+) -> Result<(Summary, u8)> {
     let mut summary = read_summary(out, s, mode.name());
     summary.processes = Some(o.processes.clone());
+    summary.agents_per_process = Some(per_process);
     if summary.wall_seconds == 0.0 {
         summary.wall_seconds = o.all_stopped.duration_since(o.started).as_secs_f64();
     }

@@ -7,25 +7,34 @@ use crate::Failure;
 use anyhow::{anyhow, Context, Result};
 use contract::run_folder::SCENARIO_FILE;
 use launch::{
-    AgentOptions, Hosts, LaunchConfig, Mode, Placement, RunId, ViewerOptions, WorldOptions,
+    AgentOptions, Hosts, LaunchConfig, Mode, PerProcess, Placement, PlacementKind, RunId,
+    ViewerOptions, WorldOptions,
 };
 use shared::scenario::Scenario;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-/// The launch of `s` in `mode` into `out`: checks what the parsers could not (the
-/// placement on this machine), then writes `out/scenario.toml`.
+/// The launch of `s` in `mode` into `out`, `per_process` agents to a process: checks
+/// what the parsers could not (the placement on this machine), resolves `auto`, then
+/// writes `out/scenario.toml`.
 pub fn launch_config(
     o: &RunOptions,
     mode: Mode,
     s: &Scenario,
+    per_process: PerProcess,
     out: &Path,
 ) -> Result<LaunchConfig, Failure> {
     let (p, f) = (&o.processes, &o.failsafe);
-    let placement =
-        Placement::new(p.placement).map_err(|e| Failure::bad_input(anyhow!("--placement: {e}")))?;
     let external = external_agents(&p.external, s.n())?;
-    let wait = p.wait.resolve(mode);
+    let per_process = per_process.resolve(mode, s.dt, s.n());
+    let agent_processes = (s.n() - external.len()).div_ceil(per_process);
+    let wait = p.wait.resolve(mode, s.dt, agent_processes);
+    let kind = match p.placement {
+        PlacementKind::Auto => launch::auto::placement(wait, launch::auto::cores()),
+        k => k,
+    };
+    let placement =
+        Placement::new(kind).map_err(|e| Failure::bad_input(anyhow!("--placement: {e}")))?;
     let rt = launch::rt::plan(p.rt, &[wait]).map_err(|e| Failure::bad_input(anyhow!(e)))?;
     let scenario_file = prepare_out(out, s)?;
     Ok(LaunchConfig {
@@ -43,7 +52,10 @@ pub fn launch_config(
             brake_tau_s: f.brake_tau,
             bench: None,
         },
-        agents: AgentOptions::default(),
+        agents: AgentOptions {
+            per_process,
+            ..AgentOptions::default()
+        },
         external,
         viewer: o.live.foxglove.map(|addr| ViewerOptions { addr }),
         rt,

@@ -168,6 +168,52 @@ fn realtime_without_misses_equals_lockstep() {
     panic!("five realtime runs at 20 Hz all missed deadlines");
 }
 
+/// At 1 kHz `auto` puts the agents in one process per core the world leaves free and
+/// paces their waits (pinned apart from the world: `launch::auto`'s tests); at 100 Hz (the test above and
+/// `processes_are_distinct_and_alive_during_the_run`) a process per agent blocks.
+#[test]
+fn a_1_khz_realtime_run_paces_its_agents_in_a_process_beside_the_world() {
+    let d = tmp();
+    let id = run_id("khz");
+    let out = arg(d.path());
+    let args = run_args(
+        "paper-triangle",
+        &out,
+        &id,
+        &[
+            "--mode",
+            "realtime",
+            "--duration",
+            "2",
+            "--set",
+            "run.dt=0.001",
+            "--json",
+        ],
+    );
+    let o = swarm(&args, WATCHDOG);
+    o.ok();
+    assert_clean(&id);
+    let s = json(&d.path().join("summary.json"));
+    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+    let (wait, k, processes) = match cores {
+        1 => ("block", 1, 8),
+        2 => ("paced", 6, 3),
+        c => (
+            "paced",
+            6usize.div_ceil(c - 1),
+            2 + 6usize.div_ceil(6usize.div_ceil(c - 1)),
+        ),
+    };
+    assert_eq!(
+        (s["wait"].as_str(), s["agents_per_process"].as_u64()),
+        (Some(wait), Some(k as u64)),
+        "{s}"
+    );
+    assert_eq!(s["processes"].as_array().unwrap().len(), processes);
+    assert_eq!(s["ticks_completed"], 2001);
+    assert_eq!(assert_trajectory_whole(d.path(), 6), 2001);
+}
+
 #[test]
 fn a_slow_agent_misses_deadlines_and_the_run_still_completes() {
     let d = tmp();

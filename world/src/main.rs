@@ -45,9 +45,10 @@ struct Args {
     /// the wake event of its first agent.
     #[arg(long, value_name = "A-B,..", value_parser = parse_groups, default_value = "")]
     groups: Groups,
-    /// Realtime: wake this many microseconds before a tick is due and spin to its start.
-    #[arg(long, default_value_t = 0, value_name = "US")]
-    spin_start_us: u64,
+    /// Realtime: wake this many microseconds before a tick is due and spin to its start
+    /// (default: the lead of `--wait paced`, else 0: sleep to the start).
+    #[arg(long, value_name = "US")]
+    spin_start_us: Option<u64>,
     /// Publish the swarm's state for a viewer (swarm-viewer) on the run's state service,
     /// at most 60 samples a second; a viewer never delays a tick, it only loses samples.
     #[arg(long)]
@@ -102,7 +103,11 @@ fn settings(a: &Args) -> Result<WorldSettings> {
         brake_tau: a.brake_tau,
         max_command: a.max_command,
         hosts: a.groups.0.clone(),
-        spin_start: Duration::from_micros(a.spin_start_us),
+        spin_start: match (a.spin_start_us, c.wait) {
+            (Some(us), _) => Duration::from_micros(us),
+            (None, transport::wait::Wait::Paced { lead }) => lead,
+            (None, _) => Duration::ZERO,
+        },
         state: a.state,
         rt: c.rt,
     })

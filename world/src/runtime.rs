@@ -369,6 +369,7 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
         ..transport::rt::PRIORITIES
     });
     summary.memory_locked = fifo.map(|_| s.rt.memory_locked);
+    summary.wait = Some(s.wait.to_string());
     tracing::info!(
         late = core.late,
         held_references = references.held,

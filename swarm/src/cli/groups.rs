@@ -38,12 +38,15 @@ impl ScenarioArgs {
 #[command(next_help_heading = "Processes")]
 pub struct ProcessArgs {
     /// How processes wait for samples: block (sleep on an event), spin (poll and yield),
-    /// hybrid (spin 50 us, then block), hybrid:<us>, or auto: hybrid in lockstep, block in
-    /// realtime (the fastest and the cheapest measured on 2 cores; README, Performance).
+    /// hybrid (spin 50 us, then block), hybrid:<us>, paced (realtime: sleep until 200 us
+    /// before the tick's perception is due, poll until 200 us after, then block),
+    /// paced:<us>, or auto: hybrid in lockstep; in realtime paced with ticks of 2 ms or
+    /// less when the agent processes fit on the cores beside the world's, else block (the
+    /// fastest and the cheapest measured on 2 cores; README, Performance).
     #[arg(long, default_value = "auto", value_name = "WAIT", value_parser = values::wait_choice)]
     pub wait: WaitChoice,
     /// CPU placement of the processes.
-    #[arg(long, value_enum, default_value_t = PlacementKind::Default)]
+    #[arg(long, value_enum, default_value_t = PlacementKind::Auto)]
     pub placement: PlacementKind,
     /// Seconds the processes wait for each other at start (and a restarted one to rejoin).
     #[arg(long, default_value = "60", value_name = "SECONDS", value_parser = values::seconds)]

@@ -251,9 +251,11 @@ pub struct RunArgs {
     pub agent_delay: Vec<String>,
     /// Agents per process: K agents share one process (each still its own perception and
     /// deadline; one command publisher and one clock subscriber for all), woken once a tick
-    /// instead of K times. 1: a process per agent.
-    #[arg(long, default_value_t = 1, value_name = "K", value_parser = clap::value_parser!(u32).range(1..))]
-    pub agents_per_process: u32,
+    /// instead of K times. 1: a process per agent. auto: 8 processes for more than 64
+    /// agents; in realtime with ticks of 2 ms or less, one process per core the world
+    /// leaves free (2 cores: all agents in one); else a process per agent.
+    #[arg(long, default_value = "auto", value_name = "K", value_parser = values::per_process)]
+    pub agents_per_process: launch::PerProcess,
     #[command(flatten)]
     pub hosts: HostOptions,
     /// With --hosts: start only host 0 here; every other host joins from its own machine

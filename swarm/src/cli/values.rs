@@ -45,6 +45,10 @@ pub fn wait(s: &str) -> Result<Wait, String> {
     s.parse().map_err(|e: anyhow::Error| e.to_string())
 }
 
+pub fn per_process(s: &str) -> Result<launch::PerProcess, String> {
+    s.parse()
+}
+
 pub fn wait_choice(s: &str) -> Result<WaitChoice, String> {
     s.parse().map_err(|e: anyhow::Error| e.to_string())
 }

@@ -90,7 +90,7 @@ pub fn run(st: Settings) -> Result<(SoakReport, u8)> {
     );
     let started = Instant::now();
     let o = supervise(cfg, &mut inj, None)?;
-    let (mut summary, code) = finish(&o, &out, s, Mode::Realtime)?;
+    let (mut summary, code) = finish(&o, &out, s, Mode::Realtime, 1)?;
     if summary.realtime_scheduling.is_none() {
         // The world wrote no summary (killed): the launcher's steal time over the soak,
         // and the scheduling it gave the processes.

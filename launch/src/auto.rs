@@ -1,0 +1,157 @@
+//! What `auto` picks for the agents per process and the wait strategy, from the mode,
+//! the tick period, the number of agents and this machine's cores: the choices measured
+//! best on a 2-vCPU machine (docs/performance.md, "Defaults").
+
+use crate::config::Mode;
+use std::str::FromStr;
+use transport::wait::{Wait, HYBRID_SPIN, PACED_LEAD};
+
+/// Ticks this short or shorter (500 Hz and up) are "fast": a wake-up per hop is a large
+/// share of the period, so the agents must be polling when their perception comes.
+pub const FAST_TICK_S: f64 = 0.002;
+
+/// More agents than this are spread over [`MANY_PROCESSES`] processes.
+pub const MANY_AGENTS: usize = 64;
+
+/// The processes many agents share: 384 agents in 8 (48 each) and 1000 in 8 (125 each)
+/// missed the fewest deadlines of the counts measured (1, 2, 4 and 8 on 2 cores).
+pub const MANY_PROCESSES: usize = 8;
+
+/// The CPUs this process may run on.
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |c| c.get())
+}
+
+/// `auto` agents per process for `n` agents: [`MANY_PROCESSES`] processes for many;
+/// a realtime run with fast ticks puts its agents in one process per core the world
+/// leaves free (two cores: one agent process), where the agents can poll without
+/// taking the world's core; otherwise a process per agent.
+pub fn agents_per_process(mode: Mode, dt_s: f64, n: usize, cores: usize) -> usize {
+    if n > MANY_AGENTS {
+        n.div_ceil(MANY_PROCESSES)
+    } else if mode == Mode::Realtime && dt_s <= FAST_TICK_S && cores >= 2 {
+        n.div_ceil(cores - 1).max(1)
+    } else {
+        1
+    }
+}
+
+/// `auto` wait: hybrid in lockstep (fastest on 2 cores); in realtime, paced where the
+/// ticks are fast and the agent processes fit on the cores beside the world's, else
+/// block (least CPU).
+pub fn wait(mode: Mode, dt_s: f64, agent_processes: usize, cores: usize) -> Wait {
+    match mode {
+        Mode::Lockstep => Wait::Hybrid { spin: HYBRID_SPIN },
+        Mode::Realtime if dt_s <= FAST_TICK_S && agent_processes < cores => {
+            Wait::Paced { lead: PACED_LEAD }
+        }
+        Mode::Realtime => Wait::Block,
+    }
+}
+
+/// `auto` placement: agents that wait `paced` poll on CPUs of their own, away from the
+/// world's (`split`: measured 1.3 us p50 from perception to agent against 30 us when the
+/// kernel placed them); every other wait lets the kernel decide.
+pub fn placement(wait: Wait, cores: usize) -> crate::placement::PlacementKind {
+    use crate::placement::PlacementKind;
+    match wait {
+        Wait::Paced { .. } if cores >= 2 => PlacementKind::Split,
+        _ => PlacementKind::Default,
+    }
+}
+
+/// Agents per process as given: a number, or `auto`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PerProcess {
+    Auto,
+    Fixed(usize),
+}
+
+impl PerProcess {
+    pub fn resolve(self, mode: Mode, dt_s: f64, n: usize) -> usize {
+        match self {
+            PerProcess::Fixed(k) => k,
+            PerProcess::Auto => agents_per_process(mode, dt_s, n, cores()),
+        }
+    }
+}
+
+impl FromStr for PerProcess {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        if s == "auto" {
+            return Ok(PerProcess::Auto);
+        }
+        match s.parse::<usize>() {
+            Ok(k) if k >= 1 => Ok(PerProcess::Fixed(k)),
+            _ => Err(format!(
+                "`{s}` is not a number of agents (1 or more) or auto"
+            )),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fast_realtime_ticks_put_the_agents_beside_the_world_and_pace_them() {
+        // 1 kHz, 6 agents, 2 cores: one agent process, paced.
+        let k = agents_per_process(Mode::Realtime, 0.001, 6, 2);
+        assert_eq!(k, 6);
+        assert_eq!(
+            wait(Mode::Realtime, 0.001, 6usize.div_ceil(k), 2),
+            Wait::Paced { lead: PACED_LEAD }
+        );
+        // Four cores: three processes of two.
+        assert_eq!(agents_per_process(Mode::Realtime, 0.001, 6, 4), 2);
+        // One core: nothing to spare; a process per agent, block.
+        assert_eq!(agents_per_process(Mode::Realtime, 0.001, 6, 1), 1);
+        assert_eq!(wait(Mode::Realtime, 0.001, 6, 1), Wait::Block);
+    }
+
+    #[test]
+    fn slow_ticks_and_lockstep_keep_a_process_per_agent() {
+        assert_eq!(agents_per_process(Mode::Realtime, 0.01, 6, 2), 1);
+        assert_eq!(wait(Mode::Realtime, 0.01, 6, 2), Wait::Block);
+        assert_eq!(agents_per_process(Mode::Lockstep, 0.001, 6, 2), 1);
+        assert_eq!(wait(Mode::Lockstep, 0.001, 1, 2).to_string(), "hybrid");
+        // Fast ticks with more agent processes than the cores beside the world: block.
+        assert_eq!(wait(Mode::Realtime, 0.001, 2, 2), Wait::Block);
+    }
+
+    #[test]
+    fn paced_agents_get_cpus_of_their_own() {
+        use crate::placement::{Placement, PlacementKind};
+        let paced = Wait::Paced { lead: PACED_LEAD };
+        let p = Placement::for_cores(placement(paced, 2), 2).unwrap();
+        assert_eq!(
+            (p.name.as_str(), p.world.as_deref(), p.agents.as_deref()),
+            ("split", Some("0"), Some("1"))
+        );
+        let p = Placement::for_cores(placement(Wait::Block, 2), 2).unwrap();
+        assert_eq!(
+            (p.name.as_str(), p.world, p.agents),
+            ("default", None, None)
+        );
+        assert_eq!(placement(paced, 1), PlacementKind::Default);
+    }
+
+    #[test]
+    fn many_agents_share_eight_processes() {
+        assert_eq!(agents_per_process(Mode::Realtime, 0.01, 1000, 2), 125);
+        assert_eq!(agents_per_process(Mode::Lockstep, 0.01, 384, 2), 48);
+        assert_eq!(agents_per_process(Mode::Realtime, 0.01, 64, 2), 1);
+        assert_eq!(agents_per_process(Mode::Realtime, 0.01, 65, 2), 9);
+    }
+
+    #[test]
+    fn a_number_or_auto() {
+        assert_eq!("auto".parse(), Ok(PerProcess::Auto));
+        assert_eq!("3".parse(), Ok(PerProcess::Fixed(3)));
+        let e = "0".parse::<PerProcess>().unwrap_err();
+        assert_eq!(e, "`0` is not a number of agents (1 or more) or auto");
+        assert!("x".parse::<PerProcess>().is_err());
+    }
+}
