@@ -74,6 +74,28 @@ pub struct Hop {
     pub count: u64,
 }
 
+impl HistogramStats {
+    /// The figures of a histogram of nanoseconds (every percentile the bench reports is
+    /// read here).
+    pub fn of(h: &hdrhistogram::Histogram<u64>) -> Self {
+        let us = |ns: u64| ns as f64 / 1e3;
+        HistogramStats {
+            count: h.len(),
+            min_us: us(if h.is_empty() { 0 } else { h.min() }),
+            mean_us: h.mean() / 1e3,
+            p50_us: us(h.value_at_quantile(0.5)),
+            p90_us: us(h.value_at_quantile(0.9)),
+            p99_us: us(h.value_at_quantile(0.99)),
+            p999_us: us(h.value_at_quantile(0.999)),
+            max_us: us(h.max()),
+            curve: h
+                .iter_quantiles(2)
+                .map(|v| [v.quantile_iterated_to(), us(v.value_iterated_to())])
+                .collect(),
+        }
+    }
+}
+
 impl From<&HistogramStats> for Hop {
     fn from(h: &HistogramStats) -> Self {
         Hop {

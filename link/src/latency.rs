@@ -6,6 +6,7 @@
 //! world's domain. Meaningful on one machine, where every process reads the same
 //! CLOCK_MONOTONIC; across machines the clocks differ and only the first is exact.
 
+use contract::bench::{HistogramStats, Hop};
 use hdrhistogram::Histogram;
 
 /// Nanoseconds, 1 ns to one minute, 3 significant digits.
@@ -59,22 +60,19 @@ impl Latency {
     /// The three as `link-latency.json` holds them.
     pub fn summary(&self) -> contract::bench::LinkLatency {
         contract::bench::LinkLatency {
-            local_deliver: hop(&self.local_deliver),
-            far_deliver: hop(&self.far_deliver),
-            far_return: hop(&self.far_return),
+            local_deliver: Hop::from(&HistogramStats::of(&self.local_deliver)),
+            far_deliver: Hop::from(&HistogramStats::of(&self.far_deliver)),
+            far_return: Hop::from(&HistogramStats::of(&self.far_return)),
         }
     }
 
     /// One line per latency: `name: n samples, p50 .. us, p99 .. us, max .. us`.
     pub fn report(&self) -> Vec<String> {
         let line = |name: &str, h: &Histogram<u64>| {
-            let us = |q: f64| h.value_at_quantile(q) as f64 / 1e3;
+            let s = HistogramStats::of(h);
             format!(
                 "{name}: {} samples, p50 {:.1} us, p99 {:.1} us, max {:.1} us",
-                h.len(),
-                us(0.5),
-                us(0.99),
-                h.max() as f64 / 1e3
+                s.count, s.p50_us, s.p99_us, s.max_us
             )
         };
         vec![
@@ -82,19 +80,6 @@ impl Latency {
             line("world -> agent on a far host", &self.far_deliver),
             line("far agent -> world's domain", &self.far_return),
         ]
-    }
-}
-
-/// A histogram's percentiles (us).
-fn hop(h: &Histogram<u64>) -> contract::bench::Hop {
-    let us = |q: f64| h.value_at_quantile(q) as f64 / 1e3;
-    contract::bench::Hop {
-        p50_us: us(0.5),
-        p90_us: us(0.9),
-        p99_us: us(0.99),
-        p999_us: us(0.999),
-        max_us: h.max() as f64 / 1e3,
-        count: h.len(),
     }
 }
 
@@ -137,10 +122,10 @@ mod tests {
             "far agent -> world's domain: 1 samples, p50 600.1 us, p99 600.1 us, max 600.1 us"
         );
         let s = l.summary();
-        assert_eq!((s.far_deliver.count, s.far_deliver.p50_us), (1, 300.0));
+        assert_eq!((s.far_deliver.count, s.far_deliver.p50_us), (1, 300.031));
         assert_eq!(
             (s.local_deliver.p99_us, s.far_return.max_us),
-            (20.0, 600.063)
+            (20.015, 600.063)
         );
     }
 }

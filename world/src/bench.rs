@@ -99,11 +99,11 @@ impl BenchObserver {
             deadline_misses: self.missed_ticks,
             period_us: self.dt_ns as f64 / 1e3,
             histograms: WorldHistograms {
-                tick: stats(&self.tick),
-                deliver: stats(&self.deliver),
-                compute: stats(&self.compute),
-                ret: stats(&self.ret),
-                jitter: stats(&self.jitter),
+                tick: HistogramStats::of(&self.tick),
+                deliver: HistogramStats::of(&self.deliver),
+                compute: HistogramStats::of(&self.compute),
+                ret: HistogramStats::of(&self.ret),
+                jitter: HistogramStats::of(&self.jitter),
             },
         }
     }
@@ -136,25 +136,6 @@ impl BenchObserver {
         std::fs::write(&hlog_path, buf)
             .with_context(|| format!("writing {}", hlog_path.display()))?;
         Ok(())
-    }
-}
-
-/// Percentiles (us) and the distribution curve of one histogram.
-pub fn stats(h: &Histogram<u64>) -> HistogramStats {
-    let us = |ns: u64| ns as f64 / 1e3;
-    HistogramStats {
-        count: h.len(),
-        min_us: us(if h.is_empty() { 0 } else { h.min() }),
-        mean_us: h.mean() / 1e3,
-        p50_us: us(h.value_at_quantile(0.5)),
-        p90_us: us(h.value_at_quantile(0.9)),
-        p99_us: us(h.value_at_quantile(0.99)),
-        p999_us: us(h.value_at_quantile(0.999)),
-        max_us: us(h.max()),
-        curve: h
-            .iter_quantiles(2)
-            .map(|v| [v.quantile_iterated_to(), us(v.value_iterated_to())])
-            .collect(),
     }
 }
 

@@ -36,7 +36,7 @@ pub struct IpcFloor {
 
 impl IpcFloor {
     pub fn p50_us(&self) -> f64 {
-        self.rtt.value_at_quantile(0.5) as f64 / 1e3
+        self.row().rtt_p50_us
     }
     /// Half the median round trip: the one-way floor.
     pub fn one_way_us(&self) -> f64 {
@@ -50,17 +50,17 @@ impl IpcFloor {
 
 /// A round-trip distribution's row in `bench.json`.
 fn row(wait: &str, placement: &str, rtt: &Histogram<u64>) -> IpcRoundTrip {
-    let us = |q: f64| rtt.value_at_quantile(q) as f64 / 1e3;
+    let s = contract::bench::HistogramStats::of(rtt);
     IpcRoundTrip {
         wait: wait.into(),
         placement: placement.into(),
-        round_trips: rtt.len(),
-        rtt_p50_us: us(0.5),
-        rtt_p90_us: us(0.9),
-        rtt_p99_us: us(0.99),
-        rtt_p999_us: us(0.999),
-        rtt_max_us: rtt.max() as f64 / 1e3,
-        one_way_p50_us: us(0.5) / 2.0,
+        round_trips: s.count,
+        rtt_p50_us: s.p50_us,
+        rtt_p90_us: s.p90_us,
+        rtt_p99_us: s.p99_us,
+        rtt_p999_us: s.p999_us,
+        rtt_max_us: s.max_us,
+        one_way_p50_us: s.p50_us / 2.0,
     }
 }
 
