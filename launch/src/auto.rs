@@ -37,12 +37,14 @@ pub fn agents_per_process(mode: Mode, dt_s: f64, n: usize, cores: usize) -> usiz
 }
 
 /// `auto` wait: hybrid in lockstep (fastest on 2 cores); in realtime, paced where the
-/// ticks are fast and the agent processes fit on the cores beside the world's, else
-/// block (least CPU).
-pub fn wait(mode: Mode, dt_s: f64, agent_processes: usize, cores: usize) -> Wait {
+/// ticks are fast, the agent processes fit on the cores beside the world's and the
+/// processes run under SCHED_FIFO (`fifo`; under normal scheduling a polling agent gives
+/// its core away a time slice at a time: 8 % of the ticks missed against 0.5 % with
+/// block), else block (least CPU).
+pub fn wait(mode: Mode, dt_s: f64, agent_processes: usize, cores: usize, fifo: bool) -> Wait {
     match mode {
         Mode::Lockstep => Wait::Hybrid { spin: HYBRID_SPIN },
-        Mode::Realtime if dt_s <= FAST_TICK_S && agent_processes < cores => {
+        Mode::Realtime if fifo && dt_s <= FAST_TICK_S && agent_processes < cores => {
             Wait::Paced { lead: PACED_LEAD }
         }
         Mode::Realtime => Wait::Block,
@@ -100,25 +102,29 @@ mod tests {
         // 1 kHz, 6 agents, 2 cores: one agent process, paced.
         let k = agents_per_process(Mode::Realtime, 0.001, 6, 2);
         assert_eq!(k, 6);
-        assert_eq!(
-            wait(Mode::Realtime, 0.001, 6usize.div_ceil(k), 2),
-            Wait::Paced { lead: PACED_LEAD }
-        );
+        let one = 6usize.div_ceil(k);
+        let paced = Wait::Paced { lead: PACED_LEAD };
+        assert_eq!(wait(Mode::Realtime, 0.001, one, 2, true), paced);
+        // Without SCHED_FIFO the agents block.
+        assert_eq!(wait(Mode::Realtime, 0.001, one, 2, false), Wait::Block);
         // Four cores: three processes of two.
         assert_eq!(agents_per_process(Mode::Realtime, 0.001, 6, 4), 2);
         // One core: nothing to spare; a process per agent, block.
         assert_eq!(agents_per_process(Mode::Realtime, 0.001, 6, 1), 1);
-        assert_eq!(wait(Mode::Realtime, 0.001, 6, 1), Wait::Block);
+        assert_eq!(wait(Mode::Realtime, 0.001, 6, 1, true), Wait::Block);
     }
 
     #[test]
     fn slow_ticks_and_lockstep_keep_a_process_per_agent() {
         assert_eq!(agents_per_process(Mode::Realtime, 0.01, 6, 2), 1);
-        assert_eq!(wait(Mode::Realtime, 0.01, 6, 2), Wait::Block);
+        assert_eq!(wait(Mode::Realtime, 0.01, 6, 2, true), Wait::Block);
         assert_eq!(agents_per_process(Mode::Lockstep, 0.001, 6, 2), 1);
-        assert_eq!(wait(Mode::Lockstep, 0.001, 1, 2).to_string(), "hybrid");
+        assert_eq!(
+            wait(Mode::Lockstep, 0.001, 1, 2, true).to_string(),
+            "hybrid"
+        );
         // Fast ticks with more agent processes than the cores beside the world: block.
-        assert_eq!(wait(Mode::Realtime, 0.001, 2, 2), Wait::Block);
+        assert_eq!(wait(Mode::Realtime, 0.001, 2, 2, true), Wait::Block);
     }
 
     #[test]

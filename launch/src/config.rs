@@ -44,13 +44,22 @@ pub enum WaitChoice {
 }
 
 impl WaitChoice {
-    /// The strategy of a run in `mode` with ticks of `dt_s` and `agent_processes`.
-    pub fn resolve(self, mode: Mode, dt_s: f64, agent_processes: usize) -> Wait {
+    /// The strategy of a run in `mode` with ticks of `dt_s` and `agent_processes`, under
+    /// SCHED_FIFO or not (`fifo`).
+    pub fn resolve(self, mode: Mode, dt_s: f64, agent_processes: usize, fifo: bool) -> Wait {
         match self {
             WaitChoice::Fixed(w) => w,
             WaitChoice::Auto => {
-                crate::auto::wait(mode, dt_s, agent_processes, crate::auto::cores())
+                crate::auto::wait(mode, dt_s, agent_processes, crate::auto::cores(), fifo)
             }
+        }
+    }
+
+    /// The strategy when it is fixed (`None`: `auto`).
+    pub fn fixed(self) -> Option<Wait> {
+        match self {
+            WaitChoice::Fixed(w) => Some(w),
+            WaitChoice::Auto => None,
         }
     }
 }
@@ -294,14 +303,25 @@ mod tests {
     #[test]
     fn auto_waits_by_mode_and_a_fixed_wait_stays() {
         let auto: WaitChoice = "auto".parse().unwrap();
-        assert_eq!(auto.resolve(Mode::Lockstep, 0.01, 6).to_string(), "hybrid");
-        assert_eq!(auto.resolve(Mode::Realtime, 0.01, 6), Wait::Block);
+        assert_eq!(
+            auto.resolve(Mode::Lockstep, 0.01, 6, false).to_string(),
+            "hybrid"
+        );
+        assert_eq!(auto.resolve(Mode::Realtime, 0.01, 6, true), Wait::Block);
         let spin: WaitChoice = "spin".parse().unwrap();
-        assert_eq!(spin.resolve(Mode::Lockstep, 0.01, 6), Wait::Spin);
+        assert_eq!(spin.resolve(Mode::Lockstep, 0.01, 6, false), Wait::Spin);
         let h: WaitChoice = "hybrid:20".parse().unwrap();
-        assert_eq!(h.resolve(Mode::Realtime, 0.001, 1).to_string(), "hybrid:20");
+        assert_eq!(
+            h.resolve(Mode::Realtime, 0.001, 1, true).to_string(),
+            "hybrid:20"
+        );
         let p: WaitChoice = "paced:150".parse().unwrap();
-        assert_eq!(p.resolve(Mode::Realtime, 0.01, 6).to_string(), "paced:150");
+        assert_eq!(
+            p.resolve(Mode::Realtime, 0.01, 6, false).to_string(),
+            "paced:150"
+        );
+        assert_eq!(auto.fixed(), None);
+        assert_eq!(p.fixed().map(|w| w.to_string()), Some("paced:150".into()));
         let e = "sleepy".parse::<WaitChoice>().unwrap_err().to_string();
         assert!(e.contains("sleepy") && e.contains("auto"), "{e}");
     }

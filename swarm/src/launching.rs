@@ -28,14 +28,16 @@ pub fn launch_config(
     let external = external_agents(&p.external, s.n())?;
     let per_process = per_process.resolve(mode, s.dt, s.n());
     let agent_processes = (s.n() - external.len()).div_ceil(per_process);
-    let wait = p.wait.resolve(mode, s.dt, agent_processes);
+    // `auto` never spins, so --rt is decided before it is resolved.
+    let rt = launch::rt::plan(p.rt, &Vec::from_iter(p.wait.fixed()))
+        .map_err(|e| Failure::bad_input(anyhow!(e)))?;
+    let wait = p.wait.resolve(mode, s.dt, agent_processes, rt.is_some());
     let kind = match p.placement {
         PlacementKind::Auto => launch::auto::placement(wait, launch::auto::cores()),
         k => k,
     };
     let placement =
         Placement::new(kind).map_err(|e| Failure::bad_input(anyhow!("--placement: {e}")))?;
-    let rt = launch::rt::plan(p.rt, &[wait]).map_err(|e| Failure::bad_input(anyhow!(e)))?;
     let scenario_file = prepare_out(out, s)?;
     Ok(LaunchConfig {
         run_id: p.run_id.clone().unwrap_or_else(RunId::fresh),

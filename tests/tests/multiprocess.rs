@@ -168,11 +168,12 @@ fn realtime_without_misses_equals_lockstep() {
     panic!("five realtime runs at 20 Hz all missed deadlines");
 }
 
-/// At 1 kHz `auto` puts the agents in one process per core the world leaves free and
-/// paces their waits (pinned apart from the world: `launch::auto`'s tests); at 100 Hz (the test above and
-/// `processes_are_distinct_and_alive_during_the_run`) a process per agent blocks.
+/// At 1 kHz `auto` puts the agents in one process per core the world leaves free, and
+/// under SCHED_FIFO (`--rt`, where this user may) paces their waits (pinned apart from
+/// the world: `launch::auto`'s tests); without it they block. At 100 Hz (the test above
+/// and `processes_are_distinct_and_alive_during_the_run`) a process per agent blocks.
 #[test]
-fn a_1_khz_realtime_run_paces_its_agents_in_a_process_beside_the_world() {
+fn a_1_khz_realtime_run_puts_its_agents_in_a_process_beside_the_world() {
     let d = tmp();
     let id = run_id("khz");
     let out = arg(d.path());
@@ -187,6 +188,7 @@ fn a_1_khz_realtime_run_paces_its_agents_in_a_process_beside_the_world() {
             "2",
             "--set",
             "run.dt=0.001",
+            "--rt",
             "--json",
         ],
     );
@@ -195,21 +197,21 @@ fn a_1_khz_realtime_run_paces_its_agents_in_a_process_beside_the_world() {
     assert_clean(&id);
     let s = json(&d.path().join("summary.json"));
     let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
-    let (wait, k, processes) = match cores {
-        1 => ("block", 1, 8),
-        2 => ("paced", 6, 3),
-        c => (
-            "paced",
-            6usize.div_ceil(c - 1),
-            2 + 6usize.div_ceil(6usize.div_ceil(c - 1)),
-        ),
+    let fifo = s["realtime_scheduling"] == "fifo";
+    let k = match cores {
+        1 => 1,
+        c => 6usize.div_ceil(c - 1),
     };
+    let wait = if fifo && cores >= 2 { "paced" } else { "block" };
     assert_eq!(
         (s["wait"].as_str(), s["agents_per_process"].as_u64()),
         (Some(wait), Some(k as u64)),
         "{s}"
     );
-    assert_eq!(s["processes"].as_array().unwrap().len(), processes);
+    assert_eq!(
+        s["processes"].as_array().unwrap().len(),
+        2 + 6usize.div_ceil(k)
+    );
     assert_eq!(s["ticks_completed"], 2001);
     assert_eq!(assert_trajectory_whole(d.path(), 6), 2001);
 }

@@ -41,8 +41,8 @@ pub struct ProcessArgs {
     /// hybrid (spin 50 us, then block), hybrid:<us>, paced (realtime: sleep until 200 us
     /// before the tick's perception is due, poll until 200 us after, then block),
     /// paced:<us>, or auto: hybrid in lockstep; in realtime paced with ticks of 2 ms or
-    /// less when the agent processes fit on the cores beside the world's, else block (the
-    /// fastest and the cheapest measured on 2 cores; README, Performance).
+    /// less under --rt when the agent processes fit on the cores beside the world's, else
+    /// block (the fastest and the cheapest measured on 2 cores; README, Performance).
     #[arg(long, default_value = "auto", value_name = "WAIT", value_parser = values::wait_choice)]
     pub wait: WaitChoice,
     /// CPU placement of the processes.
