@@ -1,14 +1,19 @@
-//! One agent inside an agent process: its own ports (on the process's node), the newest
-//! perception it holds, and the step that turns a perception into a command.
+//! One agent inside an agent process: its perception (its own subscriber, or its part
+//! of the process's group perception, [`Group`]), the newest perception it holds, and the
+//! step that turns a perception into a command.
 
 use anyhow::{Context, Result};
 use contract::names::ServiceNames;
-use contract::wire::{Command, PerceptionHeader};
+use contract::wire::{
+    group_parts, Command, GroupPerceptionHeader, NeighbourSample, PerceptionHeader,
+    PerceptionRecord,
+};
 use iceoryx2::prelude::PortFactory;
 use shared::control::{control_terms, Neighbour, RefState};
 use shared::safety::safe_control;
 use shared::scenario::Scenario;
 use shared::Vec3;
+use std::ops::RangeInclusive;
 use std::time::Duration;
 use transport::port::{Publisher, Subscriber};
 use transport::services::{self, ClockService, Open, Sizing};
@@ -17,11 +22,9 @@ use transport::time::mono_ns;
 /// One agent's ports and state between ticks.
 pub struct Agent {
     pub id: u32,
-    perception: Subscriber<[contract::wire::NeighbourSample], PerceptionHeader>,
-    neighbours: Vec<Neighbour>,
-    /// The newest perception not yet answered, and when it arrived.
-    pending: Option<(PerceptionHeader, u64)>,
-    last_tick: Option<u64>,
+    /// Its own perception subscriber; `None` when its process reads a [`Group`].
+    perception: Option<Subscriber<[NeighbourSample], PerceptionHeader>>,
+    held: Held,
     pub commands: u64,
     pub rejected: u64,
 }
@@ -106,8 +109,117 @@ impl Shared {
     }
 }
 
+/// The group perception of the agents of one process (`--ids A-B` on the world's host):
+/// one subscriber and one sample a tick for all of them, each agent taking its own part.
+pub struct Group {
+    agents: RangeInclusive<u32>,
+    subscriber: Subscriber<[PerceptionRecord], GroupPerceptionHeader>,
+}
+
+impl Group {
+    /// A subscriber on the group perception of `agents` (the world has created it when
+    /// its `--groups` lists `agents`).
+    pub fn open(shared: &Shared, agents: RangeInclusive<u32>) -> Result<Self> {
+        let first = *agents.start();
+        let who = format!("agents {first}-{}", agents.end());
+        let service = services::retry(shared.timeout, || {
+            services::group_perception(&shared.node, &shared.names, first, Open)
+        })
+        .with_context(|| {
+            format!(
+                "{who}: opening the group perception service {} (the world's --groups must list {first}-{})",
+                shared.names.group_perception(first),
+                agents.end()
+            )
+        })?;
+        let subscriber = transport::port::subscriber(&service)
+            .with_context(|| format!("{who}: a port on the group perception service"))?;
+        Ok(Self { agents, subscriber })
+    }
+
+    /// Take what arrived: each of `agents` (this group's, in id order) keeps its part of
+    /// every sample, as [`Agent::receive`] does with its own. A sample for another group
+    /// is an error (the world's groups are not the processes'); a malformed one is
+    /// rejected from the first agent it does not fit.
+    pub fn receive(&self, agents: &mut [Agent]) -> Result<()> {
+        let (first, count) = (*self.agents.start(), agents.len() as u32);
+        while let Some(s) = self.subscriber.receive()? {
+            let h = *s.user_header();
+            anyhow::ensure!(
+                h.first == first && h.agents == count,
+                "agents {first}-{}: the world's group perception holds agents {}-{} (its --groups must list each process's --ids)",
+                self.agents.end(),
+                h.first,
+                (h.first + h.agents).saturating_sub(1)
+            );
+            for (ag, part) in agents
+                .iter_mut()
+                .zip(group_parts(s.payload(), first, count))
+            {
+                match part {
+                    Ok(p) => ag.take(
+                        h.agent_header(p.own),
+                        p.neighbours.iter().map(|r| Neighbour {
+                            id: r.id,
+                            rel_x: Vec3::from(r.x),
+                            rel_v: Vec3::from(r.v),
+                        }),
+                    ),
+                    Err(e) => {
+                        ag.rejected += 1;
+                        tracing::warn!(
+                            agent = ag.id,
+                            tick = h.tick,
+                            "group perception rejected: {e}"
+                        );
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What an agent holds between ticks: the newest perception it has not answered.
+struct Held {
+    neighbours: Vec<Neighbour>,
+    /// The newest perception not yet answered, and when it arrived.
+    pending: Option<(PerceptionHeader, u64)>,
+    last_tick: Option<u64>,
+}
+
+impl Held {
+    /// Keep perception `h` (with its `neighbours`) if it is for agent `id` and for a tick
+    /// not answered yet (it replaces an older one not yet answered); false: rejected.
+    fn take(
+        &mut self,
+        id: u32,
+        h: PerceptionHeader,
+        neighbours: impl Iterator<Item = Neighbour>,
+    ) -> bool {
+        if h.agent != id {
+            tracing::warn!(
+                agent = id,
+                got = h.agent,
+                tick = h.tick,
+                "perception for another agent rejected"
+            );
+            return false;
+        }
+        if self.last_tick.is_some_and(|l| h.tick <= l) {
+            tracing::warn!(agent = id, tick = h.tick, last = ?self.last_tick, "stale perception rejected");
+            return false;
+        }
+        self.neighbours.clear();
+        self.neighbours.extend(neighbours);
+        self.pending = Some((h, mono_ns()));
+        true
+    }
+}
+
 impl Agent {
-    /// Agent `id`'s port: a subscriber on its perception service (the world has created it).
+    /// Agent `id` with its own port: a subscriber on its perception service (the world
+    /// has created it).
     pub fn open(shared: &Shared, id: u32) -> Result<Self> {
         let node = &shared.node;
         let perception = services::retry(shared.timeout, || {
@@ -115,60 +227,68 @@ impl Agent {
         })
         .with_context(|| format!("agent {id}: opening the perception service"))?;
         let port_on = |what: &str| format!("agent {id}: a port on the {what} service");
-        Ok(Self {
-            id,
-            perception: transport::port::subscriber(&perception)
-                .with_context(|| port_on("perception"))?,
-            neighbours: Vec::with_capacity(shared.n),
-            pending: None,
-            last_tick: None,
-            commands: 0,
-            rejected: 0,
-        })
+        let sub =
+            transport::port::subscriber(&perception).with_context(|| port_on("perception"))?;
+        Ok(Self::new(shared, id, Some(sub)))
     }
 
-    /// Take what arrived: keeps the newest perception of a tick this agent has not
-    /// answered yet.
+    /// Agent `id` of a [`Group`], which hands it its perceptions.
+    pub fn in_group(shared: &Shared, id: u32) -> Self {
+        Self::new(shared, id, None)
+    }
+
+    fn new(
+        shared: &Shared,
+        id: u32,
+        perception: Option<Subscriber<[NeighbourSample], PerceptionHeader>>,
+    ) -> Self {
+        Self {
+            id,
+            perception,
+            held: Held {
+                neighbours: Vec::with_capacity(shared.n),
+                pending: None,
+                last_tick: None,
+            },
+            commands: 0,
+            rejected: 0,
+        }
+    }
+
+    /// Take what arrived on the agent's own subscriber (none in a [`Group`]).
     pub fn receive(&mut self) -> Result<()> {
-        let id = self.id;
-        while let Some(s) = self.perception.receive()? {
-            let h = *s.user_header();
-            if h.agent != id {
+        let Some(sub) = &self.perception else {
+            return Ok(());
+        };
+        while let Some(s) = sub.receive()? {
+            let nbs = s.payload().iter().map(|p| Neighbour {
+                id: p.id,
+                rel_x: Vec3::from(p.rel_x),
+                rel_v: Vec3::from(p.rel_v),
+            });
+            if !self.held.take(self.id, *s.user_header(), nbs) {
                 self.rejected += 1;
-                tracing::warn!(
-                    agent = id,
-                    got = h.agent,
-                    tick = h.tick,
-                    "perception for another agent rejected"
-                );
-                continue;
             }
-            if self.last_tick.is_some_and(|l| h.tick <= l) {
-                self.rejected += 1;
-                tracing::warn!(agent = id, tick = h.tick, last = ?self.last_tick, "stale perception rejected");
-                continue;
-            }
-            self.neighbours.clear();
-            self.neighbours
-                .extend(s.payload().iter().map(|p| Neighbour {
-                    id: p.id,
-                    rel_x: Vec3::from(p.rel_x),
-                    rel_v: Vec3::from(p.rel_v),
-                }));
-            self.pending = Some((h, mono_ns()));
         }
         Ok(())
     }
 
+    /// Keep perception `h` (with its `neighbours`), or count it rejected.
+    fn take(&mut self, h: PerceptionHeader, neighbours: impl Iterator<Item = Neighbour>) {
+        if !self.held.take(self.id, h, neighbours) {
+            self.rejected += 1;
+        }
+    }
+
     /// Is a perception waiting for its answer?
     pub fn has_pending(&self) -> bool {
-        self.pending.is_some()
+        self.held.pending.is_some()
     }
 
     /// Answer the pending perception, if any: the control law, then the command, sent
     /// through the process's publisher (`shared`).
     pub fn answer(&mut self, shared: &Shared, s: &Scenario, faults: Faults) -> Result<bool> {
-        let Some((h, received)) = self.pending.take() else {
+        let Some((h, received)) = self.held.pending.take() else {
             return Ok(false);
         };
         let r = h.reference;
@@ -178,8 +298,22 @@ impl Agent {
             f: Vec3::from(r.f),
         };
         let (i, x, v) = (self.id as usize, Vec3::from(h.x), Vec3::from(h.v));
-        let u_nom = control_terms(i, x, v, &self.neighbours, &s.offsets, &reference, &s.params);
-        let filtered = safe_control(u_nom.total(), i, v, &self.neighbours, s.safety.as_ref());
+        let u_nom = control_terms(
+            i,
+            x,
+            v,
+            &self.held.neighbours,
+            &s.offsets,
+            &reference,
+            &s.params,
+        );
+        let filtered = safe_control(
+            u_nom.total(),
+            i,
+            v,
+            &self.held.neighbours,
+            s.safety.as_ref(),
+        );
         let mut u = filtered.u;
         if !faults.delay.is_zero() {
             std::thread::sleep(faults.delay);
@@ -209,7 +343,7 @@ impl Agent {
             })
             .with_context(|| format!("agent {}: sending its command", self.id))?;
         self.commands += 1;
-        self.last_tick = Some(h.tick);
+        self.held.last_tick = Some(h.tick);
         Ok(true)
     }
 }

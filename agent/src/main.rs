@@ -1,11 +1,13 @@
 //! `swarm-agent`: an agent process, hosting one agent (`--id I`) or several (`--ids A-B`).
 //! Each agent waits for its perception (which carries the tick's reference), computes
-//! `u_i` with the shared control law and publishes its command.
+//! `u_i` with the shared control law and publishes its command. Several agents on the
+//! world's host read one group perception a tick; alone, or behind a far host's link,
+//! each agent reads its own.
 
 mod agent;
 mod faults;
 
-use agent::{Agent, Faults, Shared};
+use agent::{Agent, Faults, Group, Shared};
 use anyhow::{Context, Result};
 use clap::Parser;
 use launch::child::CommonArgs;
@@ -18,8 +20,9 @@ use transport::time::mono_ns;
 use transport::wait::{Waited, Waiter};
 
 /// An agent process of a swarm run: one agent (`--id`) or a range of them (`--ids`),
-/// each with its own ports and deadline on the process's iceoryx2 node; the process is
-/// woken once a tick (the world must be told with `--groups`). Normally started by `swarm run`; to
+/// each with its own deadline on the process's iceoryx2 node; the process is woken once
+/// a tick and, on the world's host, reads its agents' perceptions in one sample (the
+/// world must be told with `--groups`). Normally started by `swarm run`; to
 /// start it by hand, give the same --run-id, --scenario and --wait as the world.
 ///
 /// Faults for tests and soaks (to the whole process): SIGUSR1 corrupts the next command
@@ -88,9 +91,19 @@ fn run(a: &Args) -> Result<u8> {
     let first = *ids.start();
     // One node for the process, named for its first agent (`agent-<id>`).
     let shared = Shared::open(&c.run_id, &format!("agent-{first}"), n, c.start_timeout)?;
+    // Several agents on the world's host (domain 0) read their group's perception; far
+    // hosts' links forward each agent's own.
+    let group = if ids.end() > ids.start() && a.common.domain == 0 {
+        Some(Group::open(&shared, ids.clone())?)
+    } else {
+        None
+    };
     let mut agents = Vec::with_capacity(ids.clone().count());
     for id in ids.clone() {
-        agents.push(Agent::open(&shared, id)?);
+        agents.push(match group {
+            Some(_) => Agent::in_group(&shared, id),
+            None => Agent::open(&shared, id)?,
+        });
     }
     // The process is woken on its first agent's event; it wakes the world once a tick.
     let (names, node, t) = (shared.names(), shared.node(), c.start_timeout);
@@ -109,15 +122,21 @@ fn run(a: &Args) -> Result<u8> {
         .with_context(|| format!("{who}: a world wake-up notifier"))?;
     let waiter = Waiter::new(c.wait, listener);
     let notify = c.wait.needs_notify();
-    tracing::info!(agents = %who, wait = %c.wait, "connected");
+    let perception = if group.is_some() { "group" } else { "own" };
+    tracing::info!(agents = %who, wait = %c.wait, perception, "connected");
 
     let mut gone_once = false;
     loop {
         // Wait for new perceptions (they carry the tick's reference) or the stop.
         let got = waiter.wait(Some(mono_ns() + 1_000_000_000), || {
             let stop = shared.stop_requested()?;
-            for ag in agents.iter_mut() {
-                ag.receive()?;
+            match &group {
+                Some(g) => g.receive(&mut agents)?,
+                None => {
+                    for ag in agents.iter_mut() {
+                        ag.receive()?;
+                    }
+                }
             }
             Ok((stop || agents.iter().any(Agent::has_pending)).then_some(stop))
         })?;

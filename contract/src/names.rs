@@ -22,6 +22,12 @@ impl ServiceNames {
         format!("{}/agent/{id}/perception", self.prefix)
     }
 
+    /// Pub-sub, world → the agent process hosting agents `first..`: their perceptions in
+    /// one sample a tick (the swarm's own processes only; see `wire::GroupPerceptionHeader`).
+    pub fn group_perception(&self, first: u32) -> String {
+        format!("{}/group/{first}/perception", self.prefix)
+    }
+
     /// Event, world and navigator → agent `id`: "something for you arrived".
     pub fn agent_wake(&self, id: u32) -> String {
         format!("{}/agent/{id}/wake", self.prefix)
@@ -78,6 +84,8 @@ mod tests {
         let all = [
             n.perception(0),
             n.perception(1),
+            n.group_perception(0),
+            n.group_perception(1),
             n.agent_wake(0),
             n.commands(),
             n.world_wake(),

@@ -5,7 +5,8 @@ use crate::error::{CreateError, OpenError, Transient};
 use crate::Ipc;
 use contract::names::ServiceNames;
 use contract::wire::{
-    AgentState, Clock, Command, NeighbourSample, PerceptionHeader, Reference, WorldState,
+    AgentState, Clock, Command, GroupPerceptionHeader, NeighbourSample, PerceptionHeader,
+    PerceptionRecord, Reference, WorldState,
 };
 use iceoryx2::prelude::*;
 use iceoryx2::service::builder::{event as event_builder, publish_subscribe as pubsub_builder};
@@ -15,6 +16,8 @@ use std::time::{Duration, Instant};
 
 pub type PerceptionService =
     publish_subscribe::PortFactory<Ipc, [NeighbourSample], PerceptionHeader>;
+pub type GroupPerceptionService =
+    publish_subscribe::PortFactory<Ipc, [PerceptionRecord], GroupPerceptionHeader>;
 pub type CommandService = publish_subscribe::PortFactory<Ipc, Command, ()>;
 pub type ReferenceService = publish_subscribe::PortFactory<Ipc, Reference, ()>;
 pub type ClockService = publish_subscribe::PortFactory<Ipc, Clock, ()>;
@@ -38,6 +41,11 @@ impl Sizing {
     /// Longest neighbour slice a perception can need: everyone else.
     pub fn max_neighbours(&self) -> usize {
         self.agents.saturating_sub(1).max(1)
+    }
+    /// Longest record slice the group perception of `group` agents can need: each
+    /// agent's own record and everyone else as its neighbour.
+    pub fn max_group_records(&self, group: usize) -> usize {
+        group.max(1) * (1 + self.max_neighbours())
     }
 }
 
@@ -272,6 +280,17 @@ pub fn perception<A: Access>(
     access: A,
 ) -> Result<PerceptionService, A::Error> {
     world_slices(node, &names.perception(id), access)
+}
+
+/// World -> the agent process hosting agents `first..`: their perceptions, one sample a
+/// tick (the swarm's own processes; every agent keeps its [`perception`] service too).
+pub fn group_perception<A: Access>(
+    node: &Node<Ipc>,
+    names: &ServiceNames,
+    first: u32,
+    access: A,
+) -> Result<GroupPerceptionService, A::Error> {
+    world_slices(node, &names.group_perception(first), access)
 }
 
 /// The limits of a service one side of which is every agent (and everyone else): its

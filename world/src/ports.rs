@@ -1,19 +1,23 @@
 //! The world's iceoryx2 ports: it creates every service of the run (it owns them)
 //! and waits until every peer has connected before tick 0; [`StatePort`] hands the
 //! state to viewers (only when one was asked for) without ever waiting for them.
+//! Every agent has its perception service; every group of agents that share a process
+//! (`--groups`) also has a group perception service, which the swarm's own agent
+//! processes on this host read instead (one sample a tick for all their agents).
 
 use crate::core::TickCore;
 use anyhow::{bail, Context, Result};
 use contract::names::ServiceNames;
 use contract::wire::{
-    AgentState, Clock, Command, NeighbourSample, PerceptionHeader, Reference, WorldState,
+    AgentState, Clock, Command, GroupPerceptionHeader, NeighbourSample, PerceptionHeader,
+    PerceptionRecord, Reference, WorldState,
 };
 use iceoryx2::prelude::{Node, PortFactory};
 use std::time::{Duration, Instant};
 use transport::port::{self, Listener, Notifier, Publisher, Subscriber};
 use transport::services::{
-    self, ClockService, CommandService, Create, EventService, PerceptionService, ReferenceService,
-    Sizing, StateService,
+    self, ClockService, CommandService, Create, EventService, GroupPerceptionService,
+    PerceptionService, ReferenceService, Sizing, StateService,
 };
 use transport::time::mono_ns;
 use transport::Ipc;
@@ -25,8 +29,25 @@ pub struct AgentPorts {
     pub wake: Notifier,
 }
 
+/// The group perception of agents that share a process.
+pub struct GroupPorts {
+    pub agents: std::ops::RangeInclusive<u32>,
+    pub service: GroupPerceptionService,
+    pub publisher: Publisher<[PerceptionRecord], GroupPerceptionHeader>,
+}
+
+impl GroupPorts {
+    /// Does a process read this group's sample (else its agents' own services are used:
+    /// host 0's link for far agents)?
+    pub fn subscribed(&self) -> bool {
+        self.service.dynamic_config().number_of_subscribers() > 0
+    }
+}
+
 pub struct WorldPorts {
     pub agents: Vec<AgentPorts>,
+    /// One per group of two agents or more, in the order of the groups.
+    pub groups: Vec<GroupPorts>,
     pub commands_service: CommandService,
     pub commands: Subscriber<Command>,
     pub wake_service: EventService,
@@ -74,6 +95,18 @@ impl WorldPorts {
                 wake,
             });
         }
+        let mut group_ports = Vec::new();
+        for g in groups.iter().filter(|g| g.end() > g.start()) {
+            let service =
+                services::group_perception(&node, names, *g.start(), Create).context(creating)?;
+            let k = g.clone().count();
+            let publisher = port::slice_publisher(&service, sz.max_group_records(k))?;
+            group_ports.push(GroupPorts {
+                agents: g.clone(),
+                service,
+                publisher,
+            });
+        }
         let (speakers, batch) = services::command_speakers(n, groups);
         let commands_service =
             services::commands(&node, names, sz, batch, Create).context(creating)?;
@@ -90,6 +123,7 @@ impl WorldPorts {
         let navigator_wake = port::notifier(&navigator_wake_service)?;
         Ok(Self {
             agents,
+            groups: group_ports,
             commands_service,
             commands,
             wake_service,
@@ -105,20 +139,28 @@ impl WorldPorts {
         })
     }
 
-    /// How many services the world created: a perception and a wake-up per agent, the
-    /// commands, the world's wake-up, the reference, the clock, the navigator's wake-up.
+    /// How many services the world created: a perception and a wake-up per agent, a
+    /// perception per group, the commands, the world's wake-up, the reference, the clock,
+    /// the navigator's wake-up.
     pub fn services(&self) -> usize {
-        2 * self.agents.len() + 5
+        2 * self.agents.len() + self.groups.len() + 5
     }
 
     /// What is still missing before tick 0 can go out.
     pub fn missing_peers(&self) -> Vec<String> {
         let mut missing = Vec::new();
+        // An agent reads its perception on its own service or its group's.
+        let mut read = vec![false; self.agents.len()];
+        for g in self.groups.iter().filter(|g| g.subscribed()) {
+            for i in g.agents.clone() {
+                read[i as usize] = true;
+            }
+        }
         let waiting: Vec<String> = self
             .agents
             .iter()
             .enumerate()
-            .filter(|(_, a)| a.service.dynamic_config().number_of_subscribers() < 1)
+            .filter(|(i, a)| !read[*i] && a.service.dynamic_config().number_of_subscribers() < 1)
             .map(|(i, _)| i.to_string())
             .collect();
         if !waiting.is_empty() {

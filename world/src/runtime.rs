@@ -5,14 +5,17 @@
 
 use crate::core::{CommandRules, Offer, TickCore};
 use crate::monitor::SafetyReport;
-use crate::ports::{StatePort, WorldPorts};
+use crate::ports::{GroupPorts, StatePort, WorldPorts};
 use crate::record::RunSink;
 use anyhow::{anyhow, bail, Context, Result};
 use contract::events::Event;
 use contract::names::ServiceNames;
 use contract::progress::{Progress, Ready};
 use contract::summary::Summary;
-use contract::wire::{Clock, Command, NeighbourSample, PerceptionHeader, Reference};
+use contract::wire::{
+    Clock, Command, GroupPerceptionHeader, NeighbourSample, PerceptionHeader, PerceptionRecord,
+    Reference,
+};
 use iceoryx2::prelude::{CallbackProgression, PortFactory};
 use iceoryx2::service::dynamic_config::publish_subscribe::PublisherDetails;
 use shared::control::RefState;
@@ -38,11 +41,31 @@ fn report_of(c: &Command) -> SafetyReport {
 
 #[cfg(test)]
 mod tests {
+    use super::Unit;
+
     #[test]
-    fn a_host_process_is_woken_once_after_its_last_perception() {
-        let plan = super::wake_plan(7, &[1..=3, 5..=6]);
-        assert_eq!(plan, [Some(0), None, None, Some(1), Some(4), None, Some(5)]);
-        assert_eq!(super::wake_plan(2, &[]), [Some(0), Some(1)]);
+    fn a_host_process_is_one_unit_woken_on_its_first_agent() {
+        let plan = super::publish_plan(7, &[1..=3, 5..=5]);
+        assert_eq!(
+            plan,
+            [
+                Unit::Alone(0),
+                Unit::Group {
+                    agents: 1..=3,
+                    batch: Some(0)
+                },
+                Unit::Alone(4),
+                Unit::Group {
+                    agents: 5..=5,
+                    batch: None
+                },
+                Unit::Alone(6),
+            ]
+        );
+        assert_eq!(
+            super::publish_plan(2, &[]),
+            [Unit::Alone(0), Unit::Alone(1)]
+        );
     }
 }
 
@@ -88,8 +111,9 @@ pub struct WorldSettings {
     /// A command with `|u|` above this is rejected as absurd.
     pub max_command: f64,
     /// Agents that share one process, as contiguous id ranges: such a process listens on
-    /// the wake event of its first agent, so it is woken once a tick, not once an agent.
-    /// Agents in no range run alone.
+    /// the wake event of its first agent, so it is woken once a tick, not once an agent,
+    /// and reads the group's one perception sample (or, behind host 0's link, each
+    /// agent's own). Agents in no range run alone.
     pub hosts: Vec<std::ops::RangeInclusive<u32>>,
     /// Realtime: sleep until this long before a tick is due, then spin to its start
     /// (0: sleep to the start).
@@ -100,17 +124,39 @@ pub struct WorldSettings {
     pub rt: transport::rt::InForce,
 }
 
-/// For each agent: the wake event to notify after its perception, if any (the agent's
-/// own, or its host process's once the host's last perception is out).
-fn wake_plan(n: usize, hosts: &[std::ops::RangeInclusive<u32>]) -> Vec<Option<usize>> {
-    let mut plan: Vec<Option<usize>> = (0..n).map(Some).collect();
+/// What the world publishes each tick, in id order: an agent alone (its perception, then
+/// its wake event), or the agents of one process (`WorldSettings::hosts`): their group
+/// perception (`batch`: the index of its ports, for groups of two or more) when their
+/// process reads it, else each agent's own; then the wake event of the first agent, once.
+#[derive(Debug, Clone, PartialEq, Eq)]
+enum Unit {
+    Alone(usize),
+    Group {
+        agents: std::ops::RangeInclusive<usize>,
+        batch: Option<usize>,
+    },
+}
+
+/// The [`Unit`]s of `n` agents when `hosts` (ascending, disjoint, below `n`) share a
+/// process each.
+fn publish_plan(n: usize, hosts: &[std::ops::RangeInclusive<u32>]) -> Vec<Unit> {
+    let mut plan = Vec::new();
+    let mut next = 0;
+    let mut batches = 0;
     for h in hosts {
         let (first, last) = (*h.start() as usize, *h.end() as usize);
-        for p in plan.iter_mut().take(last + 1).skip(first) {
-            *p = None;
-        }
-        plan[last] = Some(first);
+        plan.extend((next..first).map(Unit::Alone));
+        let batch = (last > first).then(|| {
+            batches += 1;
+            batches - 1
+        });
+        plan.push(Unit::Group {
+            agents: first..=last,
+            batch,
+        });
+        next = last + 1;
     }
+    plan.extend((next..n).map(Unit::Alone));
     plan
 }
 
@@ -171,7 +217,7 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
         brake_tau: s.brake_tau,
     };
     let mut core = TickCore::new(sc, rules);
-    let wake = wake_plan(n, &s.hosts);
+    let plan = publish_plan(n, &s.hosts);
     let mut references = References::default();
     let dt_ns = (sc.dt * 1e9).round() as u64;
     let start_wall = Instant::now();
@@ -258,14 +304,8 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
             (mono_ns(), None)
         } else {
             skipped_in_a_row = 0;
-            let published_ns = publish_perceptions(
-                &ports,
-                &core,
-                tick,
-                tick_start,
-                &reference,
-                notify.then_some(&wake[..]),
-            )?;
+            let published_ns =
+                publish_perceptions(&ports, &core, tick, tick_start, &reference, &plan, notify)?;
 
             // Collect the commands of this tick.
             let mut complete_ns = None;
@@ -426,47 +466,118 @@ fn send_clock(
     Ok(())
 }
 
-/// One perception per agent, written straight into loaned shared memory: the agent's
-/// own state, the tick's reference, every neighbour within R; each process is woken
-/// once its perceptions are out (`wake`: see [`wake_plan`]; `None`: peers spin).
-/// Returns the time the last one went out.
+/// Every agent's perception for the tick, written straight into loaned shared memory:
+/// the agent's own state, the tick's reference, every neighbour within R; one sample per
+/// agent alone, one per group its process reads. Each process is woken once its
+/// perceptions are out (`notify`; else peers spin). Returns the time the last one went out.
 fn publish_perceptions(
     ports: &WorldPorts,
     core: &TickCore,
     tick: u64,
     tick_start: u64,
     reference: &Reference,
-    wake: Option<&[Option<usize>]>,
+    plan: &[Unit],
+    notify: bool,
 ) -> Result<u64> {
     let mut published_ns = 0;
-    for (i, a) in ports.agents.iter().enumerate() {
-        let list = &core.perception().lists[i];
-        let mut sample = a.publisher.loan_slice_uninit(list.len())?;
-        published_ns = mono_ns();
-        *sample.user_header_mut() = PerceptionHeader {
-            tick,
-            agent: i as u32,
-            neighbours: list.len() as u32,
-            x: core.x[i].into(),
-            v: core.v[i].into(),
-            reference: *reference,
-            published_ns,
-            tick_start_ns: tick_start,
-        };
-        let sample = sample.write_from_fn(|k| {
-            let nb = &list[k];
-            NeighbourSample {
-                id: nb.id,
-                _reserved: 0,
-                rel_x: nb.rel_x.into(),
-                rel_v: nb.rel_v.into(),
+    for unit in plan {
+        let woken = match unit {
+            Unit::Alone(i) => {
+                published_ns = publish_one(ports, core, *i, tick, tick_start, reference)?;
+                *i
             }
-        });
-        a.publisher.send(sample)?;
-        if let Some(w) = wake.and_then(|w| w[i]) {
-            let _ = ports.agents[w].wake.notify();
+            Unit::Group { agents, batch } => {
+                match batch.map(|b| &ports.groups[b]).filter(|g| g.subscribed()) {
+                    Some(g) => published_ns = publish_group(g, core, tick, tick_start, reference)?,
+                    None => {
+                        for i in agents.clone() {
+                            published_ns =
+                                publish_one(ports, core, i, tick, tick_start, reference)?;
+                        }
+                    }
+                }
+                *agents.start()
+            }
+        };
+        if notify {
+            let _ = ports.agents[woken].wake.notify();
         }
     }
+    Ok(published_ns)
+}
+
+/// Agent `i`'s perception on its own service; returns when it was written.
+fn publish_one(
+    ports: &WorldPorts,
+    core: &TickCore,
+    i: usize,
+    tick: u64,
+    tick_start: u64,
+    reference: &Reference,
+) -> Result<u64> {
+    let a = &ports.agents[i];
+    let list = &core.perception().lists[i];
+    let mut sample = a.publisher.loan_slice_uninit(list.len())?;
+    let published_ns = mono_ns();
+    *sample.user_header_mut() = PerceptionHeader {
+        tick,
+        agent: i as u32,
+        neighbours: list.len() as u32,
+        x: core.x[i].into(),
+        v: core.v[i].into(),
+        reference: *reference,
+        published_ns,
+        tick_start_ns: tick_start,
+    };
+    let sample = sample.write_from_fn(|k| {
+        let nb = &list[k];
+        NeighbourSample {
+            id: nb.id,
+            _reserved: 0,
+            rel_x: nb.rel_x.into(),
+            rel_v: nb.rel_v.into(),
+        }
+    });
+    a.publisher.send(sample)?;
+    Ok(published_ns)
+}
+
+/// The group perception of `g`'s agents in one sample (layout: `contract::wire::group_parts`);
+/// returns when it was written.
+fn publish_group(
+    g: &GroupPorts,
+    core: &TickCore,
+    tick: u64,
+    tick_start: u64,
+    reference: &Reference,
+) -> Result<u64> {
+    let (first, last) = (*g.agents.start() as usize, *g.agents.end() as usize);
+    let lists = &core.perception().lists[first..=last];
+    let len = lists.len() + lists.iter().map(Vec::len).sum::<usize>();
+    let mut sample = g.publisher.loan_slice_uninit(len)?;
+    let published_ns = mono_ns();
+    *sample.user_header_mut() = GroupPerceptionHeader {
+        tick,
+        first: first as u32,
+        agents: lists.len() as u32,
+        reference: *reference,
+        published_ns,
+        tick_start_ns: tick_start,
+    };
+    let mut records = lists.iter().zip(first..).flat_map(|(list, i)| {
+        let own = PerceptionRecord::own(
+            i as u32,
+            list.len() as u32,
+            core.x[i].into(),
+            core.v[i].into(),
+        );
+        std::iter::once(own).chain(
+            list.iter()
+                .map(|nb| PerceptionRecord::neighbour(nb.id, nb.rel_x.into(), nb.rel_v.into())),
+        )
+    });
+    let sample = sample.write_from_fn(|_| records.next().unwrap_or_default());
+    g.publisher.send(sample)?;
     Ok(published_ns)
 }
 

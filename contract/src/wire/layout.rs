@@ -2,7 +2,10 @@
 //! and asserts every type name, size, alignment, field offset and service name against
 //! the Rust definitions.
 
-use super::{Clock, Command, NeighbourSample, PerceptionHeader, Reference};
+use super::{
+    Clock, Command, GroupPerceptionHeader, NeighbourSample, PerceptionHeader, PerceptionRecord,
+    Reference,
+};
 use crate::names::ServiceNames;
 use iceoryx2::prelude::ZeroCopySend;
 use std::collections::BTreeMap;
@@ -113,6 +116,17 @@ fn the_pages_type_tables_are_the_rust_layouts() {
             "NeighbourSample",
             actual!(NeighbourSample, [id, _reserved, rel_x, rel_v]),
         ),
+        (
+            "GroupPerceptionHeader",
+            actual!(
+                GroupPerceptionHeader,
+                [tick, first, agents, reference, published_ns, tick_start_ns]
+            ),
+        ),
+        (
+            "PerceptionRecord",
+            actual!(PerceptionRecord, [id, neighbours, x, v]),
+        ),
         ("Reference", actual!(Reference, [tick, x, v, f])),
         (
             "Command",
@@ -166,6 +180,7 @@ fn the_pages_service_table_names_every_service_of_a_run() {
     let n = ServiceNames::new("ID");
     let built: Vec<String> = vec![
         n.perception(7).replace("/7/", "/<i>/"),
+        n.group_perception(7).replace("/7/", "/<a>/"),
         n.agent_wake(7).replace("/7/", "/<i>/"),
         n.commands(),
         n.world_wake(),

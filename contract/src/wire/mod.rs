@@ -18,6 +18,9 @@ pub mod world_to_viewer;
 
 pub use agent_to_world::Command;
 pub use navigator_to_agent::Reference;
-pub use world_to_agent::{NeighbourSample, PerceptionHeader};
+pub use world_to_agent::{
+    group_parts, AgentPart, GroupPerceptionHeader, NeighbourSample, PerceptionHeader,
+    PerceptionRecord,
+};
 pub use world_to_navigator::Clock;
 pub use world_to_viewer::{AgentState, WorldState};
