@@ -144,6 +144,8 @@ impl Group {
     pub fn receive(&self, agents: &mut [Agent]) -> Result<()> {
         let (first, count) = (*self.agents.start(), agents.len() as u32);
         while let Some(s) = self.subscriber.receive()? {
+            // Every agent of the group holds its perception from now: one clock read.
+            let received_ns = mono_ns();
             let h = *s.user_header();
             anyhow::ensure!(
                 h.first == first && h.agents == count,
@@ -164,6 +166,7 @@ impl Group {
                             rel_x: Vec3::from(r.x),
                             rel_v: Vec3::from(r.v),
                         }),
+                        received_ns,
                     ),
                     Err(e) => {
                         ag.rejected += 1;
@@ -189,13 +192,15 @@ struct Held {
 }
 
 impl Held {
-    /// Keep perception `h` (with its `neighbours`) if it is for agent `id` and for a tick
-    /// not answered yet (it replaces an older one not yet answered); false: rejected.
+    /// Keep perception `h` (with its `neighbours`, held since `received_ns`) if it is for
+    /// agent `id` and for a tick not answered yet (it replaces an older one not yet
+    /// answered); false: rejected.
     fn take(
         &mut self,
         id: u32,
         h: PerceptionHeader,
         neighbours: impl Iterator<Item = Neighbour>,
+        received_ns: u64,
     ) -> bool {
         if h.agent != id {
             tracing::warn!(
@@ -212,7 +217,7 @@ impl Held {
         }
         self.neighbours.clear();
         self.neighbours.extend(neighbours);
-        self.pending = Some((h, mono_ns()));
+        self.pending = Some((h, received_ns));
         true
     }
 }
@@ -266,16 +271,22 @@ impl Agent {
                 rel_x: Vec3::from(p.rel_x),
                 rel_v: Vec3::from(p.rel_v),
             });
-            if !self.held.take(self.id, *s.user_header(), nbs) {
+            if !self.held.take(self.id, *s.user_header(), nbs, mono_ns()) {
                 self.rejected += 1;
             }
         }
         Ok(())
     }
 
-    /// Keep perception `h` (with its `neighbours`), or count it rejected.
-    fn take(&mut self, h: PerceptionHeader, neighbours: impl Iterator<Item = Neighbour>) {
-        if !self.held.take(self.id, h, neighbours) {
+    /// Keep perception `h` (with its `neighbours`, held since `received_ns`), or count it
+    /// rejected.
+    fn take(
+        &mut self,
+        h: PerceptionHeader,
+        neighbours: impl Iterator<Item = Neighbour>,
+        received_ns: u64,
+    ) {
+        if !self.held.take(self.id, h, neighbours, received_ns) {
             self.rejected += 1;
         }
     }

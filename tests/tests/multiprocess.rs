@@ -120,6 +120,16 @@ fn lockstep_fifty_agents_eight_to_a_process_equal_sim() {
     assert_eq!(s["agents"], 50);
 }
 
+/// Four agents to a process read their perceptions out of one group sample (0-3, 4-5):
+/// an agent that took another's part (own state, neighbours) would steer by the wrong
+/// formation offset and leave the simulator's trajectory.
+#[test]
+fn lockstep_3d_four_agents_to_a_process_equal_sim() {
+    let s = lockstep_in_processes_matches_sim("octahedron-helix", "10", 4);
+    assert_eq!(s["agents"], 6);
+    assert_eq!(s["dimensions"], 3);
+}
+
 /// A realtime run; retried (up to 5 times: a loaded 2-core machine can miss even 50 ms
 /// deadlines) until one has no deadline miss, which must then equal the lockstep
 /// simulation of the same scenario.

@@ -577,9 +577,25 @@ fn external_agent(py: &Path, id: &str, scenario: &Path, agent: u32, stats: &Path
 /// launcher's lockstep run with an outside agent equals the simulator.
 #[test]
 fn swarm_run_external_3_with_the_python_agent_equals_sim() {
-    let Some(py) = python("swarm_run_external_3_with_the_python_agent_equals_sim") else {
+    external_3_equals_sim("swarm_run_external_3_with_the_python_agent_equals_sim", 1);
+}
+
+/// The same with two agents to a process: agents 0-1 and 4-5 read a group perception,
+/// agent 2 its own, and the Python agent 3 its own `agent/3/perception` beside them.
+#[test]
+fn the_python_agent_beside_agent_processes_of_two_equals_sim() {
+    external_3_equals_sim(
+        "the_python_agent_beside_agent_processes_of_two_equals_sim",
+        2,
+    );
+}
+
+/// `swarm run paper-triangle --external 3 --agents-per-process k` with the Python agent.
+fn external_3_equals_sim(test: &str, k: usize) {
+    let Some(py) = python(test) else {
         return;
     };
+    let k_arg = k.to_string();
     let d = tmp();
     let (run, sim) = (d.path().join("run"), d.path().join("sim"));
     let id = run_id("pyext");
@@ -599,6 +615,8 @@ fn swarm_run_external_3_with_the_python_agent_equals_sim() {
             "--no-plots",
             "--start-timeout",
             "120",
+            "--agents-per-process",
+            &k_arg,
         ],
     ));
     let scenario = run.join("scenario.toml");
@@ -620,12 +638,11 @@ fn swarm_run_external_3_with_the_python_agent_equals_sim() {
     ] {
         assert!(o.stderr.contains(&want), "`{want}` not in\n{}", o.stderr);
     }
-    assert!(
-        o.stdout
-            .contains("(world, navigator, 5 agents) + 1 external agent(s)"),
-        "{}",
-        o.stdout
-    );
+    let processes = match k {
+        1 => "(world, navigator, 5 agents) + 1 external agent(s)",
+        _ => "(world, navigator, 5 agents in 3 processes) + 1 external agent(s)",
+    };
+    assert!(o.stdout.contains(processes), "{}", o.stdout);
     simulate(&run, &sim);
     let worst = max_difference(
         &read(&run.join("trajectory.csv")),
