@@ -48,40 +48,105 @@ pub struct Faults {
 pub struct Shared {
     node: iceoryx2::prelude::Node<transport::Ipc>,
     names: ServiceNames,
-    _commands: services::CommandService,
-    publisher: Publisher<Command>,
+    commands: Commands,
     clock: ClockService,
     clock_sub: Subscriber<contract::wire::Clock>,
     n: usize,
     timeout: Duration,
 }
 
+/// Where a process's commands go: a sample per command on `commands` (an agent alone,
+/// or a far host's process, whose link forwards each), or one sample a tick for all of
+/// a group's on `group/commands`.
+enum Commands {
+    Each {
+        _service: services::CommandService,
+        publisher: Publisher<Command>,
+    },
+    Group {
+        _service: services::GroupCommandService,
+        publisher: Publisher<[Command]>,
+    },
+}
+
 impl Shared {
-    /// The node `name` of run `run_id` and the run's commands and clock services.
-    pub fn open(run_id: &str, name: &str, n: usize, timeout: Duration) -> Result<Self> {
+    /// The node `name` of run `run_id` and the run's commands and clock services;
+    /// `group`: the number of agents whose commands go out in one sample a tick (a
+    /// [`Group`]'s), else one sample per command.
+    pub fn open(
+        run_id: &str,
+        name: &str,
+        n: usize,
+        timeout: Duration,
+        group: Option<usize>,
+    ) -> Result<Self> {
         let names = ServiceNames::new(run_id);
         let sz = Sizing { agents: n };
         let node = transport::node::create_node(run_id, name)
             .with_context(|| format!("{name}: starting iceoryx2"))?;
         let opening = |what: &str| format!("{name}: opening the {what} service");
-        let commands = services::retry(timeout, || services::commands(&node, &names, sz, 1, Open))
-            .with_context(|| opening("commands"))?;
-        let publisher = transport::port::publisher(&commands)
-            .with_context(|| format!("{name}: a port on the commands service"))?;
+        let port_on = |what: &str| format!("{name}: a port on the {what} service");
+        let commands = match group {
+            None => {
+                let service =
+                    services::retry(timeout, || services::commands(&node, &names, sz, 1, Open))
+                        .with_context(|| opening("commands"))?;
+                let publisher =
+                    transport::port::publisher(&service).with_context(|| port_on("commands"))?;
+                Commands::Each {
+                    _service: service,
+                    publisher,
+                }
+            }
+            Some(k) => {
+                let service = services::retry(timeout, || {
+                    services::group_commands(&node, &names, sz, Open)
+                })
+                .with_context(|| opening("group commands"))?;
+                let publisher = transport::port::slice_publisher(&service, k.max(1))
+                    .with_context(|| port_on("group commands"))?;
+                Commands::Group {
+                    _service: service,
+                    publisher,
+                }
+            }
+        };
         let clock = services::retry(timeout, || services::clock(&node, &names, sz, Open))
             .with_context(|| opening("clock"))?;
-        let clock_sub = transport::port::subscriber(&clock)
-            .with_context(|| format!("{name}: a port on the clock service"))?;
+        let clock_sub = transport::port::subscriber(&clock).with_context(|| port_on("clock"))?;
         Ok(Self {
             node,
             names,
-            _commands: commands,
-            publisher,
+            commands,
             clock,
             clock_sub,
             n,
             timeout,
         })
+    }
+
+    /// Send the commands of one pass over the process's agents (nothing if none).
+    pub fn send(&self, commands: &[Command]) -> Result<()> {
+        match &self.commands {
+            Commands::Each { publisher, .. } => {
+                for c in commands {
+                    publisher
+                        .send_copy(*c)
+                        .with_context(|| format!("agent {}: sending its command", c.agent))?;
+                }
+            }
+            Commands::Group { publisher, .. } if !commands.is_empty() => {
+                let sample = publisher
+                    .loan_slice_uninit(commands.len())
+                    .context("loaning the group's commands")?;
+                let sample = sample.write_from_fn(|k| commands[k]);
+                publisher
+                    .send(sample)
+                    .context("sending the group's commands")?;
+            }
+            Commands::Group { .. } => {}
+        }
+        Ok(())
     }
 
     /// The process's iceoryx2 node.
@@ -296,12 +361,11 @@ impl Agent {
         self.held.pending.is_some()
     }
 
-    /// Answer the pending perception, if any: the control law, then the command, sent
-    /// through the process's publisher (`shared`).
-    pub fn answer(&mut self, shared: &Shared, s: &Scenario, faults: Faults) -> Result<bool> {
-        let Some((h, received)) = self.held.pending.take() else {
-            return Ok(false);
-        };
+    /// Answer the pending perception, if any: the control law, then the command, for the
+    /// process to send with its other agents' ([`Shared::send`]); `sent_ns` is when it was
+    /// computed.
+    pub fn answer(&mut self, s: &Scenario, faults: Faults) -> Option<Command> {
+        let (h, received) = self.held.pending.take()?;
         let r = h.reference;
         let reference = RefState {
             x: Vec3::from(r.x),
@@ -338,23 +402,19 @@ impl Agent {
             );
             u = Vec3::new(bad, bad, bad);
         }
-        let sent_ns = mono_ns();
-        shared
-            .publisher
-            .send_copy(Command {
-                tick: h.tick,
-                agent: self.id,
-                active: u16::try_from(filtered.active).unwrap_or(u16::MAX),
-                infeasible: u16::from(filtered.infeasible),
-                u: u.into(),
-                correction: filtered.correction,
-                perception_published_ns: h.published_ns,
-                received_ns: received,
-                sent_ns,
-            })
-            .with_context(|| format!("agent {}: sending its command", self.id))?;
+        let command = Command {
+            tick: h.tick,
+            agent: self.id,
+            active: u16::try_from(filtered.active).unwrap_or(u16::MAX),
+            infeasible: u16::from(filtered.infeasible),
+            u: u.into(),
+            correction: filtered.correction,
+            perception_published_ns: h.published_ns,
+            received_ns: received,
+            sent_ns: mono_ns(),
+        };
         self.commands += 1;
         self.held.last_tick = Some(h.tick);
-        Ok(true)
+        Some(command)
     }
 }

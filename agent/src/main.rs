@@ -90,10 +90,18 @@ fn run(a: &Args) -> Result<u8> {
     let who = a.label();
     let first = *ids.start();
     // One node for the process, named for its first agent (`agent-<id>`).
-    let shared = Shared::open(&c.run_id, &format!("agent-{first}"), n, c.start_timeout)?;
-    // Several agents on the world's host (domain 0) read their group's perception; far
-    // hosts' links forward each agent's own.
-    let group = if ids.end() > ids.start() && a.common.domain == 0 {
+    // Several agents on the world's host (domain 0) read their group's perception and
+    // send their commands in one sample a tick; far hosts' links forward each agent's own.
+    let grouped = ids.end() > ids.start() && a.common.domain == 0;
+    let k = ids.clone().count();
+    let shared = Shared::open(
+        &c.run_id,
+        &format!("agent-{first}"),
+        n,
+        c.start_timeout,
+        grouped.then_some(k),
+    )?;
+    let group = if grouped {
         Some(Group::open(&shared, ids.clone())?)
     } else {
         None
@@ -126,6 +134,7 @@ fn run(a: &Args) -> Result<u8> {
     tracing::info!(agents = %who, wait = %c.wait, perception, "connected");
 
     let mut gone_once = false;
+    let mut commands = Vec::with_capacity(k);
     loop {
         // Wait for new perceptions (they carry the tick's reference) or the stop.
         let got = waiter.wait(Some(mono_ns() + 1_000_000_000), || {
@@ -155,7 +164,7 @@ fn run(a: &Args) -> Result<u8> {
                 continue;
             }
         }
-        let mut sent = false;
+        commands.clear();
         for ag in agents.iter_mut() {
             let f = Faults {
                 delay: Duration::from_micros(
@@ -167,8 +176,12 @@ fn run(a: &Args) -> Result<u8> {
                     None
                 },
             };
-            sent |= ag.answer(&shared, sc, f)?;
+            commands.extend(ag.answer(sc, f));
         }
+        shared
+            .send(&commands)
+            .with_context(|| format!("{who}: sending"))?;
+        let sent = !commands.is_empty();
         if sent && notify {
             let _ = world_wake.notify();
         }

@@ -38,6 +38,12 @@ impl ServiceNames {
         format!("{}/commands", self.prefix)
     }
 
+    /// Pub-sub, the swarm's own agent processes → world: each process's commands of a
+    /// tick in one sample (a slice of `wire::Command`).
+    pub fn group_commands(&self) -> String {
+        format!("{}/group/commands", self.prefix)
+    }
+
     /// Event, agents → world: "a command arrived".
     pub fn world_wake(&self) -> String {
         format!("{}/world/wake", self.prefix)
@@ -88,6 +94,7 @@ mod tests {
             n.group_perception(1),
             n.agent_wake(0),
             n.commands(),
+            n.group_commands(),
             n.world_wake(),
             n.reference(),
             n.clock(),

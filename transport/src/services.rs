@@ -19,6 +19,7 @@ pub type PerceptionService =
 pub type GroupPerceptionService =
     publish_subscribe::PortFactory<Ipc, [PerceptionRecord], GroupPerceptionHeader>;
 pub type CommandService = publish_subscribe::PortFactory<Ipc, Command, ()>;
+pub type GroupCommandService = publish_subscribe::PortFactory<Ipc, [Command], ()>;
 pub type ReferenceService = publish_subscribe::PortFactory<Ipc, Reference, ()>;
 pub type ClockService = publish_subscribe::PortFactory<Ipc, Clock, ()>;
 pub type EventService = event::PortFactory<Ipc>;
@@ -324,6 +325,30 @@ pub fn commands<A: Access>(
         &fan(sz.many(), 4, buffer, 0),
         access,
     )
+}
+
+/// The swarm's own agent processes on the world's host -> world: each process's commands
+/// of a tick in one sample (a slice as long as the process has agents; each publisher
+/// sizes its own). Each subscriber buffers 4 samples per publisher: a tick's, a late
+/// tick's, and spares.
+pub fn group_commands<A: Access>(
+    node: &Node<Ipc>,
+    names: &ServiceNames,
+    sz: Sizing,
+    access: A,
+) -> Result<GroupCommandService, A::Error> {
+    let name = names.group_commands();
+    let b = node
+        .service_builder(&service_name::<A>(&name)?)
+        .publish_subscribe::<[Command]>();
+    access.pubsub(PubSubCall {
+        node,
+        service: &name,
+        builder: b,
+        limits: &fan(sz.many(), 4, 4, 0),
+        create: |b| b.create(),
+        open: |b| b.open(),
+    })
 }
 
 /// The publishers of commands of agents `0..n` when `groups` share a process each (one

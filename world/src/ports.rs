@@ -16,8 +16,8 @@ use iceoryx2::prelude::{Node, PortFactory};
 use std::time::{Duration, Instant};
 use transport::port::{self, Listener, Notifier, Publisher, Subscriber};
 use transport::services::{
-    self, ClockService, CommandService, Create, EventService, GroupPerceptionService,
-    PerceptionService, ReferenceService, Sizing, StateService,
+    self, ClockService, CommandService, Create, EventService, GroupCommandService,
+    GroupPerceptionService, PerceptionService, ReferenceService, Sizing, StateService,
 };
 use transport::time::mono_ns;
 use transport::Ipc;
@@ -50,6 +50,9 @@ pub struct WorldPorts {
     pub groups: Vec<GroupPorts>,
     pub commands_service: CommandService,
     pub commands: Subscriber<Command>,
+    /// The swarm's own agent processes' commands, a process's tick in one sample.
+    pub group_commands_service: GroupCommandService,
+    pub group_commands: Subscriber<[Command]>,
     pub wake_service: EventService,
     pub wake: Option<Listener>,
     pub reference_service: ReferenceService,
@@ -111,6 +114,9 @@ impl WorldPorts {
         let commands_service =
             services::commands(&node, names, sz, batch, Create).context(creating)?;
         let commands = port::subscriber(&commands_service)?;
+        let group_commands_service =
+            services::group_commands(&node, names, sz, Create).context(creating)?;
+        let group_commands = port::subscriber(&group_commands_service)?;
         let wake_service =
             services::event(&node, &names.world_wake(), sz, true, Create).context(creating)?;
         let wake = Some(port::listener(&wake_service)?);
@@ -126,6 +132,8 @@ impl WorldPorts {
             groups: group_ports,
             commands_service,
             commands,
+            group_commands_service,
+            group_commands,
             wake_service,
             wake,
             reference_service,
@@ -140,10 +148,10 @@ impl WorldPorts {
     }
 
     /// How many services the world created: a perception and a wake-up per agent, a
-    /// perception per group, the commands, the world's wake-up, the reference, the clock,
-    /// the navigator's wake-up.
+    /// perception per group, the commands and the group commands, the world's wake-up,
+    /// the reference, the clock, the navigator's wake-up.
     pub fn services(&self) -> usize {
-        2 * self.agents.len() + self.groups.len() + 5
+        2 * self.agents.len() + self.groups.len() + 6
     }
 
     /// What is still missing before tick 0 can go out.
@@ -172,10 +180,15 @@ impl WorldPorts {
                 if waiting.len() > 10 { ", ..." } else { "" }
             ));
         }
+        // A process of several agents on this host publishes on the group commands.
         let pubs = self
             .commands_service
             .dynamic_config()
-            .number_of_publishers();
+            .number_of_publishers()
+            + self
+                .group_commands_service
+                .dynamic_config()
+                .number_of_publishers();
         if pubs < self.speakers {
             missing.push(format!(
                 "{pubs} of {} command publishers (one per agent process)",

@@ -314,23 +314,22 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
                 Mode::Lockstep => None,
             };
             let outcome = waiter.wait(deadline, || {
+                // Agents alone and host 0's link: a sample per command.
                 while let Some(sample) = ports.commands.receive()? {
-                    let c = *sample.payload();
                     let speaker = sample.header().publisher_id().value();
                     let recv = mono_ns();
-                    let mut connected = |p| command_publisher_connected(&ports, p);
-                    if matches!(
-                        core.offer_from(
-                            c.agent,
-                            speaker,
-                            c.tick,
-                            c.u,
-                            report_of(&c),
-                            &mut connected
-                        ),
-                        Offer::Used | Offer::Rejected(_)
-                    ) {
-                        observer.on_command(&c, recv);
+                    offer(&mut core, &ports, observer, sample.payload(), speaker, recv);
+                    if core.all_answered() {
+                        complete_ns = Some(recv);
+                        return Ok(Some(()));
+                    }
+                }
+                // The swarm's own agent processes: a sample per process and tick.
+                while let Some(sample) = ports.group_commands.receive()? {
+                    let speaker = sample.header().publisher_id().value();
+                    let recv = mono_ns();
+                    for c in sample.payload() {
+                        offer(&mut core, &ports, observer, c, speaker, recv);
                     }
                     if core.all_answered() {
                         complete_ns = Some(recv);
@@ -426,23 +425,54 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
     })
 }
 
-/// Is publisher `id` (the raw value of an iceoryx2 `UniquePublisherId`) still connected to the commands
-/// service? A publisher that was dropped is gone at once; one of a killed process when
+/// Judge command `c` from publisher `speaker`, received at `recv` (the latency benchmark
+/// sees every command that answers the tick).
+fn offer(
+    core: &mut TickCore,
+    ports: &WorldPorts,
+    observer: &mut dyn TickObserver,
+    c: &Command,
+    speaker: u128,
+    recv: u64,
+) {
+    let mut connected = |p| command_publisher_connected(ports, p);
+    if matches!(
+        core.offer_from(c.agent, speaker, c.tick, c.u, report_of(c), &mut connected),
+        Offer::Used | Offer::Rejected(_)
+    ) {
+        observer.on_command(c, recv);
+    }
+}
+
+/// Is publisher `id` (the raw value of an iceoryx2 `UniquePublisherId`) still connected to
+/// the commands or the group commands service? A publisher that was dropped is gone at once; one of a killed process when
 /// the first node is created or service opened after its death (iceoryx2 cleans dead
 /// nodes then: a restarted agent does both before it publishes).
 fn command_publisher_connected(ports: &WorldPorts, id: u128) -> bool {
+    has_publisher(id, |f| {
+        ports.commands_service.dynamic_config().list_publishers(f);
+    }) || has_publisher(id, |f| {
+        ports
+            .group_commands_service
+            .dynamic_config()
+            .list_publishers(f);
+    })
+}
+
+/// Does `list` (a service's `list_publishers`) name publisher `id`?
+fn has_publisher(
+    id: u128,
+    list: impl FnOnce(&mut dyn FnMut(&PublisherDetails) -> CallbackProgression),
+) -> bool {
     let mut found = false;
-    ports
-        .commands_service
-        .dynamic_config()
-        .list_publishers(|p: &PublisherDetails| {
-            found = p.publisher_id.value() == id;
-            if found {
-                CallbackProgression::Stop
-            } else {
-                CallbackProgression::Continue
-            }
-        });
+    list(&mut |p: &PublisherDetails| {
+        found = p.publisher_id.value() == id;
+        if found {
+            CallbackProgression::Stop
+        } else {
+            CallbackProgression::Continue
+        }
+    });
     found
 }
 

@@ -183,6 +183,7 @@ fn the_pages_service_table_names_every_service_of_a_run() {
         n.group_perception(7).replace("/7/", "/<a>/"),
         n.agent_wake(7).replace("/7/", "/<i>/"),
         n.commands(),
+        n.group_commands(),
         n.world_wake(),
         n.clock(),
         n.reference(),
