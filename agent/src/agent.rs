@@ -125,13 +125,18 @@ impl Shared {
         })
     }
 
-    /// Send the commands of one pass over the process's agents (nothing if none).
+    /// Send the commands of one pass over the process's agents (nothing if none), each
+    /// with `sent_ns` = when it goes out.
     pub fn send(&self, commands: &[Command]) -> Result<()> {
         match &self.commands {
             Commands::Each { publisher, .. } => {
                 for c in commands {
+                    let c = Command {
+                        sent_ns: mono_ns(),
+                        ..*c
+                    };
                     publisher
-                        .send_copy(*c)
+                        .send_copy(c)
                         .with_context(|| format!("agent {}: sending its command", c.agent))?;
                 }
             }
@@ -139,7 +144,12 @@ impl Shared {
                 let sample = publisher
                     .loan_slice_uninit(commands.len())
                     .context("loaning the group's commands")?;
-                let sample = sample.write_from_fn(|k| commands[k]);
+                // One sample: every command in it is sent now.
+                let sent_ns = mono_ns();
+                let sample = sample.write_from_fn(|k| Command {
+                    sent_ns,
+                    ..commands[k]
+                });
                 publisher
                     .send(sample)
                     .context("sending the group's commands")?;
@@ -362,8 +372,7 @@ impl Agent {
     }
 
     /// Answer the pending perception, if any: the control law, then the command, for the
-    /// process to send with its other agents' ([`Shared::send`]); `sent_ns` is when it was
-    /// computed.
+    /// process to send with its other agents' ([`Shared::send`], which stamps `sent_ns`).
     pub fn answer(&mut self, s: &Scenario, faults: Faults) -> Option<Command> {
         let (h, received) = self.held.pending.take()?;
         let r = h.reference;
@@ -411,7 +420,8 @@ impl Agent {
             correction: filtered.correction,
             perception_published_ns: h.published_ns,
             received_ns: received,
-            sent_ns: mono_ns(),
+            // Stamped by `Shared::send`.
+            sent_ns: 0,
         };
         self.commands += 1;
         self.held.last_tick = Some(h.tick);

@@ -82,6 +82,73 @@ fn lockstep_across_two_domains_equals_sim() {
     );
 }
 
+/// Two agents to a process over two hosts: on host 0 agents 0-1 read their group's one
+/// perception sample (and send one command sample), agent 2 its own; host 1's processes
+/// (3-4, 5) get each agent's perception through the links. Lockstep still equals the
+/// simulator byte for byte.
+#[test]
+fn lockstep_across_two_domains_with_two_agents_to_a_process_equals_sim() {
+    tests::bin("swarm-link");
+    let d = tmp();
+    let (run, sim) = (d.path().join("run"), d.path().join("sim"));
+    let id = run_id("hosts-k2");
+    let out = swarm(
+        &[
+            "run",
+            "paper-triangle",
+            "--hosts",
+            "2",
+            "--agents-per-process",
+            "2",
+            "--duration",
+            "10",
+            "--out",
+            &arg(&run),
+            "--run-id",
+            &id,
+            "--no-plots",
+        ],
+        WATCHDOG,
+    );
+    out.ok();
+    assert_clean(&id);
+    swarm(
+        &[
+            "sim",
+            &arg(&run.join("scenario.toml")),
+            "--no-plots",
+            "--out",
+            &arg(&sim),
+        ],
+        WATCHDOG,
+    )
+    .ok();
+    let (a, b) = (
+        read(&run.join("trajectory.csv")),
+        read(&sim.join("trajectory.csv")),
+    );
+    assert_eq!(
+        a.lines().count(),
+        1 + 6 * 1001,
+        "a header and 6 agents x 1001 ticks"
+    );
+    assert!(
+        a == b,
+        "trajectory.csv across two hosts differs from swarm sim"
+    );
+    let s = json(&run.join("summary.json"));
+    assert_eq!(s["deadline_misses"], 0);
+    for (log, how) in [
+        ("agent-0", "perception=\"group\""),
+        ("agent-2", "perception=\"own\""),
+        ("agent-3", "perception=\"own\""),
+        ("agent-5", "perception=\"own\""),
+    ] {
+        let text = read(&run.join(format!("logs/{log}.log")));
+        assert!(text.contains(how), "{log}: {how} not in\n{text}");
+    }
+}
+
 #[test]
 fn a_bad_host_count_or_endpoint_is_refused_before_anything_starts() {
     let id = run_id("hosts-bad");
