@@ -51,7 +51,6 @@ pub struct Shared {
     commands: Commands,
     clock: ClockService,
     clock_sub: Subscriber<contract::wire::Clock>,
-    n: usize,
     timeout: Duration,
 }
 
@@ -120,7 +119,6 @@ impl Shared {
             commands,
             clock,
             clock_sub,
-            n,
             timeout,
         })
     }
@@ -309,24 +307,22 @@ impl Agent {
         let port_on = |what: &str| format!("agent {id}: a port on the {what} service");
         let sub =
             transport::port::subscriber(&perception).with_context(|| port_on("perception"))?;
-        Ok(Self::new(shared, id, Some(sub)))
+        Ok(Self::new(id, Some(sub)))
     }
 
     /// Agent `id` of a [`Group`], which hands it its perceptions.
-    pub fn in_group(shared: &Shared, id: u32) -> Self {
-        Self::new(shared, id, None)
+    pub fn in_group(id: u32) -> Self {
+        Self::new(id, None)
     }
 
-    fn new(
-        shared: &Shared,
-        id: u32,
-        perception: Option<Subscriber<[NeighbourSample], PerceptionHeader>>,
-    ) -> Self {
+    fn new(id: u32, perception: Option<Subscriber<[NeighbourSample], PerceptionHeader>>) -> Self {
         Self {
             id,
             perception,
             held: Held {
-                neighbours: Vec::with_capacity(shared.n),
+                // Grown as needed: the agents' lists then lie close together in memory
+                // (n entries each, reserved up front, put every list on its own pages).
+                neighbours: Vec::new(),
                 pending: None,
                 last_tick: None,
             },

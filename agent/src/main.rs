@@ -109,7 +109,7 @@ fn run(a: &Args) -> Result<u8> {
     let mut agents = Vec::with_capacity(ids.clone().count());
     for id in ids.clone() {
         agents.push(match group {
-            Some(_) => Agent::in_group(&shared, id),
+            Some(_) => Agent::in_group(id),
             None => Agent::open(&shared, id)?,
         });
     }
