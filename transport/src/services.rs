@@ -531,6 +531,67 @@ mod tests {
     }
 
     #[test]
+    fn a_group_perception_as_long_as_it_can_get_and_a_group_s_commands_arrive_whole() {
+        use contract::wire::{group_parts, GroupPerceptionHeader, PerceptionRecord};
+        let (_clean, id, names) = run("group");
+        let sz = Sizing { agents: 5 };
+        let world = create_node(&id, "world").unwrap();
+        let svc = group_perception(&world, &names, 2, Create).unwrap();
+        let publisher = crate::port::slice_publisher(&svc, sz.max_group_records(3)).unwrap();
+        let cmds = group_commands(&world, &names, sz, Create).unwrap();
+        let world_sub = crate::port::subscriber(&cmds).unwrap();
+        let agents = create_node(&id, "agents").unwrap();
+        let opened = group_perception(&agents, &names, 2, Open).unwrap();
+        assert_eq!(
+            opened.name().as_str(),
+            "swarm/".to_string() + &id + "/group/2/perception"
+        );
+        let sub = crate::port::subscriber(&opened).unwrap();
+        // Agents 2, 3, 4, each with every other agent as a neighbour: the longest slice.
+        let mut records = Vec::new();
+        for i in 2..5u32 {
+            records.push(PerceptionRecord::own(i, 4, [f64::from(i); 3], [0.0; 3]));
+            for j in (0..5u32).filter(|&j| j != i) {
+                records.push(PerceptionRecord::neighbour(j, [f64::from(j); 3], [0.0; 3]));
+            }
+        }
+        assert_eq!(records.len(), sz.max_group_records(3));
+        let mut sample = publisher.loan_slice_uninit(records.len()).unwrap();
+        *sample.user_header_mut() = GroupPerceptionHeader {
+            tick: 9,
+            first: 2,
+            agents: 3,
+            ..GroupPerceptionHeader::default()
+        };
+        let sample = sample.write_from_fn(|k| records[k]);
+        assert_eq!(publisher.send(sample).unwrap(), 1);
+        let got = sub.receive().unwrap().expect("the group's sample");
+        let h = *got.user_header();
+        let parts: Vec<_> = group_parts(got.payload(), h.first, h.agents)
+            .map(Result::unwrap)
+            .collect();
+        assert_eq!(parts.len(), 3);
+        assert_eq!(parts[1].own.id, 3);
+        assert_eq!(
+            parts[1].neighbours.iter().map(|r| r.id).collect::<Vec<_>>(),
+            [0, 1, 2, 4]
+        );
+        // The process's commands of the tick in one sample.
+        let theirs = group_commands(&agents, &names, sz, Open).unwrap();
+        let out = crate::port::slice_publisher(&theirs, 3).unwrap();
+        let sample = out.loan_slice_uninit(3).unwrap();
+        let sample = sample.write_from_fn(|k| Command {
+            tick: 9,
+            agent: 2 + k as u32,
+            ..Command::default()
+        });
+        out.send(sample).unwrap();
+        let got = world_sub.receive().unwrap().expect("the commands");
+        let agents_got: Vec<(u64, u32)> = got.payload().iter().map(|c| (c.tick, c.agent)).collect();
+        assert_eq!(agents_got, [(9, 2), (9, 3), (9, 4)]);
+    }
+
+    #[test]
     fn opening_a_service_not_yet_created_retries_until_another_thread_creates_it() {
         let (_clean, id, names) = run("open-later");
         let (done_tx, done_rx) = channel::<()>();
