@@ -1,14 +1,19 @@
-//! One agent inside an agent process: its own ports (on the process's node), the newest
-//! perception it holds, and the step that turns a perception into a command.
+//! One agent inside an agent process: its perception (its own subscriber, or its part
+//! of the process's group perception, [`Group`]), the newest perception it holds, and the
+//! step that turns a perception into a command.
 
 use anyhow::{Context, Result};
 use contract::names::ServiceNames;
-use contract::wire::{Command, PerceptionHeader};
+use contract::wire::{
+    group_parts, Command, GroupPerceptionHeader, NeighbourSample, PerceptionHeader,
+    PerceptionRecord,
+};
 use iceoryx2::prelude::PortFactory;
 use shared::control::{control_terms, Neighbour, RefState};
 use shared::safety::safe_control;
 use shared::scenario::Scenario;
 use shared::Vec3;
+use std::ops::RangeInclusive;
 use std::time::Duration;
 use transport::port::{Publisher, Subscriber};
 use transport::services::{self, ClockService, Open, Sizing};
@@ -17,11 +22,9 @@ use transport::time::mono_ns;
 /// One agent's ports and state between ticks.
 pub struct Agent {
     pub id: u32,
-    perception: Subscriber<[contract::wire::NeighbourSample], PerceptionHeader>,
-    neighbours: Vec<Neighbour>,
-    /// The newest perception not yet answered, and when it arrived.
-    pending: Option<(PerceptionHeader, u64)>,
-    last_tick: Option<u64>,
+    /// Its own perception subscriber; `None` when its process reads a [`Group`].
+    perception: Option<Subscriber<[NeighbourSample], PerceptionHeader>>,
+    held: Held,
     pub commands: u64,
     pub rejected: u64,
 }
@@ -45,40 +48,113 @@ pub struct Faults {
 pub struct Shared {
     node: iceoryx2::prelude::Node<transport::Ipc>,
     names: ServiceNames,
-    _commands: services::CommandService,
-    publisher: Publisher<Command>,
+    commands: Commands,
     clock: ClockService,
     clock_sub: Subscriber<contract::wire::Clock>,
-    n: usize,
     timeout: Duration,
 }
 
+/// Where a process's commands go: a sample per command on `commands` (an agent alone,
+/// or a far host's process, whose link forwards each), or one sample a tick for all of
+/// a group's on `group/commands`.
+enum Commands {
+    Each {
+        _service: services::CommandService,
+        publisher: Publisher<Command>,
+    },
+    Group {
+        _service: services::GroupCommandService,
+        publisher: Publisher<[Command]>,
+    },
+}
+
 impl Shared {
-    /// The node `name` of run `run_id` and the run's commands and clock services.
-    pub fn open(run_id: &str, name: &str, n: usize, timeout: Duration) -> Result<Self> {
+    /// The node `name` of run `run_id` and the run's commands and clock services;
+    /// `group`: the number of agents whose commands go out in one sample a tick (a
+    /// [`Group`]'s), else one sample per command.
+    pub fn open(
+        run_id: &str,
+        name: &str,
+        n: usize,
+        timeout: Duration,
+        group: Option<usize>,
+    ) -> Result<Self> {
         let names = ServiceNames::new(run_id);
         let sz = Sizing { agents: n };
         let node = transport::node::create_node(run_id, name)
             .with_context(|| format!("{name}: starting iceoryx2"))?;
         let opening = |what: &str| format!("{name}: opening the {what} service");
-        let commands = services::retry(timeout, || services::commands(&node, &names, sz, 1, Open))
-            .with_context(|| opening("commands"))?;
-        let publisher = transport::port::publisher(&commands)
-            .with_context(|| format!("{name}: a port on the commands service"))?;
+        let port_on = |what: &str| format!("{name}: a port on the {what} service");
+        let commands = match group {
+            None => {
+                let service =
+                    services::retry(timeout, || services::commands(&node, &names, sz, 1, Open))
+                        .with_context(|| opening("commands"))?;
+                let publisher =
+                    transport::port::publisher(&service).with_context(|| port_on("commands"))?;
+                Commands::Each {
+                    _service: service,
+                    publisher,
+                }
+            }
+            Some(k) => {
+                let service = services::retry(timeout, || {
+                    services::group_commands(&node, &names, sz, Open)
+                })
+                .with_context(|| opening("group commands"))?;
+                let publisher = transport::port::slice_publisher(&service, k.max(1))
+                    .with_context(|| port_on("group commands"))?;
+                Commands::Group {
+                    _service: service,
+                    publisher,
+                }
+            }
+        };
         let clock = services::retry(timeout, || services::clock(&node, &names, sz, Open))
             .with_context(|| opening("clock"))?;
-        let clock_sub = transport::port::subscriber(&clock)
-            .with_context(|| format!("{name}: a port on the clock service"))?;
+        let clock_sub = transport::port::subscriber(&clock).with_context(|| port_on("clock"))?;
         Ok(Self {
             node,
             names,
-            _commands: commands,
-            publisher,
+            commands,
             clock,
             clock_sub,
-            n,
             timeout,
         })
+    }
+
+    /// Send the commands of one pass over the process's agents (nothing if none), each
+    /// with `sent_ns` = when it goes out.
+    pub fn send(&self, commands: &[Command]) -> Result<()> {
+        match &self.commands {
+            Commands::Each { publisher, .. } => {
+                for c in commands {
+                    let c = Command {
+                        sent_ns: mono_ns(),
+                        ..*c
+                    };
+                    publisher
+                        .send_copy(c)
+                        .with_context(|| format!("agent {}: sending its command", c.agent))?;
+                }
+            }
+            Commands::Group { publisher, .. } if !commands.is_empty() => {
+                let sample = publisher
+                    .loan_slice_uninit(commands.len())
+                    .context("loaning the group's commands")?;
+                // One sample: every command in it is sent now.
+                let sent_ns = mono_ns();
+                let sample = sample.write_from_fn(|k| Command {
+                    sent_ns,
+                    ..commands[k]
+                });
+                publisher
+                    .send(sample)
+                    .context("sending the group's commands")?;
+            }
+            Commands::Group { .. } => {}
+        }
+        Ok(())
     }
 
     /// The process's iceoryx2 node.
@@ -106,8 +182,122 @@ impl Shared {
     }
 }
 
+/// The group perception of the agents of one process (`--ids A-B` on the world's host):
+/// one subscriber and one sample a tick for all of them, each agent taking its own part.
+pub struct Group {
+    agents: RangeInclusive<u32>,
+    subscriber: Subscriber<[PerceptionRecord], GroupPerceptionHeader>,
+}
+
+impl Group {
+    /// A subscriber on the group perception of `agents` (the world has created it when
+    /// its `--groups` lists `agents`).
+    pub fn open(shared: &Shared, agents: RangeInclusive<u32>) -> Result<Self> {
+        let first = *agents.start();
+        let who = format!("agents {first}-{}", agents.end());
+        let service = services::retry(shared.timeout, || {
+            services::group_perception(&shared.node, &shared.names, first, Open)
+        })
+        .with_context(|| {
+            format!(
+                "{who}: opening the group perception service {} (the world's --groups must list {first}-{})",
+                shared.names.group_perception(first),
+                agents.end()
+            )
+        })?;
+        let subscriber = transport::port::subscriber(&service)
+            .with_context(|| format!("{who}: a port on the group perception service"))?;
+        Ok(Self { agents, subscriber })
+    }
+
+    /// Take what arrived: each of `agents` (this group's, in id order) keeps its part of
+    /// every sample, as [`Agent::receive`] does with its own. A sample for another group
+    /// is an error (the world's groups are not the processes'); a malformed one is
+    /// rejected from the first agent it does not fit.
+    pub fn receive(&self, agents: &mut [Agent]) -> Result<()> {
+        let (first, count) = (*self.agents.start(), agents.len() as u32);
+        while let Some(s) = self.subscriber.receive()? {
+            // Every agent of the group holds its perception from now: one clock read.
+            let received_ns = mono_ns();
+            let h = *s.user_header();
+            anyhow::ensure!(
+                h.first == first && h.agents == count,
+                "agents {first}-{}: the world's group perception holds agents {}-{} (its --groups must list each process's --ids)",
+                self.agents.end(),
+                h.first,
+                (h.first + h.agents).saturating_sub(1)
+            );
+            for (ag, part) in agents
+                .iter_mut()
+                .zip(group_parts(s.payload(), first, count))
+            {
+                match part {
+                    Ok(p) => ag.take(
+                        h.agent_header(p.own),
+                        p.neighbours.iter().map(|r| Neighbour {
+                            id: r.id,
+                            rel_x: Vec3::from(r.x),
+                            rel_v: Vec3::from(r.v),
+                        }),
+                        received_ns,
+                    ),
+                    Err(e) => {
+                        ag.rejected += 1;
+                        tracing::warn!(
+                            agent = ag.id,
+                            tick = h.tick,
+                            "group perception rejected: {e}"
+                        );
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What an agent holds between ticks: the newest perception it has not answered.
+struct Held {
+    neighbours: Vec<Neighbour>,
+    /// The newest perception not yet answered, and when it arrived.
+    pending: Option<(PerceptionHeader, u64)>,
+    last_tick: Option<u64>,
+}
+
+impl Held {
+    /// Keep perception `h` (with its `neighbours`, held since `received_ns`) if it is for
+    /// agent `id` and for a tick not answered yet (it replaces an older one not yet
+    /// answered); false: rejected.
+    fn take(
+        &mut self,
+        id: u32,
+        h: PerceptionHeader,
+        neighbours: impl Iterator<Item = Neighbour>,
+        received_ns: u64,
+    ) -> bool {
+        if h.agent != id {
+            tracing::warn!(
+                agent = id,
+                got = h.agent,
+                tick = h.tick,
+                "perception for another agent rejected"
+            );
+            return false;
+        }
+        if self.last_tick.is_some_and(|l| h.tick <= l) {
+            tracing::warn!(agent = id, tick = h.tick, last = ?self.last_tick, "stale perception rejected");
+            return false;
+        }
+        self.neighbours.clear();
+        self.neighbours.extend(neighbours);
+        self.pending = Some((h, received_ns));
+        true
+    }
+}
+
 impl Agent {
-    /// Agent `id`'s port: a subscriber on its perception service (the world has created it).
+    /// Agent `id` with its own port: a subscriber on its perception service (the world
+    /// has created it).
     pub fn open(shared: &Shared, id: u32) -> Result<Self> {
         let node = &shared.node;
         let perception = services::retry(shared.timeout, || {
@@ -115,62 +305,72 @@ impl Agent {
         })
         .with_context(|| format!("agent {id}: opening the perception service"))?;
         let port_on = |what: &str| format!("agent {id}: a port on the {what} service");
-        Ok(Self {
-            id,
-            perception: transport::port::subscriber(&perception)
-                .with_context(|| port_on("perception"))?,
-            neighbours: Vec::with_capacity(shared.n),
-            pending: None,
-            last_tick: None,
-            commands: 0,
-            rejected: 0,
-        })
+        let sub =
+            transport::port::subscriber(&perception).with_context(|| port_on("perception"))?;
+        Ok(Self::new(id, Some(sub)))
     }
 
-    /// Take what arrived: keeps the newest perception of a tick this agent has not
-    /// answered yet.
+    /// Agent `id` of a [`Group`], which hands it its perceptions.
+    pub fn in_group(id: u32) -> Self {
+        Self::new(id, None)
+    }
+
+    fn new(id: u32, perception: Option<Subscriber<[NeighbourSample], PerceptionHeader>>) -> Self {
+        Self {
+            id,
+            perception,
+            held: Held {
+                // Grown as needed: the agents' lists then lie close together in memory
+                // (n entries each, reserved up front, put every list on its own pages).
+                neighbours: Vec::new(),
+                pending: None,
+                last_tick: None,
+            },
+            commands: 0,
+            rejected: 0,
+        }
+    }
+
+    /// Take what arrived on the agent's own subscriber (none in a [`Group`]).
     pub fn receive(&mut self) -> Result<()> {
-        let id = self.id;
-        while let Some(s) = self.perception.receive()? {
-            let h = *s.user_header();
-            if h.agent != id {
+        let Some(sub) = &self.perception else {
+            return Ok(());
+        };
+        while let Some(s) = sub.receive()? {
+            let nbs = s.payload().iter().map(|p| Neighbour {
+                id: p.id,
+                rel_x: Vec3::from(p.rel_x),
+                rel_v: Vec3::from(p.rel_v),
+            });
+            if !self.held.take(self.id, *s.user_header(), nbs, mono_ns()) {
                 self.rejected += 1;
-                tracing::warn!(
-                    agent = id,
-                    got = h.agent,
-                    tick = h.tick,
-                    "perception for another agent rejected"
-                );
-                continue;
             }
-            if self.last_tick.is_some_and(|l| h.tick <= l) {
-                self.rejected += 1;
-                tracing::warn!(agent = id, tick = h.tick, last = ?self.last_tick, "stale perception rejected");
-                continue;
-            }
-            self.neighbours.clear();
-            self.neighbours
-                .extend(s.payload().iter().map(|p| Neighbour {
-                    id: p.id,
-                    rel_x: Vec3::from(p.rel_x),
-                    rel_v: Vec3::from(p.rel_v),
-                }));
-            self.pending = Some((h, mono_ns()));
         }
         Ok(())
     }
 
-    /// Is a perception waiting for its answer?
-    pub fn has_pending(&self) -> bool {
-        self.pending.is_some()
+    /// Keep perception `h` (with its `neighbours`, held since `received_ns`), or count it
+    /// rejected.
+    fn take(
+        &mut self,
+        h: PerceptionHeader,
+        neighbours: impl Iterator<Item = Neighbour>,
+        received_ns: u64,
+    ) {
+        if !self.held.take(self.id, h, neighbours, received_ns) {
+            self.rejected += 1;
+        }
     }
 
-    /// Answer the pending perception, if any: the control law, then the command, sent
-    /// through the process's publisher (`shared`).
-    pub fn answer(&mut self, shared: &Shared, s: &Scenario, faults: Faults) -> Result<bool> {
-        let Some((h, received)) = self.pending.take() else {
-            return Ok(false);
-        };
+    /// Is a perception waiting for its answer?
+    pub fn has_pending(&self) -> bool {
+        self.held.pending.is_some()
+    }
+
+    /// Answer the pending perception, if any: the control law, then the command, for the
+    /// process to send with its other agents' ([`Shared::send`], which stamps `sent_ns`).
+    pub fn answer(&mut self, s: &Scenario, faults: Faults) -> Option<Command> {
+        let (h, received) = self.held.pending.take()?;
         let r = h.reference;
         let reference = RefState {
             x: Vec3::from(r.x),
@@ -178,8 +378,22 @@ impl Agent {
             f: Vec3::from(r.f),
         };
         let (i, x, v) = (self.id as usize, Vec3::from(h.x), Vec3::from(h.v));
-        let u_nom = control_terms(i, x, v, &self.neighbours, &s.offsets, &reference, &s.params);
-        let filtered = safe_control(u_nom.total(), i, v, &self.neighbours, s.safety.as_ref());
+        let u_nom = control_terms(
+            i,
+            x,
+            v,
+            &self.held.neighbours,
+            &s.offsets,
+            &reference,
+            &s.params,
+        );
+        let filtered = safe_control(
+            u_nom.total(),
+            i,
+            v,
+            &self.held.neighbours,
+            s.safety.as_ref(),
+        );
         let mut u = filtered.u;
         if !faults.delay.is_zero() {
             std::thread::sleep(faults.delay);
@@ -193,23 +407,20 @@ impl Agent {
             );
             u = Vec3::new(bad, bad, bad);
         }
-        let sent_ns = mono_ns();
-        shared
-            .publisher
-            .send_copy(Command {
-                tick: h.tick,
-                agent: self.id,
-                active: u16::try_from(filtered.active).unwrap_or(u16::MAX),
-                infeasible: u16::from(filtered.infeasible),
-                u: u.into(),
-                correction: filtered.correction,
-                perception_published_ns: h.published_ns,
-                received_ns: received,
-                sent_ns,
-            })
-            .with_context(|| format!("agent {}: sending its command", self.id))?;
+        let command = Command {
+            tick: h.tick,
+            agent: self.id,
+            active: u16::try_from(filtered.active).unwrap_or(u16::MAX),
+            infeasible: u16::from(filtered.infeasible),
+            u: u.into(),
+            correction: filtered.correction,
+            perception_published_ns: h.published_ns,
+            received_ns: received,
+            // Stamped by `Shared::send`.
+            sent_ns: 0,
+        };
         self.commands += 1;
-        self.last_tick = Some(h.tick);
-        Ok(true)
+        self.held.last_tick = Some(h.tick);
+        Some(command)
     }
 }

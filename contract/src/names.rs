@@ -22,6 +22,12 @@ impl ServiceNames {
         format!("{}/agent/{id}/perception", self.prefix)
     }
 
+    /// Pub-sub, world → the agent process hosting agents `first..`: their perceptions in
+    /// one sample a tick (the swarm's own processes only; see `wire::GroupPerceptionHeader`).
+    pub fn group_perception(&self, first: u32) -> String {
+        format!("{}/group/{first}/perception", self.prefix)
+    }
+
     /// Event, world and navigator → agent `id`: "something for you arrived".
     pub fn agent_wake(&self, id: u32) -> String {
         format!("{}/agent/{id}/wake", self.prefix)
@@ -30,6 +36,12 @@ impl ServiceNames {
     /// Pub-sub, every agent → world: commands.
     pub fn commands(&self) -> String {
         format!("{}/commands", self.prefix)
+    }
+
+    /// Pub-sub, the swarm's own agent processes → world: each process's commands of a
+    /// tick in one sample (a slice of `wire::Command`).
+    pub fn group_commands(&self) -> String {
+        format!("{}/group/commands", self.prefix)
     }
 
     /// Event, agents → world: "a command arrived".
@@ -78,8 +90,11 @@ mod tests {
         let all = [
             n.perception(0),
             n.perception(1),
+            n.group_perception(0),
+            n.group_perception(1),
             n.agent_wake(0),
             n.commands(),
+            n.group_commands(),
             n.world_wake(),
             n.reference(),
             n.clock(),

@@ -5,7 +5,8 @@ use crate::error::{CreateError, OpenError, Transient};
 use crate::Ipc;
 use contract::names::ServiceNames;
 use contract::wire::{
-    AgentState, Clock, Command, NeighbourSample, PerceptionHeader, Reference, WorldState,
+    AgentState, Clock, Command, GroupPerceptionHeader, NeighbourSample, PerceptionHeader,
+    PerceptionRecord, Reference, WorldState,
 };
 use iceoryx2::prelude::*;
 use iceoryx2::service::builder::{event as event_builder, publish_subscribe as pubsub_builder};
@@ -15,7 +16,10 @@ use std::time::{Duration, Instant};
 
 pub type PerceptionService =
     publish_subscribe::PortFactory<Ipc, [NeighbourSample], PerceptionHeader>;
+pub type GroupPerceptionService =
+    publish_subscribe::PortFactory<Ipc, [PerceptionRecord], GroupPerceptionHeader>;
 pub type CommandService = publish_subscribe::PortFactory<Ipc, Command, ()>;
+pub type GroupCommandService = publish_subscribe::PortFactory<Ipc, [Command], ()>;
 pub type ReferenceService = publish_subscribe::PortFactory<Ipc, Reference, ()>;
 pub type ClockService = publish_subscribe::PortFactory<Ipc, Clock, ()>;
 pub type EventService = event::PortFactory<Ipc>;
@@ -38,6 +42,11 @@ impl Sizing {
     /// Longest neighbour slice a perception can need: everyone else.
     pub fn max_neighbours(&self) -> usize {
         self.agents.saturating_sub(1).max(1)
+    }
+    /// Longest record slice the group perception of `group` agents can need: each
+    /// agent's own record and everyone else as its neighbour.
+    pub fn max_group_records(&self, group: usize) -> usize {
+        group.max(1) * (1 + self.max_neighbours())
     }
 }
 
@@ -274,6 +283,17 @@ pub fn perception<A: Access>(
     world_slices(node, &names.perception(id), access)
 }
 
+/// World -> the agent process hosting agents `first..`: their perceptions, one sample a
+/// tick (the swarm's own processes; every agent keeps its [`perception`] service too).
+pub fn group_perception<A: Access>(
+    node: &Node<Ipc>,
+    names: &ServiceNames,
+    first: u32,
+    access: A,
+) -> Result<GroupPerceptionService, A::Error> {
+    world_slices(node, &names.group_perception(first), access)
+}
+
 /// The limits of a service one side of which is every agent (and everyone else): its
 /// nodes are its ports plus spares for observers.
 fn fan(publishers: usize, subscribers: usize, buffer: usize, history: usize) -> PubSubLimits {
@@ -305,6 +325,30 @@ pub fn commands<A: Access>(
         &fan(sz.many(), 4, buffer, 0),
         access,
     )
+}
+
+/// The swarm's own agent processes on the world's host -> world: each process's commands
+/// of a tick in one sample (a slice as long as the process has agents; each publisher
+/// sizes its own). Each subscriber buffers 4 samples per publisher: a tick's, a late
+/// tick's, and spares.
+pub fn group_commands<A: Access>(
+    node: &Node<Ipc>,
+    names: &ServiceNames,
+    sz: Sizing,
+    access: A,
+) -> Result<GroupCommandService, A::Error> {
+    let name = names.group_commands();
+    let b = node
+        .service_builder(&service_name::<A>(&name)?)
+        .publish_subscribe::<[Command]>();
+    access.pubsub(PubSubCall {
+        node,
+        service: &name,
+        builder: b,
+        limits: &fan(sz.many(), 4, 4, 0),
+        create: |b| b.create(),
+        open: |b| b.open(),
+    })
 }
 
 /// The publishers of commands of agents `0..n` when `groups` share a process each (one
@@ -484,6 +528,67 @@ mod tests {
         }
         let want: Vec<(u64, u32)> = (0..250u32).map(|k| (u64::from(k / 125), k % 125)).collect();
         assert_eq!(got, want);
+    }
+
+    #[test]
+    fn a_group_perception_as_long_as_it_can_get_and_a_group_s_commands_arrive_whole() {
+        use contract::wire::{group_parts, GroupPerceptionHeader, PerceptionRecord};
+        let (_clean, id, names) = run("group");
+        let sz = Sizing { agents: 5 };
+        let world = create_node(&id, "world").unwrap();
+        let svc = group_perception(&world, &names, 2, Create).unwrap();
+        let publisher = crate::port::slice_publisher(&svc, sz.max_group_records(3)).unwrap();
+        let cmds = group_commands(&world, &names, sz, Create).unwrap();
+        let world_sub = crate::port::subscriber(&cmds).unwrap();
+        let agents = create_node(&id, "agents").unwrap();
+        let opened = group_perception(&agents, &names, 2, Open).unwrap();
+        assert_eq!(
+            opened.name().as_str(),
+            "swarm/".to_string() + &id + "/group/2/perception"
+        );
+        let sub = crate::port::subscriber(&opened).unwrap();
+        // Agents 2, 3, 4, each with every other agent as a neighbour: the longest slice.
+        let mut records = Vec::new();
+        for i in 2..5u32 {
+            records.push(PerceptionRecord::own(i, 4, [f64::from(i); 3], [0.0; 3]));
+            for j in (0..5u32).filter(|&j| j != i) {
+                records.push(PerceptionRecord::neighbour(j, [f64::from(j); 3], [0.0; 3]));
+            }
+        }
+        assert_eq!(records.len(), sz.max_group_records(3));
+        let mut sample = publisher.loan_slice_uninit(records.len()).unwrap();
+        *sample.user_header_mut() = GroupPerceptionHeader {
+            tick: 9,
+            first: 2,
+            agents: 3,
+            ..GroupPerceptionHeader::default()
+        };
+        let sample = sample.write_from_fn(|k| records[k]);
+        assert_eq!(publisher.send(sample).unwrap(), 1);
+        let got = sub.receive().unwrap().expect("the group's sample");
+        let h = *got.user_header();
+        let parts: Vec<_> = group_parts(got.payload(), h.first, h.agents)
+            .map(Result::unwrap)
+            .collect();
+        assert_eq!(parts.len(), 3);
+        assert_eq!(parts[1].own.id, 3);
+        assert_eq!(
+            parts[1].neighbours.iter().map(|r| r.id).collect::<Vec<_>>(),
+            [0, 1, 2, 4]
+        );
+        // The process's commands of the tick in one sample.
+        let theirs = group_commands(&agents, &names, sz, Open).unwrap();
+        let out = crate::port::slice_publisher(&theirs, 3).unwrap();
+        let sample = out.loan_slice_uninit(3).unwrap();
+        let sample = sample.write_from_fn(|k| Command {
+            tick: 9,
+            agent: 2 + k as u32,
+            ..Command::default()
+        });
+        out.send(sample).unwrap();
+        let got = world_sub.receive().unwrap().expect("the commands");
+        let agents_got: Vec<(u64, u32)> = got.payload().iter().map(|c| (c.tick, c.agent)).collect();
+        assert_eq!(agents_got, [(9, 2), (9, 3), (9, 4)]);
     }
 
     #[test]

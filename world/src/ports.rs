@@ -1,19 +1,23 @@
 //! The world's iceoryx2 ports: it creates every service of the run (it owns them)
 //! and waits until every peer has connected before tick 0; [`StatePort`] hands the
 //! state to viewers (only when one was asked for) without ever waiting for them.
+//! Every agent has its perception service; every group of agents that share a process
+//! (`--groups`) also has a group perception service, which the swarm's own agent
+//! processes on this host read instead (one sample a tick for all their agents).
 
 use crate::core::TickCore;
 use anyhow::{bail, Context, Result};
 use contract::names::ServiceNames;
 use contract::wire::{
-    AgentState, Clock, Command, NeighbourSample, PerceptionHeader, Reference, WorldState,
+    AgentState, Clock, Command, GroupPerceptionHeader, NeighbourSample, PerceptionHeader,
+    PerceptionRecord, Reference, WorldState,
 };
 use iceoryx2::prelude::{Node, PortFactory};
 use std::time::{Duration, Instant};
 use transport::port::{self, Listener, Notifier, Publisher, Subscriber};
 use transport::services::{
-    self, ClockService, CommandService, Create, EventService, PerceptionService, ReferenceService,
-    Sizing, StateService,
+    self, ClockService, CommandService, Create, EventService, GroupCommandService,
+    GroupPerceptionService, PerceptionService, ReferenceService, Sizing, StateService,
 };
 use transport::time::mono_ns;
 use transport::Ipc;
@@ -25,10 +29,30 @@ pub struct AgentPorts {
     pub wake: Notifier,
 }
 
+/// The group perception of agents that share a process.
+pub struct GroupPorts {
+    pub agents: std::ops::RangeInclusive<u32>,
+    pub service: GroupPerceptionService,
+    pub publisher: Publisher<[PerceptionRecord], GroupPerceptionHeader>,
+}
+
+impl GroupPorts {
+    /// Does a process read this group's sample (else its agents' own services are used:
+    /// host 0's link for far agents)?
+    pub fn subscribed(&self) -> bool {
+        self.service.dynamic_config().number_of_subscribers() > 0
+    }
+}
+
 pub struct WorldPorts {
     pub agents: Vec<AgentPorts>,
+    /// One per group of two agents or more, in the order of the groups.
+    pub groups: Vec<GroupPorts>,
     pub commands_service: CommandService,
     pub commands: Subscriber<Command>,
+    /// The swarm's own agent processes' commands, a process's tick in one sample.
+    pub group_commands_service: GroupCommandService,
+    pub group_commands: Subscriber<[Command]>,
     pub wake_service: EventService,
     pub wake: Option<Listener>,
     pub reference_service: ReferenceService,
@@ -74,10 +98,25 @@ impl WorldPorts {
                 wake,
             });
         }
+        let mut group_ports = Vec::new();
+        for g in groups.iter().filter(|g| g.end() > g.start()) {
+            let service =
+                services::group_perception(&node, names, *g.start(), Create).context(creating)?;
+            let k = g.clone().count();
+            let publisher = port::slice_publisher(&service, sz.max_group_records(k))?;
+            group_ports.push(GroupPorts {
+                agents: g.clone(),
+                service,
+                publisher,
+            });
+        }
         let (speakers, batch) = services::command_speakers(n, groups);
         let commands_service =
             services::commands(&node, names, sz, batch, Create).context(creating)?;
         let commands = port::subscriber(&commands_service)?;
+        let group_commands_service =
+            services::group_commands(&node, names, sz, Create).context(creating)?;
+        let group_commands = port::subscriber(&group_commands_service)?;
         let wake_service =
             services::event(&node, &names.world_wake(), sz, true, Create).context(creating)?;
         let wake = Some(port::listener(&wake_service)?);
@@ -90,8 +129,11 @@ impl WorldPorts {
         let navigator_wake = port::notifier(&navigator_wake_service)?;
         Ok(Self {
             agents,
+            groups: group_ports,
             commands_service,
             commands,
+            group_commands_service,
+            group_commands,
             wake_service,
             wake,
             reference_service,
@@ -105,20 +147,28 @@ impl WorldPorts {
         })
     }
 
-    /// How many services the world created: a perception and a wake-up per agent, the
-    /// commands, the world's wake-up, the reference, the clock, the navigator's wake-up.
+    /// How many services the world created: a perception and a wake-up per agent, a
+    /// perception per group, the commands and the group commands, the world's wake-up,
+    /// the reference, the clock, the navigator's wake-up.
     pub fn services(&self) -> usize {
-        2 * self.agents.len() + 5
+        2 * self.agents.len() + self.groups.len() + 6
     }
 
     /// What is still missing before tick 0 can go out.
     pub fn missing_peers(&self) -> Vec<String> {
         let mut missing = Vec::new();
+        // An agent reads its perception on its own service or its group's.
+        let mut read = vec![false; self.agents.len()];
+        for g in self.groups.iter().filter(|g| g.subscribed()) {
+            for i in g.agents.clone() {
+                read[i as usize] = true;
+            }
+        }
         let waiting: Vec<String> = self
             .agents
             .iter()
             .enumerate()
-            .filter(|(_, a)| a.service.dynamic_config().number_of_subscribers() < 1)
+            .filter(|(i, a)| !read[*i] && a.service.dynamic_config().number_of_subscribers() < 1)
             .map(|(i, _)| i.to_string())
             .collect();
         if !waiting.is_empty() {
@@ -130,10 +180,15 @@ impl WorldPorts {
                 if waiting.len() > 10 { ", ..." } else { "" }
             ));
         }
+        // A process of several agents on this host publishes on the group commands.
         let pubs = self
             .commands_service
             .dynamic_config()
-            .number_of_publishers();
+            .number_of_publishers()
+            + self
+                .group_commands_service
+                .dynamic_config()
+                .number_of_publishers();
         if pubs < self.speakers {
             missing.push(format!(
                 "{pubs} of {} command publishers (one per agent process)",
