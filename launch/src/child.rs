@@ -18,7 +18,8 @@ pub struct CommonArgs {
     /// The run id shared by every process of this run ([a-z0-9-]).
     #[arg(long)]
     pub run_id: String,
-    /// How to wait for samples: block, spin, hybrid or hybrid:<us>. Use the same in every process.
+    /// How to wait for samples: block, spin, hybrid, hybrid:<us>, paced or paced:<us>. Use the
+    /// same in every process.
     #[arg(long, default_value = "block")]
     pub wait: String,
     /// Pin this process to these CPUs (e.g. 0, 1 or 0-1): set on its first thread at

@@ -24,15 +24,24 @@ pub fn rss_kb(pid: u32) -> Option<u64> {
         .ok()
 }
 
-/// CPU time (user + system, every thread) process `pid` has used so far, in seconds
-/// (`utime` and `stime` of /proc/PID/stat, in clock ticks of 1/CLK_TCK s).
+/// CPU time process `pid` has used so far, in seconds: the time on a CPU of each of its
+/// threads (the first field of /proc/PID/task/TID/schedstat, in ns), added up. The
+/// clock-tick figures of /proc/PID/stat move in steps of 10 ms, more than a few agents
+/// spend in a second; this one is exact, but counts only the threads still there (the
+/// processes of a run keep theirs).
 pub fn cpu_seconds(pid: u32) -> Option<f64> {
-    let f = transport::process::stat_fields(pid)?;
-    // Fields 14 and 15 of the line; `f[0]` is field 3.
-    let (user, system): (u64, u64) = (f.get(11)?.parse().ok()?, f.get(12)?.parse().ok()?);
-    // SAFETY: sysconf reads a constant of the C library; it has no preconditions.
-    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
-    (hz > 0).then(|| (user + system) as f64 / hz as f64)
+    let tasks = std::fs::read_dir(format!("/proc/{pid}/task")).ok()?;
+    let mut ns = 0u64;
+    let mut any = false;
+    for t in tasks.flatten() {
+        // A thread that ended between the listing and the read counts as nothing.
+        let Ok(s) = std::fs::read_to_string(t.path().join("schedstat")) else {
+            continue;
+        };
+        ns += s.split_whitespace().next()?.parse::<u64>().ok()?;
+        any = true;
+    }
+    any.then(|| ns as f64 * 1e-9)
 }
 
 /// Proportional set size of process `pid` (kB): its private pages plus its share of
@@ -71,7 +80,7 @@ mod tests {
         }
         let spent = cpu_seconds(me).unwrap() - before;
         // 0.3 s of wall time busy on one thread (less if the host took the CPU away;
-        // the clock-tick resolution is 10 ms; other tests' threads may add some).
+        // other tests' threads may add some).
         assert!((0.1..5.0).contains(&spent), "{spent} s");
     }
 

@@ -201,7 +201,17 @@ fn a_realtime_bench_reports_the_machine_probe_steal_unexplained_misses_and_pss()
         &out,
         &id,
         &[
-            "--agents", "2", "--modes", "realtime", "--wait", "block", "--ticks", "1500", "--rt",
+            "--agents",
+            "2",
+            "--modes",
+            "realtime",
+            "--wait",
+            "block",
+            "--ticks",
+            "1500",
+            "--rt",
+            "--placement",
+            "split",
         ],
     );
     o.ok();
@@ -239,11 +249,10 @@ fn a_realtime_bench_reports_the_machine_probe_steal_unexplained_misses_and_pss()
     let ticks = r["ticks"].as_u64().unwrap();
     assert_eq!(ticks, 1426, "{r}");
     let p = &r["probe"];
+    // A thread per CPU, also after the IPC floor of `split` pinned the bench to CPU 0
+    // for its ping.
     let threads = p["threads"].as_u64().unwrap();
-    assert!(
-        threads >= 1 && threads <= b["machine"]["cores"].as_u64().unwrap(),
-        "{p}"
-    );
+    assert_eq!(threads, b["machine"]["cores"].as_u64().unwrap(), "{p}");
     // Each thread wakes once a period over the recorded ticks (fewer if it was stalled).
     let wakes = p["wakes"].as_u64().unwrap();
     assert!(wakes >= 1 && wakes <= threads * ticks, "{p}");

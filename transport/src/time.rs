@@ -69,6 +69,15 @@ pub fn parse_cpus(s: &str) -> Result<Vec<usize>> {
     Ok(out)
 }
 
+/// The CPUs the calling thread may run on (its `sched_getaffinity` mask).
+pub fn allowed_cpus() -> Result<Vec<usize>> {
+    let set = nix::sched::sched_getaffinity(nix::unistd::Pid::from_raw(0))
+        .context("reading this thread's CPU affinity")?;
+    Ok((0..nix::sched::CpuSet::count())
+        .filter(|&c| set.is_set(c).unwrap_or(false))
+        .collect())
+}
+
 /// Pin the calling thread to `cpus` (`sched_setaffinity(0)` sets the mask of the caller
 /// only). Threads it starts afterwards inherit the mask, so called at start-up, before
 /// any other thread exists, it places the whole process.

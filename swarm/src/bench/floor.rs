@@ -132,16 +132,12 @@ pub fn zenoh_floor(run_id: &RunId, round_trips: u64) -> Result<IpcRoundTrip> {
     Ok(row("zenoh", "remote", &histogram(rtt)?))
 }
 
-/// Pin the calling thread (this is the ping side) to `cpus`, or to all CPUs.
+/// Pin the calling thread (this is the ping side) to `cpus`, if given.
 fn pin_self(cpus: Option<&str>) -> Result<()> {
-    let list = match cpus {
-        Some(c) => transport::time::parse_cpus(c)?,
-        None => {
-            let n = std::thread::available_parallelism().map_or(1, |n| n.get());
-            (0..n).collect()
-        }
-    };
-    transport::time::pin(&list)
+    match cpus {
+        Some(c) => transport::time::pin(&transport::time::parse_cpus(c)?),
+        None => Ok(()),
+    }
 }
 
 /// Measure the round trip with `wait` under `placement` (ping where the world goes,
@@ -165,6 +161,9 @@ pub fn ipc_floor(
     let mut child = cmd
         .spawn()
         .context("starting the IPC floor's pong process")?;
+    // The CPUs this thread had, given back after the ping: the probe starts a thread on
+    // each of them, and `auto` counts them.
+    let before = transport::time::allowed_cpus()?;
     pin_self(placement.world.as_deref())?;
     let result = transport::floor::ping(
         run_id.as_str(),
@@ -173,7 +172,7 @@ pub fn ipc_floor(
         round_trips,
         Duration::from_secs(20),
     );
-    pin_self(None)?;
+    transport::time::pin(&before)?;
     // The pong ends on the stop sample; make sure of it.
     let deadline = Instant::now() + Duration::from_secs(3);
     let mut ended = false;

@@ -46,15 +46,6 @@ pub struct Probe {
     pub fifo_priority: Option<u8>,
 }
 
-/// The CPUs this process may run on.
-fn allowed_cpus() -> Result<Vec<usize>> {
-    let set = nix::sched::sched_getaffinity(nix::unistd::Pid::from_raw(0))
-        .context("reading this process's CPU affinity")?;
-    Ok((0..nix::sched::CpuSet::count())
-        .filter(|&c| set.is_set(c).unwrap_or(false))
-        .collect())
-}
-
 fn run_thread(
     cpu: usize,
     period_ns: u64,
@@ -102,7 +93,7 @@ impl Probe {
         let period_ns = u64::try_from(period.as_nanos()).unwrap_or(u64::MAX).max(1);
         let stop = Arc::new(AtomicBool::new(false));
         let mut threads = Vec::new();
-        for cpu in allowed_cpus()? {
+        for cpu in transport::time::allowed_cpus()? {
             let stop = stop.clone();
             let h = std::thread::Builder::new()
                 .name(format!("probe-cpu{cpu}"))
@@ -141,7 +132,7 @@ mod tests {
         std::thread::sleep(Duration::from_millis(20));
         let t = p.stop().unwrap();
         let t1 = mono_ns();
-        assert_eq!(t.len(), allowed_cpus().unwrap().len());
+        assert_eq!(t.len(), transport::time::allowed_cpus().unwrap().len());
         for (cpu, w) in t.iter().enumerate() {
             assert_eq!(w.period_ns, 2_000_000);
             assert_eq!(w.dropped, 0);

@@ -86,8 +86,8 @@ pub struct BenchArgs {
     /// Tick rate (Hz): dt = 1/rate for both modes; realtime ticks on the wall clock at it.
     #[arg(long, default_value_t = 1000.0, value_name = "HZ")]
     pub rate: f64,
-    /// Wait strategies: block, spin, hybrid, hybrid:<us> (default block,spin,hybrid; --quick block,spin;
-    /// with --rt without spin).
+    /// Wait strategies: block, spin, hybrid, hybrid:<us>, paced, paced:<us> (default
+    /// block,spin,hybrid; --quick block,spin; with --rt without spin).
     #[arg(long, value_name = "W,W,..", value_delimiter = ',', value_parser = values::wait)]
     pub wait: Option<Vec<Wait>>,
     /// Real-time scheduling in every configuration, and for the machine probe (see
@@ -287,7 +287,7 @@ pub struct HostArgs {
     /// The agents this host runs, a range A-B (as printed).
     #[arg(long, value_name = "A-B", value_parser = values::agent_range)]
     pub agents: std::ops::RangeInclusive<u32>,
-    /// How this host's processes wait: block, spin, hybrid or hybrid:<us>.
+    /// How this host's processes wait: block, spin, hybrid, hybrid:<us>, paced or paced:<us>.
     #[arg(long, default_value = "block", value_parser = values::wait)]
     pub wait: Wait,
     /// Agents per process on this host.
