@@ -41,7 +41,7 @@ pub fn cpu_seconds(pid: u32) -> Option<f64> {
         ns += s.split_whitespace().next()?.parse::<u64>().ok()?;
         any = true;
     }
-    any.then(|| ns as f64 * 1e-9)
+    any.then_some(ns as f64 * 1e-9)
 }
 
 /// Proportional set size of process `pid` (kB): its private pages plus its share of
