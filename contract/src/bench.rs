@@ -212,6 +212,10 @@ pub struct BenchResult {
     /// longer (a miss the machine does not explain).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub misses_unexplained: Option<u64>,
+    /// Realtime: missed ticks during which no probe wake-up came even half a period late
+    /// (of the unexplained misses, those with nothing near a stall in their tick).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub misses_without_half_stall: Option<u64>,
     /// Realtime: proportional set size per role near the end of the run.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pss_kb: Option<PssKb>,

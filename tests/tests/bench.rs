@@ -268,7 +268,13 @@ fn a_realtime_bench_reports_the_machine_probe_steal_unexplained_misses_and_pss()
     let steal = num(r, "steal_percent");
     assert!((0.0..=100.0).contains(&steal), "{r}");
     let misses = r["deadline_misses"].as_u64().unwrap();
-    assert!(r["misses_unexplained"].as_u64().unwrap() <= misses, "{r}");
+    let unexplained = r["misses_unexplained"].as_u64().unwrap();
+    assert!(unexplained <= misses, "{r}");
+    // Half-period stalls explain at least what whole ones do.
+    assert!(
+        r["misses_without_half_stall"].as_u64().unwrap() <= unexplained,
+        "{r}"
+    );
     let pss = &r["pss_kb"];
     assert_eq!(pss["agent_processes"], 2, "{pss}");
     for role in ["world", "navigator", "agents_total"] {

@@ -90,6 +90,8 @@ pub struct Probed {
     /// `None`: the world reported no tick-0 time (a run shorter than its first progress
     /// report), so its ticks cannot be placed in time.
     pub misses_unexplained: Option<u64>,
+    /// The same against wake-ups half a period late or more.
+    pub misses_without_half_stall: Option<u64>,
 }
 
 /// Watches a benchmark run: tick 0's time from the world's progress, and the PSS of every
@@ -254,11 +256,16 @@ fn probed(
     };
     let lateness = stalls::lateness(&wakes, from, to);
     let stalls = stalls::stalls(&wakes, from, to, dt_ns);
+    let half_stalls = stalls::stalls(&wakes, from, to, dt_ns / 2);
     let recorded = world.warmup_ticks..world.warmup_ticks + world.ticks;
-    let misses_unexplained = start_ns.map(|s| {
-        let in_window = missed.iter().copied().filter(|k| recorded.contains(k));
-        stalls::unexplained(in_window, s, dt_ns, &stalls)
-    });
+    let unexplained = |by: &[stalls::Stall]| {
+        start_ns.map(|s| {
+            let in_window = missed.iter().copied().filter(|k| recorded.contains(k));
+            stalls::unexplained(in_window, s, dt_ns, by)
+        })
+    };
+    let misses_unexplained = unexplained(&stalls);
+    let misses_without_half_stall = unexplained(&half_stalls);
     let us = |ns: u64| ns as f64 / 1e3;
     let stats = ProbeStats {
         threads: threads.len(),
@@ -273,6 +280,7 @@ fn probed(
         stats,
         lateness,
         misses_unexplained,
+        misses_without_half_stall,
     }
 }
 
@@ -450,6 +458,7 @@ pub fn result(
         probe: m.probe.as_ref().map(|p| p.stats.clone()),
         steal_percent: m.steal_percent,
         misses_unexplained: m.probe.as_ref().and_then(|p| p.misses_unexplained),
+        misses_without_half_stall: m.probe.as_ref().and_then(|p| p.misses_without_half_stall),
         pss_kb: m.pss_kb,
         link: m.link.clone(),
         cpu_per_agent_tick: per_agent_tick(m.cpu_ticking.0, m.cpu_ticking.1, n, compute),

@@ -94,11 +94,12 @@ fn machine(s: &mut String, doc: &Bench) {
     let _ = writeln!(
         s,
         "\nmachine probe (timer wake-up lateness at the tick period, a thread per CPU), host steal, \
-         misses no probe stall explains, PSS per role (MiB, near the end)"
+         misses no probe stall explains (unexpl: no wake-up a period late in the tick; no dt/2: \
+         none even half a period late), PSS per role (MiB, near the end)"
     );
     let _ = writeln!(
         s,
-        "{:>8} {:<8} {:<7} {:<9} {:>20} {:>6} {:>4} | {:>6} | {:>6} {:>7} | {:>7} {:>7} {:>7} {:>7}",
+        "{:>8} {:<8} {:<7} {:<9} {:>20} {:>6} {:>4} | {:>6} | {:>6} {:>7} {:>8} | {:>7} {:>7} {:>7} {:>7}",
         "n/K",
         "mode",
         "wait",
@@ -109,6 +110,7 @@ fn machine(s: &mut String, doc: &Bench) {
         "steal%",
         "misses",
         "unexpl",
+        "no dt/2",
         "world",
         "nav",
         "agents",
@@ -134,7 +136,7 @@ fn machine(s: &mut String, doc: &Bench) {
         });
         let _ = writeln!(
             s,
-            "{} {:>20} {:>6} {:>4} | {:>6} | {:>6} {:>7} | {:>7} {:>7} {:>7} {:>7}",
+            "{} {:>20} {:>6} {:>4} | {:>6} | {:>6} {:>7} {:>8} | {:>7} {:>7} {:>7} {:>7}",
             config_cols(r),
             probe,
             stalls,
@@ -142,6 +144,8 @@ fn machine(s: &mut String, doc: &Bench) {
             r.steal_percent.map_or(dash(), |p| format!("{p:.2}")),
             r.deadline_misses,
             r.misses_unexplained.map_or(dash(), |m| m.to_string()),
+            r.misses_without_half_stall
+                .map_or(dash(), |m| m.to_string()),
             pss[0],
             pss[1],
             pss[2],
@@ -539,6 +543,7 @@ mod tests {
         });
         r.steal_percent = Some(4.5);
         r.misses_unexplained = Some(1);
+        r.misses_without_half_stall = Some(0);
         r.pss_kb = Some(contract::bench::PssKb {
             world: 10240,
             navigator: 5120,
@@ -552,7 +557,7 @@ mod tests {
             "{t}"
         );
         let row = format!(
-            "      9.5/61.0/1500      1   90 |   4.50 | {misses:>6}       1 |    10.0     5.0    30.0    45.0"
+            "      9.5/61.0/1500      1   90 |   4.50 | {misses:>6}       1        0 |    10.0     5.0    30.0    45.0"
         );
         assert!(t.contains(&row), "{row}\n{t}");
     }

@@ -141,6 +141,9 @@ mod tests {
                 }
             ]
         );
+        // Half a period (500 ns) is not reached by the 200 ns wake-up; a 200 ns threshold is.
+        assert_eq!(stalls(&threads, 0, 10_000, 500).len(), 2);
+        assert_eq!(stalls(&threads, 0, 10_000, 200).len(), 3);
         // The window cuts the second thread's stall off.
         assert_eq!(stalls(&threads, 0, 2500, 1000).len(), 1);
         let h = lateness(&threads, 0, 10_000);
