@@ -335,9 +335,10 @@ pub fn run_config(c: &Config<'_>) -> Result<Measured> {
     };
     let probe = if realtime {
         let fifo = c.rt.map(|_| transport::rt::PROBE_PRIORITY);
+        let period = super::probe::period_for(Duration::from_nanos(dt_ns));
         // Room for the ticks and a minute of start-up.
-        let expected = (s.ticks + (60.0 / s.dt) as u64) as usize;
-        Some(Probe::start(Duration::from_nanos(dt_ns), fifo, expected)?)
+        let expected = ((s.ticks as f64 * s.dt + 60.0) / period.as_secs_f64()) as usize;
+        Some(Probe::start(period, fifo, expected)?)
     } else {
         None
     };

@@ -1,6 +1,6 @@
 //! The machine probe `swarm bench` runs beside every realtime configuration, in the way
 //! of `cyclictest`: one thread per CPU, pinned to it, sleeping to absolute deadlines at
-//! the tick period (`clock_nanosleep(TIMER_ABSTIME)` on CLOCK_MONOTONIC, 1 ns timer
+//! the tick period or 1 ms, whichever is shorter (`clock_nanosleep(TIMER_ABSTIME)` on CLOCK_MONOTONIC, 1 ns timer
 //! slack, SCHED_FIFO above every role under `--rt`), recording how late each wake-up
 //! came. What the samples say is [`super::stalls`]'s.
 
@@ -11,6 +11,16 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::Duration;
 use transport::time::{mono_ns, sleep_until_ns};
+
+/// The probe's longest period: slower ticks are probed at 1 kHz (as `cyclictest -i 1000`),
+/// so that a stall shows nearly whole whenever it comes (a probe at a 10 ms period sees a
+/// 12 ms stall as anything from 2 to 12 ms late, by where its wake-up fell).
+pub const MAX_PERIOD: Duration = Duration::from_millis(1);
+
+/// The probe's period for ticks of `dt`.
+pub fn period_for(dt: Duration) -> Duration {
+    dt.min(MAX_PERIOD)
+}
 
 /// Wake-ups one thread keeps (4 bytes each: 128 MiB, 9 hours at 1 kHz); later ones are
 /// counted as dropped.
@@ -124,6 +134,16 @@ impl Probe {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn slow_ticks_are_probed_every_millisecond_and_fast_ones_at_their_period() {
+        assert_eq!(period_for(Duration::from_millis(10)), MAX_PERIOD);
+        assert_eq!(period_for(Duration::from_millis(1)), MAX_PERIOD);
+        assert_eq!(
+            period_for(Duration::from_micros(500)),
+            Duration::from_micros(500)
+        );
+    }
 
     #[test]
     fn every_cpu_gets_a_thread_whose_wakes_follow_the_period() {

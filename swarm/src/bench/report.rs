@@ -93,7 +93,7 @@ fn machine(s: &mut String, doc: &Bench) {
     }
     let _ = writeln!(
         s,
-        "\nmachine probe (timer wake-up lateness at the tick period, a thread per CPU), host steal, \
+        "\nmachine probe (timer wake-up lateness at the tick period or 1 ms, a thread per CPU), host steal, \
          misses no probe stall explains (unexpl: no wake-up a period late in the tick; no dt/2: \
          none even half a period late), PSS per role (MiB, near the end)"
     );

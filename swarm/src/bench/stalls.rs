@@ -51,7 +51,9 @@ pub fn lateness(threads: &[Wakes<'_>], from_ns: u64, to_ns: u64) -> Histogram<u6
 }
 
 /// The stalls of `threads` within `[from_ns, to_ns)`: wake-ups at least `min_late_ns`
-/// late, in order of their start.
+/// late, in order of their start, overlapping ones merged (a thread that wakes 20 periods
+/// late then catches up with wake-ups 19, 18, ... periods late: one stall; two CPUs
+/// stalled at once: one stall).
 pub fn stalls(threads: &[Wakes<'_>], from_ns: u64, to_ns: u64, min_late_ns: u64) -> Vec<Stall> {
     let mut s: Vec<Stall> = threads
         .iter()
@@ -63,7 +65,14 @@ pub fn stalls(threads: &[Wakes<'_>], from_ns: u64, to_ns: u64, min_late_ns: u64)
         })
         .collect();
     s.sort_by_key(|s| (s.from_ns, s.to_ns));
-    s
+    let mut merged: Vec<Stall> = Vec::with_capacity(s.len());
+    for x in s {
+        match merged.last_mut() {
+            Some(last) if x.from_ns <= last.to_ns => last.to_ns = last.to_ns.max(x.to_ns),
+            _ => merged.push(x),
+        }
+    }
+    merged
 }
 
 /// How many of the missed ticks (tick `k` runs from `start_ns + k dt_ns` to its deadline
@@ -141,9 +150,33 @@ mod tests {
                 }
             ]
         );
-        // Half a period (500 ns) is not reached by the 200 ns wake-up; a 200 ns threshold is.
-        assert_eq!(stalls(&threads, 0, 10_000, 500).len(), 2);
-        assert_eq!(stalls(&threads, 0, 10_000, 200).len(), 3);
+        // Half a period (500 ns) is not reached by the 200 ns wake-up due at 2000; a 200 ns
+        // threshold takes it in, inside the first stall: merged into it.
+        assert_eq!(stalls(&threads, 0, 10_000, 500), s);
+        assert_eq!(stalls(&threads, 0, 10_000, 200), s);
+        assert_eq!(stalls(&threads, 0, 10_000, 5).len(), 3);
+        // A catch-up after a long stall, and a second CPU stalled meanwhile: one stall.
+        let c = [10, 3000, 1999, 998, 5];
+        let d = [2, 1500, 3];
+        let caught = [
+            Wakes {
+                first_due_ns: 0,
+                period_ns: 1000,
+                late_ns: &c,
+            },
+            Wakes {
+                first_due_ns: 1200,
+                period_ns: 1000,
+                late_ns: &d,
+            },
+        ];
+        assert_eq!(
+            stalls(&caught, 0, 10_000, 1000),
+            [Stall {
+                from_ns: 1000,
+                to_ns: 4000
+            }]
+        );
         // The window cuts the second thread's stall off.
         assert_eq!(stalls(&threads, 0, 2500, 1000).len(), 1);
         let h = lateness(&threads, 0, 10_000);
