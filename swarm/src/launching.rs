@@ -29,7 +29,7 @@ pub fn launch_config(
     let per_process = per_process.resolve(mode, s.dt, s.n());
     let agent_processes = (s.n() - external.len()).div_ceil(per_process);
     // `auto` never spins, so --rt is decided before it is resolved.
-    let rt = launch::rt::plan(p.rt, &Vec::from_iter(p.wait.fixed()))
+    let rt = launch::rt::plan(p.rt, p.wait.fixed().as_slice())
         .map_err(|e| Failure::bad_input(anyhow!(e)))?;
     let wait = p.wait.resolve(mode, s.dt, agent_processes, rt.is_some());
     let kind = match p.placement {

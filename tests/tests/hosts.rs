@@ -4,8 +4,28 @@
 //! nothing is left on either domain. Built only with the `zenoh` feature.
 #![cfg(feature = "zenoh")]
 
+use std::path::Path;
 use std::time::Duration;
-use tests::{arg, assert_clean, json, read, run_id, swarm, tmp, WATCHDOG};
+use tests::{arg, assert_clean, json, read, run_id, sim_folder, swarm, tmp, WATCHDOG};
+
+/// `swarm sim` of `run`'s scenario into `sim`: its trajectory.csv must equal the run's,
+/// which holds a header and `agents` x `ticks` rows.
+fn assert_equals_sim(run: &Path, sim: &Path, agents: usize, ticks: usize) {
+    sim_folder(sim, &arg(&run.join("scenario.toml")), &[]);
+    let (a, b) = (
+        read(&run.join("trajectory.csv")),
+        read(&sim.join("trajectory.csv")),
+    );
+    assert_eq!(
+        a.lines().count(),
+        1 + agents * ticks,
+        "a header and {agents} agents x {ticks} ticks"
+    );
+    assert!(
+        a == b,
+        "trajectory.csv across two hosts differs from swarm sim"
+    );
+}
 
 #[test]
 fn lockstep_across_two_domains_equals_sim() {
@@ -38,30 +58,7 @@ fn lockstep_across_two_domains_equals_sim() {
         out.stdout
     );
     assert_clean(&id);
-    swarm(
-        &[
-            "sim",
-            &arg(&run.join("scenario.toml")),
-            "--no-plots",
-            "--out",
-            &arg(&sim),
-        ],
-        WATCHDOG,
-    )
-    .ok();
-    let (a, b) = (
-        read(&run.join("trajectory.csv")),
-        read(&sim.join("trajectory.csv")),
-    );
-    assert_eq!(
-        a.lines().count(),
-        1 + 6 * 2001,
-        "a header and 6 agents x 2001 ticks"
-    );
-    assert!(
-        a == b,
-        "trajectory.csv across two hosts differs from swarm sim"
-    );
+    assert_equals_sim(&run, &sim, 6, 2001);
     let s = json(&run.join("summary.json"));
     assert_eq!(s["deadline_misses"], 0);
     assert_eq!(s["interrupted"], false);
@@ -112,30 +109,7 @@ fn lockstep_across_two_domains_with_two_agents_to_a_process_equals_sim() {
     );
     out.ok();
     assert_clean(&id);
-    swarm(
-        &[
-            "sim",
-            &arg(&run.join("scenario.toml")),
-            "--no-plots",
-            "--out",
-            &arg(&sim),
-        ],
-        WATCHDOG,
-    )
-    .ok();
-    let (a, b) = (
-        read(&run.join("trajectory.csv")),
-        read(&sim.join("trajectory.csv")),
-    );
-    assert_eq!(
-        a.lines().count(),
-        1 + 6 * 1001,
-        "a header and 6 agents x 1001 ticks"
-    );
-    assert!(
-        a == b,
-        "trajectory.csv across two hosts differs from swarm sim"
-    );
+    assert_equals_sim(&run, &sim, 6, 1001);
     let s = json(&run.join("summary.json"));
     assert_eq!(s["deadline_misses"], 0);
     for (log, how) in [
@@ -283,21 +257,7 @@ fn a_second_machine_joins_with_swarm_host_and_the_run_still_equals_sim() {
         home.stdout
     );
     assert_clean(&id);
-    swarm(
-        &[
-            "sim",
-            &arg(&run.join("scenario.toml")),
-            "--no-plots",
-            "--out",
-            &arg(&sim),
-        ],
-        WATCHDOG,
-    )
-    .ok();
-    assert!(
-        read(&run.join("trajectory.csv")) == read(&sim.join("trajectory.csv")),
-        "trajectory.csv with a joining host differs from swarm sim"
-    );
+    assert_equals_sim(&run, &sim, 6, 1001);
     assert!(far.join("run/logs/agent-4.log").exists());
 }
 

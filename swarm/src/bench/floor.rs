@@ -132,14 +132,6 @@ pub fn zenoh_floor(run_id: &RunId, round_trips: u64) -> Result<IpcRoundTrip> {
     Ok(row("zenoh", "remote", &histogram(rtt)?))
 }
 
-/// Pin the calling thread (this is the ping side) to `cpus`, if given.
-fn pin_self(cpus: Option<&str>) -> Result<()> {
-    match cpus {
-        Some(c) => transport::time::pin(&transport::time::parse_cpus(c)?),
-        None => Ok(()),
-    }
-}
-
 /// Measure the round trip with `wait` under `placement` (ping where the world goes,
 /// pong where the agents go). `run_id` must be unused; its files are removed after.
 pub fn ipc_floor(
@@ -164,7 +156,9 @@ pub fn ipc_floor(
     // The CPUs this thread had, given back after the ping: the probe starts a thread on
     // each of them, and `auto` counts them.
     let before = transport::time::allowed_cpus()?;
-    pin_self(placement.world.as_deref())?;
+    if let Some(c) = &placement.world {
+        transport::time::pin(&transport::time::parse_cpus(c)?)?;
+    }
     let result = transport::floor::ping(
         run_id.as_str(),
         wait,
