@@ -80,7 +80,7 @@ impl Shared {
         group: Option<usize>,
     ) -> Result<Self> {
         let names = ServiceNames::new(run_id);
-        let sz = Sizing { agents: n };
+        let sz = Sizing::new(n);
         let node = transport::node::create_node(run_id, name)
             .with_context(|| format!("{name}: starting iceoryx2"))?;
         let opening = |what: &str| format!("{name}: opening the {what} service");

@@ -115,7 +115,7 @@ fn run(a: &Args) -> Result<u8> {
     }
     // The process is woken on its first agent's event; it wakes the world once a tick.
     let (names, node, t) = (shared.names(), shared.node(), c.start_timeout);
-    let sz = Sizing { agents: n };
+    let sz = Sizing::new(n);
     let wake_service = services::retry(t, || {
         services::event(node, &names.agent_wake(first), sz, false, Open)
     })

@@ -106,7 +106,15 @@ impl Domain {
     /// still hold them.
     fn create(s: &FarSettings) -> Result<Self> {
         let names = ServiceNames::new(&s.run_id);
-        let sz = Sizing { agents: s.n };
+        // The host's agent processes: one command publisher each, with its agents' batch.
+        let here: Vec<RangeInclusive<u32>> = s
+            .groups
+            .iter()
+            .filter(|g| s.agents.contains(g.start()))
+            .cloned()
+            .collect();
+        let (speakers, batch) = services::command_speakers(s.agents.clone().count(), &here);
+        let sz = Sizing::new(s.n).spoken_by(speakers);
         let who = format!("link {}", s.host);
         let node =
             transport::node::create_node_in(&s.run_id, &format!("link-{}-down", s.host), s.host)
@@ -144,14 +152,6 @@ impl Domain {
             wakes.insert(i, port::notifier(&w)?);
             wake_services.push(w);
         }
-        // The host's agent processes: one command publisher each, with its agents' batch.
-        let here: Vec<RangeInclusive<u32>> = s
-            .groups
-            .iter()
-            .filter(|g| s.agents.contains(g.start()))
-            .cloned()
-            .collect();
-        let (speakers, batch) = services::command_speakers(s.agents.clone().count(), &here);
         let commands = own(
             &mut reopened,
             || services::commands(&node, &names, sz, batch, Create),
@@ -341,7 +341,7 @@ fn up_loop(
     done: &AtomicBool,
 ) -> Result<()> {
     let names = ServiceNames::new(run_id);
-    let sz = Sizing { agents: n };
+    let sz = Sizing::new(n);
     let who = format!("link {host}");
     let node = transport::node::create_node_in(run_id, &format!("link-{host}-up"), host)
         .with_context(|| format!("{who}: starting iceoryx2"))?;

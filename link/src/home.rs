@@ -100,7 +100,7 @@ fn down_loop(
     joined: &mpsc::Receiver<Joined>,
 ) -> Result<i32> {
     let names = ServiceNames::new(&s.run_id);
-    let sz = Sizing { agents: s.n };
+    let sz = Sizing::new(s.n);
     let node = transport::node::create_node_in(&s.run_id, "link-0-down", 0)
         .context("link 0: starting iceoryx2")?;
     let t = s.start_timeout;
@@ -216,7 +216,7 @@ fn up_loop(
     joined: &mpsc::Sender<Joined>,
 ) -> Result<crate::latency::Latency> {
     let names = ServiceNames::new(run_id);
-    let sz = Sizing { agents: n };
+    let sz = Sizing::new(n);
     let node = transport::node::create_node_in(run_id, "link-0-up", 0)
         .context("link 0: starting iceoryx2")?;
     let commands = services::retry(timeout, || services::commands(&node, &names, sz, 1, Open))

@@ -1,6 +1,6 @@
 //! `swarm-navigator`: the virtual navigator (eq. 2). Follows the world's clock and
-//! publishes the reference a few ticks ahead of it; the world forwards each tick's
-//! reference to the agents in their perceptions.
+//! publishes the reference ticks ahead of it, a batch each time the world wakes it; the
+//! world forwards each tick's reference to the agents in their perceptions.
 
 use anyhow::{Context, Result};
 use clap::Parser;
@@ -10,7 +10,7 @@ use iceoryx2::prelude::PortFactory;
 use launch::child::CommonArgs;
 use std::process::ExitCode;
 use transport::port;
-use transport::services::{self, Open, Sizing, REFERENCE_LEAD};
+use transport::services::{self, reference_horizon, Open, Sizing};
 use transport::time::mono_ns;
 use transport::wait::{Waited, Waiter};
 
@@ -29,7 +29,7 @@ fn run(a: &Args) -> Result<u8> {
     let c = a.common.start(None)?;
     let sc = &c.scenario;
     let names = ServiceNames::new(&c.run_id);
-    let sz = Sizing { agents: sc.n() };
+    let sz = Sizing::new(sc.n());
     let node = transport::node::create_node(&c.run_id, "navigator")
         .context("navigator: starting iceoryx2")?;
     let t = c.start_timeout;
@@ -81,7 +81,7 @@ fn run(a: &Args) -> Result<u8> {
         // Ticks the clock skipped (a late navigator in realtime) still get their reference:
         // an agent may hold a perception of one of them and waits for its reference.
         let from = next.unwrap_or(clk.tick);
-        let to = (clk.tick + REFERENCE_LEAD).min(clk.last_tick);
+        let to = reference_horizon(clk.tick, clk.last_tick);
         for k in from..=to {
             let r = sc.trajectory.eval(sc.time(k));
             publisher.send_copy(Reference {

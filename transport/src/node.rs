@@ -173,7 +173,7 @@ mod tests {
     fn two_domains_of_one_run_never_meet_and_share_the_run_prefix() {
         let id = format!("u-domains-{}", std::process::id());
         let names = ServiceNames::new(&id);
-        let sz = Sizing { agents: 2 };
+        let sz = Sizing::new(2);
         assert_eq!(domain_prefix(&id, 0), run_prefix(&id));
         assert_eq!(domain_prefix(&id, 2), format!("{}h2_", run_prefix(&id)));
         {

@@ -25,19 +25,54 @@ pub type ClockService = publish_subscribe::PortFactory<Ipc, Clock, ()>;
 pub type EventService = event::PortFactory<Ipc>;
 pub type StateService = publish_subscribe::PortFactory<Ipc, [AgentState], WorldState>;
 
-/// How many ticks ahead of the world's clock the navigator publishes.
+/// How many ticks ahead of the world's clock the navigator keeps the reference: the world
+/// wakes the navigator when fewer ticks than this lie ahead of its clock.
 pub const REFERENCE_LEAD: u64 = 2;
 
-/// Service limits derived from n (with room for restarted processes and observers).
+/// How many ticks beyond [`REFERENCE_LEAD`] the navigator publishes each time it is woken,
+/// so that it wakes once in about this many ticks, not every tick (a wake-up of an idle
+/// process costs tens of microseconds of CPU here).
+pub const REFERENCE_BATCH: u64 = 8;
+
+/// The furthest tick the navigator publishes when woken at `tick`.
+pub fn reference_horizon(tick: u64, last_tick: u64) -> u64 {
+    (tick + REFERENCE_LEAD + REFERENCE_BATCH).min(last_tick)
+}
+
+/// Service limits derived from n and the processes that speak for the agents (with room
+/// for restarted processes and observers). Only the creator's limits count: opening a
+/// service takes it as it is.
 #[derive(Debug, Clone, Copy)]
 pub struct Sizing {
     pub agents: usize,
+    /// The processes (and links) that publish the agents' commands: every agent alone, or
+    /// fewer when processes host several. A publisher walks every subscriber slot of its
+    /// service on each send, and a subscriber every publisher slot on each receive, so the
+    /// many-to-one services get slots for these, not for every agent.
+    pub speakers: usize,
 }
 
 impl Sizing {
-    /// Ports on the many-to-one services: every agent, a restarted one for each, spares.
+    /// `agents` agents, each its own process (the most ports a run can have).
+    pub const fn new(agents: usize) -> Self {
+        Self {
+            agents,
+            speakers: agents,
+        }
+    }
+
+    /// `agents` agents whose commands `speakers` processes publish.
+    pub fn spoken_by(self, speakers: usize) -> Self {
+        Self {
+            speakers: speakers.clamp(1, self.agents.max(1)),
+            ..self
+        }
+    }
+
+    /// Ports on the many-to-one services: every speaker, a restarted one for each, spares
+    /// (the navigator, links, viewers).
     fn many(&self) -> usize {
-        2 * self.agents + 8
+        2 * self.speakers + 8
     }
     /// Longest neighbour slice a perception can need: everyone else.
     pub fn max_neighbours(&self) -> usize {
@@ -369,7 +404,7 @@ pub fn reference<A: Access>(
     sz: Sizing,
     access: A,
 ) -> Result<ReferenceService, A::Error> {
-    let lead = REFERENCE_LEAD as usize;
+    let lead = (REFERENCE_LEAD + REFERENCE_BATCH) as usize;
     pubsub(
         node,
         &names.reference(),
@@ -494,7 +529,7 @@ mod tests {
         (Cleanup(id.clone()), id.clone(), ServiceNames::new(&id))
     }
 
-    const SZ: Sizing = Sizing { agents: 2 };
+    const SZ: Sizing = Sizing::new(2);
 
     #[test]
     fn a_process_of_k_agents_is_one_speaker_with_a_batch_of_k() {
@@ -504,10 +539,33 @@ mod tests {
     }
 
     #[test]
+    fn the_many_to_one_services_have_slots_for_the_speakers_not_every_agent() {
+        let (_clean, id, names) = run("speakers");
+        let node = create_node(&id, "world").unwrap();
+        // 1000 agents in 8 processes: 2 x 8 + 8 slots; alone, 2 x 1000 + 8.
+        let sz = Sizing::new(1000).spoken_by(8);
+        let clk = clock(&node, &names, sz, Create).unwrap();
+        assert_eq!(clk.static_config().max_subscribers(), 24);
+        let cmds = group_commands(&node, &names, sz, Create).unwrap();
+        assert_eq!(cmds.static_config().max_publishers(), 24);
+        let wake = event(&node, &names.world_wake(), sz, true, Create).unwrap();
+        assert_eq!(wake.static_config().max_notifiers(), 24);
+        let alone = commands(&node, &names, Sizing::new(1000), 1, Create).unwrap();
+        assert_eq!(alone.static_config().max_publishers(), 2008);
+        // Never fewer slots than one speaker, never more than every agent.
+        assert_eq!(Sizing::new(5).spoken_by(0).speakers, 1);
+        assert_eq!(Sizing::new(5).spoken_by(9).speakers, 5);
+        // An opener takes the service as it was made, whatever its own sizing.
+        let agents = create_node(&id, "agents").unwrap();
+        let opened = clock(&agents, &names, Sizing::new(1000), Open).unwrap();
+        assert_eq!(opened.static_config().max_subscribers(), 24);
+    }
+
+    #[test]
     fn one_publisher_s_batch_of_commands_reaches_the_world_whole() {
         let (_clean, id, names) = run("batch");
         let node = create_node(&id, "world").unwrap();
-        let sz = Sizing { agents: 300 };
+        let sz = Sizing::new(300);
         let svc = commands(&node, &names, sz, 125, Create).unwrap();
         let world = crate::port::subscriber(&svc).unwrap();
         let agents = create_node(&id, "agents").unwrap();
@@ -534,7 +592,7 @@ mod tests {
     fn a_group_perception_as_long_as_it_can_get_and_a_group_s_commands_arrive_whole() {
         use contract::wire::{group_parts, GroupPerceptionHeader, PerceptionRecord};
         let (_clean, id, names) = run("group");
-        let sz = Sizing { agents: 5 };
+        let sz = Sizing::new(5);
         let world = create_node(&id, "world").unwrap();
         let svc = group_perception(&world, &names, 2, Create).unwrap();
         let publisher = crate::port::slice_publisher(&svc, sz.max_group_records(3)).unwrap();

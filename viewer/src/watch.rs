@@ -116,7 +116,7 @@ pub fn watch(s: &WatchSettings, server: &LiveServer) -> Result<(End, Watched)> {
         };
     let state = port::subscriber(&service).context("viewer: a port on the state service")?;
     let source = Source { state, service };
-    let sz = Sizing { agents: sc.n() };
+    let sz = Sizing::new(sc.n());
     let clock_service =
         services::retry(s.start_timeout, || services::clock(&node, &names, sz, Open))
             .context("viewer: opening the clock service")?;

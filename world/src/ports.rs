@@ -81,7 +81,8 @@ impl WorldPorts {
     ) -> Result<Self> {
         let node =
             transport::node::create_node(run_id, "world").context("world: starting iceoryx2")?;
-        let sz = Sizing { agents: n };
+        let (speakers, batch) = services::command_speakers(n, groups);
+        let sz = Sizing::new(n).spoken_by(speakers);
         // Every error names its service; a run id in use fails at the first one.
         let creating = "world: creating the run's services";
         let mut agents = Vec::with_capacity(n);
@@ -110,7 +111,6 @@ impl WorldPorts {
                 publisher,
             });
         }
-        let (speakers, batch) = services::command_speakers(n, groups);
         let commands_service =
             services::commands(&node, names, sz, batch, Create).context(creating)?;
         let commands = port::subscriber(&commands_service)?;

@@ -25,6 +25,7 @@ use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
+use transport::services::REFERENCE_LEAD;
 use transport::time::mono_ns;
 use transport::wait::{Wait, Waited, Waiter};
 
@@ -270,7 +271,8 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
         };
         let skip = late_ns > dt_ns;
         if !skip {
-            send_clock(&ports, tick, sc.ticks, false, notify)?;
+            let wake_navigator = notify && references.runs_low(tick, sc.ticks);
+            send_clock(&ports, tick, sc.ticks, false, wake_navigator)?;
         }
         // This tick's reference: lockstep waits for it; realtime holds the last one
         // while the navigator is late (it is normally published ticks ahead).
@@ -477,13 +479,13 @@ fn has_publisher(
     found
 }
 
-/// Publish the clock (and wake the navigator).
+/// Publish the clock (and wake the navigator if `wake_navigator`).
 fn send_clock(
     ports: &WorldPorts,
     tick: u64,
     last_tick: u64,
     stop: bool,
-    notify: bool,
+    wake_navigator: bool,
 ) -> Result<()> {
     ports.clock.send_copy(Clock {
         tick,
@@ -491,7 +493,7 @@ fn send_clock(
         stop: u32::from(stop),
         _reserved: 0,
     })?;
-    if notify {
+    if wake_navigator {
         let _ = ports.navigator_wake.notify();
     }
     Ok(())
@@ -612,11 +614,14 @@ fn publish_group(
     Ok(published_ns)
 }
 
-/// The navigator's references as they arrive (it publishes a few ticks ahead).
+/// The navigator's references as they arrive (it publishes ticks ahead, a batch each time
+/// it is woken).
 #[derive(Default)]
 struct References {
     ahead: BTreeMap<u64, Reference>,
     last: Option<Reference>,
+    /// The furthest tick a reference arrived for.
+    newest: Option<u64>,
     /// Ticks that went out with an earlier tick's reference (a late navigator).
     held: u64,
 }
@@ -625,11 +630,19 @@ impl References {
     fn drain(&mut self, ports: &WorldPorts, tick: u64) -> Result<()> {
         while let Some(sample) = ports.reference.receive()? {
             let r = *sample.payload();
+            self.newest = self.newest.max(Some(r.tick));
             if r.tick >= tick {
                 self.ahead.insert(r.tick, r);
             }
         }
         Ok(())
+    }
+
+    /// Whether the navigator should be woken at `tick` (of `last_tick`): fewer than
+    /// [`REFERENCE_LEAD`] ticks of references lie ahead.
+    fn runs_low(&self, tick: u64, last_tick: u64) -> bool {
+        self.newest
+            .is_none_or(|t| t < (tick + REFERENCE_LEAD).min(last_tick))
     }
 
     /// The reference of `tick`, if it is here.
