@@ -245,6 +245,16 @@ pub struct CpuPerAgentTick {
     /// `all_us / floor_us` (null, read back as NaN, if the floor was not measured).
     #[serde(deserialize_with = "nan_if_null")]
     pub to_floor: f64,
+    /// Times a thread of the run was put on a CPU, per tick: every process's wake-ups
+    /// (and returns after being preempted), and the world's alone.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub runs_per_tick: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub world_runs_per_tick: Option<f64>,
+    /// What those runs cost per agent-tick at the machine probe's CPU per wake-up
+    /// (`runs_per_tick x cpu_per_wake_us / n`): the part of `all_us` that is wake-ups.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wakes_us: Option<f64>,
 }
 
 /// What the links of a run over hosts add, from the timestamps every command carries
@@ -275,6 +285,10 @@ pub struct ProbeStats {
     pub stalls: u64,
     /// The probe's SCHED_FIFO priority, if it ran with one.
     pub fifo_priority: Option<u8>,
+    /// The probe threads' CPU time per wake-up (us): what a timer wake-up of an idle
+    /// thread costs on this machine, at the probe's period.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cpu_per_wake_us: Option<f64>,
 }
 
 /// Proportional set size (kB, `/proc/<pid>/smaps_rollup` `Pss`) of each role's processes.

@@ -24,24 +24,46 @@ pub fn rss_kb(pid: u32) -> Option<u64> {
         .ok()
 }
 
-/// CPU time process `pid` has used so far, in seconds: the time on a CPU of each of its
-/// threads (the first field of /proc/PID/task/TID/schedstat, in ns), added up. The
+/// What a process has had of the CPUs so far, over all its threads.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct CpuUse {
+    /// Time on a CPU (s).
+    pub seconds: f64,
+    /// Times a thread was put on a CPU (each wake-up, and each return after being
+    /// preempted).
+    pub runs: u64,
+}
+
+/// CPU use of process `pid` so far: of each of its threads the first (time on a CPU, ns)
+/// and third (times put on a CPU) field of /proc/PID/task/TID/schedstat, added up. The
 /// clock-tick figures of /proc/PID/stat move in steps of 10 ms, more than a few agents
-/// spend in a second; this one is exact, but counts only the threads still there (the
+/// spend in a second; these are exact, but count only the threads still there (the
 /// processes of a run keep theirs).
-pub fn cpu_seconds(pid: u32) -> Option<f64> {
+pub fn cpu_use(pid: u32) -> Option<CpuUse> {
     let tasks = std::fs::read_dir(format!("/proc/{pid}/task")).ok()?;
-    let mut ns = 0u64;
+    let (mut ns, mut runs) = (0u64, 0u64);
     let mut any = false;
     for t in tasks.flatten() {
         // A thread that ended between the listing and the read counts as nothing.
-        let Ok(s) = std::fs::read_to_string(t.path().join("schedstat")) else {
+        let Some((n, r)) = schedstat(&t.path()) else {
             continue;
         };
-        ns += s.split_whitespace().next()?.parse::<u64>().ok()?;
+        ns += n;
+        runs += r;
         any = true;
     }
-    any.then_some(ns as f64 * 1e-9)
+    any.then_some(CpuUse {
+        seconds: ns as f64 * 1e-9,
+        runs,
+    })
+}
+
+/// Time on a CPU (ns) and times put on one, of the thread whose /proc folder is `task`.
+fn schedstat(task: &std::path::Path) -> Option<(u64, u64)> {
+    let s = std::fs::read_to_string(task.join("schedstat")).ok()?;
+    let mut f = s.split_whitespace().map(str::parse::<u64>);
+    let ns = f.next()?.ok()?;
+    Some((ns, f.nth(1)?.ok()?))
 }
 
 /// Proportional set size of process `pid` (kB): its private pages plus its share of
@@ -72,16 +94,35 @@ mod tests {
     #[test]
     fn cpu_time_grows_by_what_a_busy_thread_spends() {
         let me = std::process::id();
-        let before = cpu_seconds(me).unwrap();
+        let before = cpu_use(me).unwrap();
         let t0 = std::time::Instant::now();
         let mut x = 0u64;
         while t0.elapsed() < std::time::Duration::from_millis(300) {
             x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
         }
-        let spent = cpu_seconds(me).unwrap() - before;
+        let after = cpu_use(me).unwrap();
+        let spent = after.seconds - before.seconds;
         // 0.3 s of wall time busy on one thread (less if the host took the CPU away;
         // other tests' threads may add some).
         assert!((0.1..5.0).contains(&spent), "{spent} s");
+        assert!(after.runs >= before.runs);
+    }
+
+    #[test]
+    fn every_wake_up_of_a_sleeping_thread_is_a_run() {
+        let me = std::process::id();
+        let h = std::thread::spawn(move || {
+            let task = format!("/proc/{me}/task/{}", nix::unistd::gettid());
+            let read = || schedstat(std::path::Path::new(&task)).unwrap().1;
+            let before = read();
+            for _ in 0..20 {
+                std::thread::sleep(std::time::Duration::from_millis(1));
+            }
+            read() - before
+        });
+        // Each sleep ends in a wake-up: at least 20 runs (more if it was preempted).
+        let runs = h.join().unwrap();
+        assert!((20..200).contains(&runs), "{runs}");
     }
 
     #[test]
@@ -97,7 +138,7 @@ mod tests {
         assert!(!alive(pid));
         assert_eq!(rss_kb(pid), None);
         assert_eq!(pss_kb(pid), None);
-        assert_eq!(cpu_seconds(pid), None);
+        assert_eq!(cpu_use(pid), None);
         assert!(!catches(pid, Signal::SIGUSR1));
     }
 }

@@ -442,6 +442,20 @@ fn realtime_bench_reports_cpu_per_agent_tick_beside_its_floor() {
     let compute = num(&b["floors"]["compute_tick_us"], "6");
     assert!((floor - compute / 6.0).abs() < 1e-9, "{c}");
     assert!((num(c, "to_floor") - all / floor).abs() < 1e-6, "{c}");
+    // Every tick wakes the world and each of the six agent processes at least once.
+    let (runs, world_runs) = (num(c, "runs_per_tick"), num(c, "world_runs_per_tick"));
+    assert!(
+        (6.0..100.0).contains(&runs) && (0.9..20.0).contains(&world_runs),
+        "{c}"
+    );
+    // The wake-ups' share at the probe's CPU per wake-up.
+    let per_wake = num(p, "cpu_per_wake_us");
+    assert!(per_wake > 0.0 && per_wake < 5000.0, "{p}");
+    assert!(
+        (num(c, "wakes_us") - runs * per_wake / 6.0).abs() < 1e-6,
+        "{c}"
+    );
+    assert!(o.stdout.contains("runs/tick"), "{}", o.stdout);
     let t = r["targets"]
         .as_array()
         .unwrap()

@@ -10,6 +10,12 @@ pub fn mono_ns() -> u64 {
     t.tv_sec() as u64 * 1_000_000_000 + t.tv_nsec() as u64
 }
 
+/// The CPU time the calling thread has used so far (ns): `CLOCK_THREAD_CPUTIME_ID`.
+pub fn thread_cpu_ns() -> u64 {
+    let t = clock_gettime(ClockId::CLOCK_THREAD_CPUTIME_ID).unwrap_or(TimeSpec::new(0, 0));
+    t.tv_sec() as u64 * 1_000_000_000 + t.tv_nsec() as u64
+}
+
 /// Sleep until the monotonic time `ns` (absolute: no drift).
 ///
 /// The first call sets the calling thread's timer slack to 1 ns: Linux's default of

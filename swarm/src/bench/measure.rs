@@ -112,13 +112,16 @@ struct Watch {
     cpu_last: Option<CpuSample>,
 }
 
-/// The CPU seconds of the run's processes at one progress report.
+/// The CPU seconds of the run's processes at one progress report, and the times their
+/// threads were put on a CPU.
 #[derive(Debug, Clone, Copy)]
 struct CpuSample {
     tick: u64,
     world: f64,
     agents: f64,
     all: f64,
+    world_runs: u64,
+    all_runs: u64,
 }
 
 impl Supervisor for Watch {
@@ -155,36 +158,46 @@ fn cpu_of(swarm: &Swarm, tick: u64) -> CpuSample {
         world: 0.0,
         agents: 0.0,
         all: 0.0,
+        world_runs: 0,
+        all_runs: 0,
     };
     for (role, pid) in swarm.running_roles() {
-        let cpu = launch::procfs::cpu_seconds(pid).unwrap_or(0.0);
+        let cpu = launch::procfs::cpu_use(pid).unwrap_or_default();
         match role {
-            Role::World => s.world += cpu,
-            Role::Agent(_) => s.agents += cpu,
+            Role::World => {
+                s.world += cpu.seconds;
+                s.world_runs += cpu.runs;
+            }
+            Role::Agent(_) => s.agents += cpu.seconds,
             Role::Viewer => continue,
             Role::Navigator | Role::Link(_) => {}
         }
-        s.all += cpu;
+        s.all += cpu.seconds;
+        s.all_runs += cpu.runs;
     }
     s
 }
 
-/// CPU per agent-tick between two samples, beside the compute floor per agent-tick;
-/// `None` without two samples a tick apart or if a process was restarted between them.
+/// CPU per agent-tick between two samples, beside the compute floor per agent-tick and
+/// (given the machine probe's CPU per wake-up) what the runs' wake-ups alone cost; `None`
+/// without two samples a tick apart or if a process was restarted between them.
 fn per_agent_tick(
     first: Option<CpuSample>,
     last: Option<CpuSample>,
     n: usize,
     compute_tick_us: f64,
+    cpu_per_wake_us: Option<f64>,
 ) -> Option<CpuPerAgentTick> {
     let (a, b) = (first?, last?);
     let ticks = b.tick.checked_sub(a.tick).filter(|&t| t > 0)?;
-    if b.all < a.all {
+    if b.all < a.all || b.all_runs < a.all_runs {
         return None;
     }
     let per = |x: f64, y: f64| (y - x) * 1e6 / (ticks as f64 * n as f64);
+    let per_tick = |x: u64, y: u64| y.saturating_sub(x) as f64 / ticks as f64;
     let floor_us = compute_tick_us / n as f64;
     let all_us = per(a.all, b.all);
+    let runs_per_tick = per_tick(a.all_runs, b.all_runs);
     Some(CpuPerAgentTick {
         ticks,
         all_us,
@@ -192,6 +205,9 @@ fn per_agent_tick(
         agents_us: per(a.agents, b.agents),
         floor_us,
         to_floor: all_us / floor_us,
+        runs_per_tick: Some(runs_per_tick),
+        world_runs_per_tick: Some(per_tick(a.world_runs, b.world_runs)),
+        wakes_us: cpu_per_wake_us.map(|w| runs_per_tick * w / n as f64),
     })
 }
 
@@ -275,6 +291,7 @@ fn probed(
         max_us: us(lateness.max()),
         stalls: stalls.len() as u64,
         fifo_priority,
+        cpu_per_wake_us: cpu_per_wake_us(threads),
     };
     Probed {
         stats,
@@ -282,6 +299,16 @@ fn probed(
         misses_unexplained,
         misses_without_half_stall,
     }
+}
+
+/// The probe threads' CPU time per wake-up (us), over all of them.
+fn cpu_per_wake_us(threads: &[ThreadWakes]) -> Option<f64> {
+    let wakes: u64 = threads
+        .iter()
+        .map(|t| t.late_ns.len() as u64 + t.dropped)
+        .sum();
+    let cpu_ns: u64 = threads.iter().map(|t| t.cpu_ns).sum();
+    (wakes > 0).then(|| cpu_ns as f64 / wakes as f64 / 1e3)
 }
 
 /// Run one configuration of the swarm to its end.
@@ -462,6 +489,12 @@ pub fn result(
         misses_without_half_stall: m.probe.as_ref().and_then(|p| p.misses_without_half_stall),
         pss_kb: m.pss_kb,
         link: m.link.clone(),
-        cpu_per_agent_tick: per_agent_tick(m.cpu_ticking.0, m.cpu_ticking.1, n, compute),
+        cpu_per_agent_tick: per_agent_tick(
+            m.cpu_ticking.0,
+            m.cpu_ticking.1,
+            n,
+            compute,
+            m.probe.as_ref().and_then(|p| p.stats.cpu_per_wake_us),
+        ),
     }
 }

@@ -2,7 +2,8 @@
 //! of `cyclictest`: one thread per CPU, pinned to it, sleeping to absolute deadlines at
 //! the tick period or 1 ms, whichever is shorter (`clock_nanosleep(TIMER_ABSTIME)` on CLOCK_MONOTONIC, 1 ns timer
 //! slack, SCHED_FIFO above every role under `--rt`), recording how late each wake-up
-//! came. What the samples say is [`super::stalls`]'s.
+//! came, and its own CPU time (what a timer wake-up of an idle thread costs here). What
+//! the samples say is [`super::stalls`]'s.
 
 use super::stalls::Wakes;
 use anyhow::{anyhow, Context, Result};
@@ -36,6 +37,8 @@ pub struct ThreadWakes {
     pub late_ns: Vec<u32>,
     /// Wake-ups past [`MAX_WAKES`], not kept.
     pub dropped: u64,
+    /// The thread's CPU time over its wake-ups (ns).
+    pub cpu_ns: u64,
 }
 
 impl ThreadWakes {
@@ -71,6 +74,7 @@ fn run_thread(
     let mut dropped = 0;
     let first_due_ns = mono_ns() + period_ns;
     let mut due = first_due_ns;
+    let cpu0 = transport::time::thread_cpu_ns();
     // At least one wake-up, then until told to stop.
     loop {
         sleep_until_ns(due);
@@ -92,6 +96,7 @@ fn run_thread(
         period_ns,
         late_ns,
         dropped,
+        cpu_ns: transport::time::thread_cpu_ns().saturating_sub(cpu0),
     })
 }
 
@@ -156,6 +161,12 @@ mod tests {
         for (cpu, w) in t.iter().enumerate() {
             assert_eq!(w.period_ns, 2_000_000);
             assert_eq!(w.dropped, 0);
+            // Some CPU, and less than the wall time it ran.
+            assert!(
+                w.cpu_ns > 0 && w.cpu_ns < t1 - t0,
+                "cpu {cpu}: {} ns",
+                w.cpu_ns
+            );
             assert!(w.first_due_ns > t0 && w.first_due_ns <= t1 + w.period_ns);
             // Every wake-up kept happened (due and late) before the stop was over.
             let n = w.late_ns.len() as u64;

@@ -93,13 +93,14 @@ fn machine(s: &mut String, doc: &Bench) {
     }
     let _ = writeln!(
         s,
-        "\nmachine probe (timer wake-up lateness at the tick period or 1 ms, a thread per CPU), host steal, \
+        "\nmachine probe (timer wake-up lateness at the tick period or 1 ms, a thread per CPU; \
+         cpu/wake: its CPU us per wake-up), host steal, \
          misses no probe stall explains (unexpl: no wake-up a period late in the tick; no dt/2: \
          none even half a period late), PSS per role (MiB, near the end)"
     );
     let _ = writeln!(
         s,
-        "{:>8} {:<8} {:<7} {:<9} {:>20} {:>6} {:>4} | {:>6} | {:>6} {:>7} {:>8} | {:>7} {:>7} {:>7} {:>7}",
+        "{:>8} {:<8} {:<7} {:<9} {:>20} {:>6} {:>4} {:>8} | {:>6} | {:>6} {:>7} {:>8} | {:>7} {:>7} {:>7} {:>7}",
         "n/K",
         "mode",
         "wait",
@@ -107,6 +108,7 @@ fn machine(s: &mut String, doc: &Bench) {
         "probe p50/p99/max",
         "stalls",
         "fifo",
+        "cpu/wake",
         "steal%",
         "misses",
         "unexpl",
@@ -119,13 +121,17 @@ fn machine(s: &mut String, doc: &Bench) {
     let mib = |kb: u64| format!("{:.1}", kb as f64 / 1024.0);
     let dash = || "-".to_string();
     for r in rows {
-        let (probe, stalls, fifo) = r.probe.as_ref().map_or((dash(), dash(), dash()), |p| {
-            (
-                format!("{}/{}/{}", us(p.p50_us), us(p.p99_us), us(p.max_us)),
-                p.stalls.to_string(),
-                p.fifo_priority.map_or("no".into(), |f| f.to_string()),
-            )
-        });
+        let (probe, stalls, fifo, per_wake) =
+            r.probe
+                .as_ref()
+                .map_or((dash(), dash(), dash(), dash()), |p| {
+                    (
+                        format!("{}/{}/{}", us(p.p50_us), us(p.p99_us), us(p.max_us)),
+                        p.stalls.to_string(),
+                        p.fifo_priority.map_or("no".into(), |f| f.to_string()),
+                        p.cpu_per_wake_us.map_or(dash(), |c| format!("{c:.1}")),
+                    )
+                });
         let pss = r.pss_kb.map_or([dash(), dash(), dash(), dash()], |p| {
             [
                 mib(p.world),
@@ -136,11 +142,12 @@ fn machine(s: &mut String, doc: &Bench) {
         });
         let _ = writeln!(
             s,
-            "{} {:>20} {:>6} {:>4} | {:>6} | {:>6} {:>7} {:>8} | {:>7} {:>7} {:>7} {:>7}",
+            "{} {:>20} {:>6} {:>4} {:>8} | {:>6} | {:>6} {:>7} {:>8} | {:>7} {:>7} {:>7} {:>7}",
             config_cols(r),
             probe,
             stalls,
             fifo,
+            per_wake,
             r.steal_percent.map_or(dash(), |p| format!("{p:.2}")),
             r.deadline_misses,
             r.misses_unexplained.map_or(dash(), |m| m.to_string()),
@@ -274,17 +281,35 @@ fn cpu(s: &mut String, doc: &Bench) {
     let _ = writeln!(
         s,
         "\nCPU per agent-tick while ticking (us; every process, from /proc between two progress \
-         reports), against the compute floor per agent-tick (in-process sim / n)"
+         reports), against the compute floor per agent-tick (in-process sim / n); runs/tick: \
+         times a thread was put on a CPU per tick (all, world); wakes: what that many \
+         wake-ups cost per agent-tick at the machine probe's CPU per wake-up"
     );
     let _ = writeln!(
         s,
-        "{:>8} {:<8} {:<7} {:<9} {:>7} {:>8} {:>8} {:>8} {:>8} {:>8}",
-        "n/K", "mode", "wait", "placement", "ticks", "all", "world", "agents", "floor", "x floor"
+        "{:>8} {:<8} {:<7} {:<9} {:>7} {:>8} {:>8} {:>8} {:>8} {:>8} | {:>14} {:>7}",
+        "n/K",
+        "mode",
+        "wait",
+        "placement",
+        "ticks",
+        "all",
+        "world",
+        "agents",
+        "floor",
+        "x floor",
+        "runs/tick",
+        "wakes"
     );
+    let opt = |v: Option<f64>, prec: usize| v.map_or("-".into(), |v| format!("{v:.prec$}"));
     for (r, c) in rows {
+        let runs = match (c.runs_per_tick, c.world_runs_per_tick) {
+            (Some(a), Some(w)) => format!("{a:.1} ({w:.1})"),
+            _ => "-".into(),
+        };
         let _ = writeln!(
             s,
-            "{} {:>7} {:>8.2} {:>8.2} {:>8.2} {:>8.3} {:>8.1}",
+            "{} {:>7} {:>8.2} {:>8.2} {:>8.2} {:>8.3} {:>8.1} | {:>14} {:>7}",
             config_cols(r),
             c.ticks,
             c.all_us,
@@ -292,6 +317,8 @@ fn cpu(s: &mut String, doc: &Bench) {
             c.agents_us,
             c.floor_us,
             c.to_floor,
+            runs,
+            opt(c.wakes_us, 2),
         );
     }
 }
@@ -540,6 +567,7 @@ mod tests {
             max_us: 1500.0,
             stalls: 1,
             fifo_priority: Some(90),
+            cpu_per_wake_us: Some(41.5),
         });
         r.steal_percent = Some(4.5);
         r.misses_unexplained = Some(1);
@@ -557,7 +585,7 @@ mod tests {
             "{t}"
         );
         let row = format!(
-            "      9.5/61.0/1500      1   90 |   4.50 | {misses:>6}       1        0 |    10.0     5.0    30.0    45.0"
+            "      9.5/61.0/1500      1   90     41.5 |   4.50 | {misses:>6}       1        0 |    10.0     5.0    30.0    45.0"
         );
         assert!(t.contains(&row), "{row}\n{t}");
     }

@@ -170,6 +170,7 @@ mod tests {
             max_us: 2000.0,
             stalls: 3,
             fifo_priority: None,
+            cpu_per_wake_us: None,
         });
         r.misses_unexplained = Some(0);
         let t = machine_target(&r, 150.0, 0, 60.0);
