@@ -61,6 +61,91 @@ pub struct WorldBench {
     pub deadline_misses: u64,
     pub period_us: f64,
     pub histograms: WorldHistograms,
+    /// Realtime: the commands that came after their tick's deadline (the first
+    /// [`MAX_LATE_COMMANDS`] recorded), with the time stamps they carried.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub late_commands: Vec<LateCommand>,
+}
+
+/// The most late commands the world records in its bench file.
+pub const MAX_LATE_COMMANDS: usize = 10_000;
+
+/// A command that came after its tick's deadline: when each step of its tick happened,
+/// in us after the tick's scheduled start (one CLOCK_MONOTONIC: the same machine).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LateCommand {
+    pub tick: u64,
+    pub agent: u32,
+    /// The world published the agent's perception.
+    pub published_us: f64,
+    /// The agent held its perception (and the reference).
+    pub received_us: f64,
+    /// The agent published the command.
+    pub sent_us: f64,
+    /// The world received it (after the deadline, at `period_us` and more).
+    pub arrived_us: f64,
+}
+
+/// Where a late command's tick passed its deadline.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PassedIn {
+    /// Before the world published the perception (a late tick start).
+    Start,
+    /// Between the world's publishing and the agent holding the perception.
+    Deliver,
+    /// While the agent held it and had not yet published its command.
+    Compute,
+    /// On the way back: the command was out in time.
+    Return,
+}
+
+impl LateCommand {
+    /// The step during which `deadline_us` (after the tick's start) passed.
+    pub fn passed_in(&self, deadline_us: f64) -> PassedIn {
+        if self.published_us > deadline_us {
+            PassedIn::Start
+        } else if self.received_us > deadline_us {
+            PassedIn::Deliver
+        } else if self.sent_us > deadline_us {
+            PassedIn::Compute
+        } else {
+            PassedIn::Return
+        }
+    }
+}
+
+/// The late commands of a configuration by where their deadline passed, all of them and
+/// those of the misses no probe stall explains.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LateCommands {
+    pub all: PassedCounts,
+    pub unexplained: PassedCounts,
+}
+
+/// Late commands counted by [`PassedIn`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PassedCounts {
+    pub start: u64,
+    pub deliver: u64,
+    pub compute: u64,
+    #[serde(rename = "return")]
+    pub ret: u64,
+}
+
+impl PassedCounts {
+    pub fn count(&mut self, p: PassedIn) {
+        *match p {
+            PassedIn::Start => &mut self.start,
+            PassedIn::Deliver => &mut self.deliver,
+            PassedIn::Compute => &mut self.compute,
+            PassedIn::Return => &mut self.ret,
+        } += 1;
+    }
+
+    pub fn total(&self) -> u64 {
+        self.start + self.deliver + self.compute + self.ret
+    }
 }
 
 /// One hop's percentiles in `bench.json` (a histogram without its curve).
@@ -216,6 +301,10 @@ pub struct BenchResult {
     /// (of the unexplained misses, those with nothing near a stall in their tick).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub misses_without_half_stall: Option<u64>,
+    /// Realtime: where the commands that came after their deadline were when it passed
+    /// (the world's record of them, `late_commands` of its bench file).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub late_commands: Option<LateCommands>,
     /// Realtime: proportional set size per role near the end of the run.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pss_kb: Option<PssKb>,
@@ -453,6 +542,7 @@ mod tests {
                 ret: stats(4.0),
                 jitter: stats(0.0),
             },
+            late_commands: Vec::new(),
         };
         let text = to_sorted_json(&w).unwrap();
         let v: serde_json::Value = serde_json::from_str(&text).unwrap();
@@ -472,6 +562,35 @@ mod tests {
             ]
         );
         assert_eq!(serde_json::from_str::<WorldBench>(&text).unwrap(), w);
+    }
+
+    #[test]
+    fn a_late_command_s_deadline_passed_in_the_first_step_that_ended_after_it() {
+        let at = |p, r, s| LateCommand {
+            tick: 7,
+            agent: 1,
+            published_us: p,
+            received_us: r,
+            sent_us: s,
+            arrived_us: 1200.0,
+        };
+        assert_eq!(
+            at(1100.0, 1150.0, 1160.0).passed_in(1000.0),
+            PassedIn::Start
+        );
+        assert_eq!(
+            at(20.0, 1010.0, 1020.0).passed_in(1000.0),
+            PassedIn::Deliver
+        );
+        assert_eq!(at(20.0, 40.0, 1020.0).passed_in(1000.0), PassedIn::Compute);
+        assert_eq!(at(20.0, 40.0, 999.0).passed_in(1000.0), PassedIn::Return);
+        let mut c = PassedCounts::default();
+        for p in [PassedIn::Deliver, PassedIn::Deliver, PassedIn::Return] {
+            c.count(p);
+        }
+        assert_eq!((c.deliver, c.ret, c.total()), (2, 1, 3));
+        let v = serde_json::to_value(c).unwrap();
+        assert_eq!(v["return"], 1);
     }
 
     #[test]

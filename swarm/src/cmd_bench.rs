@@ -74,6 +74,7 @@ fn settings(a: &BenchArgs) -> Result<(Settings, Option<Bench>), Failure> {
     // Every configuration must have the external agents.
     let fewest = agents.iter().copied().min().unwrap_or(0);
     let external = crate::launching::external_agents(&a.external, fewest)?;
+    let agent_delays = crate::launching::agent_delays(&a.agent_delay, fewest)?;
     let scenarios = agents
         .iter()
         .map(|&n| Ok((n, bench::measure::bench_scenario(n, rate_hz, ticks)?)))
@@ -104,6 +105,7 @@ fn settings(a: &BenchArgs) -> Result<(Settings, Option<Bench>), Failure> {
         run_id: a.run_id.clone().unwrap_or_else(RunId::fresh),
         round_trips: if q { 3000 } else { 20_000 },
         external,
+        agent_delays,
         rt,
     };
     if st.configurations() >= 10_000 {

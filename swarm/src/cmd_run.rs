@@ -4,8 +4,7 @@
 
 use crate::cli::{OnAgentExit, RunArgs};
 use crate::progress::Progress;
-use crate::{finish, launching, load, CmdResult, Failure};
-use anyhow::anyhow;
+use crate::{finish, launching, load, CmdResult};
 use contract::progress::Progress as WorldProgress;
 use launch::{supervise, Ended, Role, Supervisor, Swarm};
 
@@ -47,24 +46,6 @@ impl Supervisor for RunView {
     }
 }
 
-/// `--agent-delay ID:US` (test only).
-fn agent_delays(v: &[String], n: usize) -> Result<Vec<(u32, u64)>, Failure> {
-    v.iter()
-        .map(|d| {
-            let bad = |why: &str| Failure::bad_input(anyhow!("--agent-delay `{d}`: {why}"));
-            let (id, us) = d
-                .split_once(':')
-                .ok_or_else(|| bad("expected ID:MICROSECONDS"))?;
-            let id: u32 = id.parse().map_err(|_| bad("bad agent id"))?;
-            let us: u64 = us.parse().map_err(|_| bad("bad microseconds"))?;
-            if id as usize >= n {
-                return Err(bad(&format!("the scenario has {n} agents")));
-            }
-            Ok((id, us))
-        })
-        .collect()
-}
-
 /// What the other machines run to join (`--remote-hosts`), on stderr.
 fn announce_remote_hosts(cfg: &launch::LaunchConfig) {
     let Some(h) = cfg
@@ -100,7 +81,7 @@ fn announce_remote_hosts(cfg: &launch::LaunchConfig) {
 
 pub fn run(a: &RunArgs) -> CmdResult {
     let s = load::load(&a.scenario)?;
-    let delays = agent_delays(&a.agent_delay, s.n())?;
+    let delays = launching::agent_delays(&a.agent_delay, s.n())?;
     let out = a
         .common
         .output

@@ -75,6 +75,24 @@ pub fn announce_viewer(cfg: &LaunchConfig) {
     }
 }
 
+/// `--agent-delay ID:US` (test only).
+pub fn agent_delays(v: &[String], n: usize) -> Result<Vec<(u32, u64)>, Failure> {
+    v.iter()
+        .map(|d| {
+            let bad = |why: &str| Failure::bad_input(anyhow!("--agent-delay `{d}`: {why}"));
+            let (id, us) = d
+                .split_once(':')
+                .ok_or_else(|| bad("expected ID:MICROSECONDS"))?;
+            let id: u32 = id.parse().map_err(|_| bad("bad agent id"))?;
+            let us: u64 = us.parse().map_err(|_| bad("bad microseconds"))?;
+            if id as usize >= n {
+                return Err(bad(&format!("the scenario has {n} agents")));
+            }
+            Ok((id, us))
+        })
+        .collect()
+}
+
 /// `--external`: agent ids of the scenario, each once; ascending.
 pub fn external_agents(ids: &[u32], n: usize) -> Result<Vec<u32>, Failure> {
     let mut v = ids.to_vec();

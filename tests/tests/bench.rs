@@ -401,6 +401,63 @@ fn agents_per_process_values_are_configurations_side_by_side() {
 /// Realtime for 3 s: the CPU every process spent per agent-tick while the swarm ticked,
 /// beside the compute floor per agent-tick of the same run, and its target.
 #[test]
+fn a_slow_agent_s_late_commands_are_kept_with_where_their_deadline_passed() {
+    let dir = tmp();
+    let out = dir.path().join("bench");
+    let id = run_id("bench-late");
+    // Agent 1 sleeps 15 ms before each command, at ticks of 10 ms: every command it
+    // sends is late, and the deadline passes while it computes (or, if it took the
+    // perception up only after the deadline, on the way in).
+    let o = bench(
+        &out,
+        &id,
+        &[
+            "--agents",
+            "2",
+            "--modes",
+            "realtime",
+            "--wait",
+            "block",
+            "--rate",
+            "100",
+            "--ticks",
+            "300",
+            "--agent-delay",
+            "1:15000",
+        ],
+    );
+    o.ok();
+    assert!(o.stdout.contains("late commands"), "{}", o.stdout);
+    let b = json(&out.join("bench.json"));
+    let r = &b["results"][0];
+    let late = &r["late_commands"];
+    let count = |part: &str, k: &str| late[part][k].as_u64().unwrap();
+    let all: u64 = ["start", "deliver", "compute", "return"]
+        .iter()
+        .map(|k| count("all", k))
+        .sum();
+    assert!(count("all", "compute") > 50, "{late}");
+    assert_eq!(count("all", "return"), 0, "{late}");
+    for k in ["start", "deliver", "compute", "return"] {
+        assert!(count("unexplained", k) <= count("all", k), "{late}");
+    }
+    // At most one late command per agent-tick missed.
+    assert!(all <= r["agent_deadline_misses"].as_u64().unwrap(), "{r}");
+    // The world's own record: agent 1 only, each after the 10 ms deadline and sent at
+    // least 15 ms after it held its perception.
+    let label = r["label"].as_str().unwrap();
+    let w = json(&out.join("hlog").join(format!("{label}.json")));
+    let cmds = w["late_commands"].as_array().unwrap();
+    assert_eq!(cmds.len() as u64, all, "{w}");
+    for c in cmds {
+        assert_eq!(c["agent"], 1, "{c}");
+        assert!(num(c, "arrived_us") > 10_000.0, "{c}");
+        assert!(num(c, "sent_us") >= num(c, "received_us") + 14_900.0, "{c}");
+    }
+    assert_clean(&format!("{id}-c1"));
+}
+
+#[test]
 fn realtime_bench_reports_cpu_per_agent_tick_beside_its_floor() {
     let dir = tmp();
     let out = dir.path().join("bench");

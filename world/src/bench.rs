@@ -6,11 +6,14 @@
 //! (lockstep) or from tick k's scheduled start (realtime: a late tick start counts
 //! against the latency, so coordinated omission is not hidden) to the arrival of the
 //! last of the n commands of tick k. A realtime tick whose commands did not all arrive
-//! by the deadline is a deadline miss and is recorded as one full period (a lower bound).
+//! by the deadline is a deadline miss and is recorded as one full period (a lower bound);
+//! each command that still came, later, is kept with its time stamps (`late_commands`).
 
 use crate::runtime::{Mode, TickObserver};
 use anyhow::{anyhow, Context, Result};
-use contract::bench::{to_sorted_json, HistogramStats, WorldBench, WorldHistograms};
+use contract::bench::{
+    to_sorted_json, HistogramStats, LateCommand, WorldBench, WorldHistograms, MAX_LATE_COMMANDS,
+};
 use contract::wire::Command;
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
 use hdrhistogram::serialization::V2Serializer;
@@ -42,8 +45,12 @@ pub struct BenchObserver {
     first_pub: u64,
     ticks: u64,
     missed_ticks: u64,
+    /// The first recorded tick and its start: realtime tick `k` starts `(k - first) dt`
+    /// after it, as the world schedules them.
     first_start: Option<u64>,
+    first_tick: u64,
     last_end: u64,
+    late: Vec<LateCommand>,
 }
 
 impl BenchObserver {
@@ -62,7 +69,9 @@ impl BenchObserver {
             ticks: 0,
             missed_ticks: 0,
             first_start: None,
+            first_tick: 0,
             last_end: 0,
+            late: Vec::new(),
         }
     }
 
@@ -105,6 +114,7 @@ impl BenchObserver {
                 ret: HistogramStats::of(&self.ret),
                 jitter: HistogramStats::of(&self.jitter),
             },
+            late_commands: self.late.clone(),
         }
     }
 
@@ -153,6 +163,28 @@ impl TickObserver for BenchObserver {
             .saturating_record(recv_ns.saturating_sub(c.sent_ns));
     }
 
+    fn on_late_command(&mut self, c: &Command, recv_ns: u64) {
+        let Some(first) = self.first_start else {
+            return;
+        };
+        if self.mode != Mode::Realtime || c.tick < self.first_tick {
+            return;
+        }
+        if self.late.len() >= MAX_LATE_COMMANDS {
+            return;
+        }
+        let start = first + (c.tick - self.first_tick) * self.dt_ns;
+        let us = |ns: u64| (ns as f64 - start as f64) / 1e3;
+        self.late.push(LateCommand {
+            tick: c.tick,
+            agent: c.agent,
+            published_us: us(c.perception_published_ns),
+            received_us: us(c.received_ns),
+            sent_us: us(c.sent_ns),
+            arrived_us: us(recv_ns),
+        });
+    }
+
     fn on_tick(&mut self, tick: u64, start_ns: u64, published_ns: u64, complete_ns: Option<u64>) {
         let first_pub = std::mem::replace(&mut self.first_pub, u64::MAX);
         if tick < self.warmup {
@@ -163,7 +195,10 @@ impl TickObserver for BenchObserver {
         } else {
             first_pub
         };
-        self.first_start.get_or_insert(start_ns);
+        if self.first_start.is_none() {
+            self.first_start = Some(start_ns);
+            self.first_tick = tick;
+        }
         self.ticks += 1;
         match (self.mode, complete_ns) {
             (Mode::Lockstep, Some(c)) => {
@@ -235,5 +270,27 @@ mod tests {
         assert!((h.tick.p50_us - 80.0).abs() < 0.1);
         assert!((h.tick.max_us - 1000.0).abs() < 1.0);
         assert!((h.jitter.max_us - 30.0).abs() < 0.05);
+    }
+
+    #[test]
+    fn a_command_after_its_deadline_is_kept_with_its_times_from_its_tick_s_start() {
+        let mut o = BenchObserver::new(Mode::Realtime, 0.001, 20);
+        // Tick 0 is warm-up: its late command is not kept.
+        o.on_tick(0, 0, 0, Some(1));
+        o.on_late_command(&cmd(0, 10_000, 20_000, 30_000), 1_100_000);
+        o.on_tick(1, 1_000_000, 1_010_000, Some(1_080_000));
+        o.on_tick(2, 2_000_000, 2_010_000, None);
+        // Tick 2's command: perception out at +10 us, held at +1,200 us (after the
+        // 1 ms deadline), sent at +1,210, in at tick 3 (+1,250).
+        o.on_late_command(&cmd(2, 2_010_000, 3_200_000, 3_210_000), 3_250_000);
+        let s = o.summary();
+        assert_eq!(s.late_commands.len(), 1);
+        let l = s.late_commands[0];
+        assert_eq!((l.tick, l.agent), (2, 0));
+        assert!((l.published_us - 10.0).abs() < 1e-9, "{l:?}");
+        assert!((l.received_us - 1200.0).abs() < 1e-9, "{l:?}");
+        assert!((l.sent_us - 1210.0).abs() < 1e-9, "{l:?}");
+        assert!((l.arrived_us - 1250.0).abs() < 1e-9, "{l:?}");
+        assert_eq!(l.passed_in(s.period_us), contract::bench::PassedIn::Deliver);
     }
 }

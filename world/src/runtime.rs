@@ -165,6 +165,8 @@ fn publish_plan(n: usize, hosts: &[std::ops::RangeInclusive<u32>]) -> Vec<Unit> 
 pub trait TickObserver {
     /// A command of the current tick arrived at `recv_ns`.
     fn on_command(&mut self, _cmd: &Command, _recv_ns: u64) {}
+    /// A command of an earlier tick arrived at `recv_ns` (after its deadline).
+    fn on_late_command(&mut self, _cmd: &Command, _recv_ns: u64) {}
     /// Tick done: scheduled/actual start, last perception sent, last command in.
     fn on_tick(
         &mut self,
@@ -439,11 +441,10 @@ fn offer(
     recv: u64,
 ) {
     let mut connected = |p| command_publisher_connected(ports, p);
-    if matches!(
-        core.offer_from(c.agent, speaker, c.tick, c.u, report_of(c), &mut connected),
-        Offer::Used | Offer::Rejected(_)
-    ) {
-        observer.on_command(c, recv);
+    match core.offer_from(c.agent, speaker, c.tick, c.u, report_of(c), &mut connected) {
+        Offer::Used | Offer::Rejected(_) => observer.on_command(c, recv),
+        Offer::Late => observer.on_late_command(c, recv),
+        Offer::Refused(_) | Offer::Duplicate => {}
     }
 }
 

@@ -9,8 +9,8 @@ use crate::launching::prepare_out;
 use crate::{load, Failure};
 use anyhow::{bail, Context, Result};
 use contract::bench::{
-    BenchResult, CpuPerAgentTick, CpuSeconds, Floor, Hop, Hops, LinkLatency, ProbeStats, PssKb,
-    Ratio, WorldBench,
+    BenchResult, CpuPerAgentTick, CpuSeconds, Floor, Hop, Hops, LateCommands, LinkLatency,
+    ProbeStats, PssKb, Ratio, WorldBench,
 };
 use contract::events::Event;
 use contract::progress::Progress;
@@ -22,6 +22,7 @@ use launch::{
     RunId, Supervisor, Swarm, WorldOptions,
 };
 use shared::scenario::Scenario;
+use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 use transport::time::mono_ns;
@@ -57,6 +58,8 @@ pub struct Config<'a> {
     pub bench_base: PathBuf,
     /// Agents started from outside (`--external`).
     pub external: &'a [u32],
+    /// Agents that sleep before each command, and how long (us; `--agent-delay`).
+    pub agent_delays: &'a [(u32, u64)],
     /// `--rt` where it is in force.
     pub rt: Option<RtPlan>,
     /// Agents to an agent process (`--agents-per-process`).
@@ -92,6 +95,9 @@ pub struct Probed {
     pub misses_unexplained: Option<u64>,
     /// The same against wake-ups half a period late or more.
     pub misses_without_half_stall: Option<u64>,
+    /// The world's late commands of the recorded ticks by where their deadline passed
+    /// (`None` as for `misses_unexplained`).
+    pub late: Option<LateCommands>,
 }
 
 /// Watches a benchmark run: tick 0's time from the world's progress, and the PSS of every
@@ -277,11 +283,13 @@ fn probed(
     let unexplained = |by: &[stalls::Stall]| {
         start_ns.map(|s| {
             let in_window = missed.iter().copied().filter(|k| recorded.contains(k));
-            stalls::unexplained(in_window, s, dt_ns, by)
+            stalls::unexplained_ticks(in_window, s, dt_ns, by)
         })
     };
-    let misses_unexplained = unexplained(&stalls);
-    let misses_without_half_stall = unexplained(&half_stalls);
+    let unexplained_ticks = unexplained(&stalls);
+    let misses_unexplained = unexplained_ticks.as_ref().map(|t| t.len() as u64);
+    let misses_without_half_stall = unexplained(&half_stalls).map(|t| t.len() as u64);
+    let late = unexplained_ticks.map(|ticks| late_commands(world, &ticks));
     let us = |ns: u64| ns as f64 / 1e3;
     let stats = ProbeStats {
         threads: threads.len(),
@@ -298,7 +306,22 @@ fn probed(
         lateness,
         misses_unexplained,
         misses_without_half_stall,
+        late,
     }
+}
+
+/// The world's late commands by where their tick's deadline passed: all of them, and
+/// those of the `unexplained` ticks.
+fn late_commands(world: &WorldBench, unexplained: &BTreeSet<u64>) -> LateCommands {
+    let mut late = LateCommands::default();
+    for c in &world.late_commands {
+        let passed = c.passed_in(world.period_us);
+        late.all.count(passed);
+        if unexplained.contains(&c.tick) {
+            late.unexplained.count(passed);
+        }
+    }
+    late
 }
 
 /// The probe threads' CPU time per wake-up (us), over all of them.
@@ -331,6 +354,7 @@ pub fn run_config(c: &Config<'_>) -> Result<Measured> {
         },
         agents: AgentOptions {
             per_process: c.per_process,
+            delay_us: c.agent_delays.to_vec(),
             ..AgentOptions::default()
         },
         external: c.external.to_vec(),
@@ -487,6 +511,7 @@ pub fn result(
         steal_percent: m.steal_percent,
         misses_unexplained: m.probe.as_ref().and_then(|p| p.misses_unexplained),
         misses_without_half_stall: m.probe.as_ref().and_then(|p| p.misses_without_half_stall),
+        late_commands: m.probe.as_ref().and_then(|p| p.late),
         pss_kb: m.pss_kb,
         link: m.link.clone(),
         cpu_per_agent_tick: per_agent_tick(

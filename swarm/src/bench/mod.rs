@@ -52,6 +52,8 @@ pub struct Settings {
     pub round_trips: u64,
     /// Agents started from outside in every configuration (`--external`).
     pub external: Vec<u32>,
+    /// `--agent-delay` (test only): agents that sleep before each command, and how long (us).
+    pub agent_delays: Vec<(u32, u64)>,
     /// `--rt` where it is in force.
     pub rt: Option<launch::RtPlan>,
 }
@@ -210,6 +212,7 @@ pub fn run(st: &Settings) -> Result<Option<Bench>> {
                         dir: st.out.join("runs").join(&lab),
                         bench_base: st.out.join("hlog").join(&lab),
                         external: &st.external,
+                        agent_delays: &st.agent_delays,
                         rt: st.rt,
                         per_process,
                         hosts: hosts_of(p),

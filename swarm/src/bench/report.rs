@@ -323,6 +323,40 @@ fn cpu(s: &mut String, doc: &Bench) {
     }
 }
 
+/// Where the commands that came after their deadline were when it passed.
+fn late(s: &mut String, doc: &Bench) {
+    let rows = having(doc, |r| {
+        r.late_commands.as_ref().filter(|l| l.all.total() > 0)
+    });
+    if rows.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "\nlate commands (those that still came after their deadline), by where the deadline \
+         passed: start (the perception went out late), deliver (the agent did not hold it yet), \
+         compute (it had not sent its command), return (the command was out in time); all, and \
+         in the misses the probe does not explain"
+    );
+    let _ = writeln!(
+        s,
+        "{:>8} {:<8} {:<7} {:<9} {:>33} | {:>29}",
+        "n/K", "mode", "wait", "placement", "all: start/deliver/compute/return", "unexplained"
+    );
+    let cols = |c: &contract::bench::PassedCounts| {
+        format!("{}/{}/{}/{}", c.start, c.deliver, c.compute, c.ret)
+    };
+    for (r, l) in rows {
+        let _ = writeln!(
+            s,
+            "{} {:>33} | {:>29}",
+            config_cols(r),
+            cols(&l.all),
+            cols(&l.unexplained)
+        );
+    }
+}
+
 /// What the links added in each configuration over hosts, beside the Zenoh floor.
 fn links(s: &mut String, doc: &Bench) {
     let over_hosts = having(doc, |r| r.link.as_ref());
@@ -391,6 +425,7 @@ pub fn table(doc: &Bench) -> String {
     cpu(&mut s, doc);
     links(&mut s, doc);
     machine(&mut s, doc);
+    late(&mut s, doc);
     for r in &doc.failed {
         let _ = writeln!(s, "FAILED {}: {}", r.label, r.error);
     }
@@ -578,8 +613,26 @@ mod tests {
             agents_total: 30720,
             agent_processes: 6,
         });
+        r.late_commands = Some(contract::bench::LateCommands {
+            all: contract::bench::PassedCounts {
+                start: 0,
+                deliver: 7,
+                compute: 2,
+                ret: 1,
+            },
+            unexplained: contract::bench::PassedCounts {
+                start: 0,
+                deliver: 0,
+                compute: 1,
+                ret: 1,
+            },
+        });
         let misses = r.deadline_misses;
         let t = table(&b);
+        assert!(
+            t.contains("                          0/7/2/1 |                       0/0/1/1"),
+            "{t}"
+        );
         assert!(
             t.contains("timer wake-up (machine probe, every realtime configuration)  p50   12.2 us  p99   80.0 us  max   1270 us"),
             "{t}"

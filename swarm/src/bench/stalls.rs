@@ -75,15 +75,15 @@ pub fn stalls(threads: &[Wakes<'_>], from_ns: u64, to_ns: u64, min_late_ns: u64)
     merged
 }
 
-/// How many of the missed ticks (tick `k` runs from `start_ns + k dt_ns` to its deadline
-/// `start_ns + (k + 1) dt_ns`) overlap no stall: the misses the machine does not explain.
-/// A tick missed by several agents counts once.
-pub fn unexplained(
+/// The missed ticks (tick `k` runs from `start_ns + k dt_ns` to its deadline
+/// `start_ns + (k + 1) dt_ns`) that overlap no stall: the misses the machine does not
+/// explain. A tick missed by several agents is there once.
+pub fn unexplained_ticks(
     missed_ticks: impl IntoIterator<Item = u64>,
     start_ns: u64,
     dt_ns: u64,
     stalls: &[Stall],
-) -> u64 {
+) -> BTreeSet<u64> {
     let ticks: BTreeSet<u64> = missed_ticks.into_iter().collect();
     ticks
         .into_iter()
@@ -94,12 +94,21 @@ pub fn unexplained(
             let upto = stalls.partition_point(|s| s.from_ns <= end);
             !stalls[..upto].iter().any(|s| s.to_ns >= begin)
         })
-        .count() as u64
+        .collect()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn unexplained(
+        missed: impl IntoIterator<Item = u64>,
+        start: u64,
+        dt: u64,
+        stalls: &[Stall],
+    ) -> u64 {
+        unexplained_ticks(missed, start, dt, stalls).len() as u64
+    }
 
     const MS: u64 = 1_000_000;
 
@@ -204,6 +213,10 @@ mod tests {
         // 9: none. Tick 2 twice (two agents) counts once.
         let got = unexplained([2, 2, 3, 5, 6, 7, 9], start, MS, &stalls);
         assert_eq!(got, 2);
+        assert_eq!(
+            unexplained_ticks([2, 2, 3, 5, 6, 7, 9], start, MS, &stalls),
+            BTreeSet::from([3, 9])
+        );
         assert_eq!(unexplained([3, 9], start, MS, &stalls), 2);
         assert_eq!(unexplained([], start, MS, &stalls), 0);
         assert_eq!(unexplained([4], start, MS, &[]), 1);

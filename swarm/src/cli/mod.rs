@@ -121,6 +121,10 @@ pub struct BenchArgs {
     /// fails naming any that does not connect within --start-timeout.
     #[arg(long, value_name = "ID,ID,..", value_delimiter = ',')]
     pub external: Vec<u32>,
+    /// Test only: make agent ID sleep US microseconds before each command in every
+    /// configuration (ID:US, repeatable).
+    #[arg(long, value_name = "ID:US", hide = true)]
+    pub agent_delay: Vec<String>,
 }
 
 /// Where `swarm bench` runs a configuration's processes.
