@@ -65,6 +65,79 @@ pub struct WorldBench {
     /// [`MAX_LATE_COMMANDS`] recorded), with the time stamps they carried.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub late_commands: Vec<LateCommand>,
+    /// Realtime: how the world began each missed tick (the first [`MAX_LATE_COMMANDS`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub missed_ticks: Vec<MissedTick>,
+}
+
+/// How the world began a tick that some agent missed, in us after the tick's scheduled
+/// start.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MissedTick {
+    pub tick: u64,
+    /// The world's work of the previous tick was done (a few us after this tick's start
+    /// when the world waited for a command until the deadline, which is this tick's
+    /// start). None for the first tick.
+    pub previous_end_us: Option<f64>,
+    /// The world came out of its wait for this tick.
+    pub woke_us: f64,
+    /// Its last perception went out (the world skipped the tick if `woke_us` is more than
+    /// a period).
+    pub published_us: f64,
+}
+
+/// How the world began a missed tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WorldStart {
+    /// Its previous tick's work ran more than half a period into this tick.
+    Overran,
+    /// It came out of its wait more than half a period late (not overrun).
+    WokeLate,
+    /// Neither: the agents, or the way to and from them, were late.
+    OnTime,
+}
+
+impl MissedTick {
+    pub fn world_start(&self, period_us: f64) -> WorldStart {
+        let half = period_us / 2.0;
+        if self.previous_end_us.is_some_and(|e| e > half) {
+            WorldStart::Overran
+        } else if self.woke_us > half {
+            WorldStart::WokeLate
+        } else {
+            WorldStart::OnTime
+        }
+    }
+}
+
+/// The missed ticks of a configuration by how the world began them, all and those no
+/// probe stall explains.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct MissedTicks {
+    pub all: StartCounts,
+    pub unexplained: StartCounts,
+}
+
+/// Missed ticks counted by [`WorldStart`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct StartCounts {
+    pub overran: u64,
+    pub woke_late: u64,
+    pub on_time: u64,
+}
+
+impl StartCounts {
+    pub fn count(&mut self, s: WorldStart) {
+        *match s {
+            WorldStart::Overran => &mut self.overran,
+            WorldStart::WokeLate => &mut self.woke_late,
+            WorldStart::OnTime => &mut self.on_time,
+        } += 1;
+    }
+
+    pub fn total(&self) -> u64 {
+        self.overran + self.woke_late + self.on_time
+    }
 }
 
 /// The most late commands the world records in its bench file.
@@ -305,6 +378,10 @@ pub struct BenchResult {
     /// (the world's record of them, `late_commands` of its bench file).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub late_commands: Option<LateCommands>,
+    /// Realtime: the missed ticks by how the world began them (the world's record,
+    /// `missed_ticks` of its bench file).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub missed_ticks: Option<MissedTicks>,
     /// Realtime: proportional set size per role near the end of the run.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pss_kb: Option<PssKb>,
@@ -543,6 +620,7 @@ mod tests {
                 jitter: stats(0.0),
             },
             late_commands: Vec::new(),
+            missed_ticks: Vec::new(),
         };
         let text = to_sorted_json(&w).unwrap();
         let v: serde_json::Value = serde_json::from_str(&text).unwrap();
@@ -591,6 +669,35 @@ mod tests {
         assert_eq!((c.deliver, c.ret, c.total()), (2, 1, 3));
         let v = serde_json::to_value(c).unwrap();
         assert_eq!(v["return"], 1);
+    }
+
+    #[test]
+    fn a_missed_tick_s_start_is_an_overrun_a_late_wake_up_or_on_time() {
+        let at = |end, woke| MissedTick {
+            tick: 3,
+            previous_end_us: end,
+            woke_us: woke,
+            published_us: woke + 5.0,
+        };
+        assert_eq!(
+            at(Some(620.0), 640.0).world_start(1000.0),
+            WorldStart::Overran
+        );
+        // Waiting to the deadline ends the previous tick just after this one's start.
+        assert_eq!(
+            at(Some(12.0), 600.0).world_start(1000.0),
+            WorldStart::WokeLate
+        );
+        assert_eq!(at(Some(12.0), 30.0).world_start(1000.0), WorldStart::OnTime);
+        assert_eq!(at(None, 501.0).world_start(1000.0), WorldStart::WokeLate);
+        assert_eq!(
+            at(Some(-300.0), 20.0).world_start(1000.0),
+            WorldStart::OnTime
+        );
+        let mut c = StartCounts::default();
+        c.count(WorldStart::Overran);
+        c.count(WorldStart::OnTime);
+        assert_eq!((c.overran, c.woke_late, c.on_time, c.total()), (1, 0, 1, 2));
     }
 
     #[test]

@@ -454,6 +454,27 @@ fn a_slow_agent_s_late_commands_are_kept_with_where_their_deadline_passed() {
         assert!(num(c, "arrived_us") > 10_000.0, "{c}");
         assert!(num(c, "sent_us") >= num(c, "received_us") + 14_900.0, "{c}");
     }
+    // Every recorded missed tick is in the world's record of how it began them, and the
+    // world itself began most of them on time (it is the agent that is slow).
+    let missed = w["missed_ticks"].as_array().unwrap();
+    assert_eq!(
+        missed.len() as u64,
+        r["deadline_misses"].as_u64().unwrap(),
+        "{r}"
+    );
+    let m = &r["missed_ticks"]["all"];
+    let starts: u64 = ["overran", "woke_late", "on_time"]
+        .iter()
+        .map(|k| m[k].as_u64().unwrap())
+        .sum();
+    assert_eq!(starts, missed.len() as u64, "{m}");
+    assert!(m["on_time"].as_u64().unwrap() * 2 > starts, "{m}");
+    assert!(
+        o.stdout
+            .contains("missed ticks by how the world began them"),
+        "{}",
+        o.stdout
+    );
     assert_clean(&format!("{id}-c1"));
 }
 

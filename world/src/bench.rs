@@ -12,7 +12,8 @@
 use crate::runtime::{Mode, TickObserver};
 use anyhow::{anyhow, Context, Result};
 use contract::bench::{
-    to_sorted_json, HistogramStats, LateCommand, WorldBench, WorldHistograms, MAX_LATE_COMMANDS,
+    to_sorted_json, HistogramStats, LateCommand, MissedTick, WorldBench, WorldHistograms,
+    MAX_LATE_COMMANDS,
 };
 use contract::wire::Command;
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
@@ -51,6 +52,9 @@ pub struct BenchObserver {
     first_tick: u64,
     last_end: u64,
     late: Vec<LateCommand>,
+    /// The current tick's start as the world saw it: its previous tick's end, its wake-up.
+    began: (Option<u64>, u64),
+    missed: Vec<MissedTick>,
 }
 
 impl BenchObserver {
@@ -72,6 +76,8 @@ impl BenchObserver {
             first_tick: 0,
             last_end: 0,
             late: Vec::new(),
+            began: (None, 0),
+            missed: Vec::new(),
         }
     }
 
@@ -115,6 +121,7 @@ impl BenchObserver {
                 jitter: HistogramStats::of(&self.jitter),
             },
             late_commands: self.late.clone(),
+            missed_ticks: self.missed.clone(),
         }
     }
 
@@ -161,6 +168,10 @@ impl TickObserver for BenchObserver {
             .saturating_record(c.sent_ns.saturating_sub(c.received_ns));
         self.ret
             .saturating_record(recv_ns.saturating_sub(c.sent_ns));
+    }
+
+    fn on_tick_start(&mut self, _tick: u64, previous_end_ns: Option<u64>, woke_ns: u64) {
+        self.began = (previous_end_ns, woke_ns);
     }
 
     fn on_late_command(&mut self, c: &Command, recv_ns: u64) {
@@ -213,6 +224,16 @@ impl TickObserver for BenchObserver {
             }
             (_, None) => {
                 self.missed_ticks += 1;
+                if self.mode == Mode::Realtime && self.missed.len() < MAX_LATE_COMMANDS {
+                    let us = |ns: u64| (ns as f64 - start_ns as f64) / 1e3;
+                    let (previous_end, woke) = self.began;
+                    self.missed.push(MissedTick {
+                        tick,
+                        previous_end_us: previous_end.map(us),
+                        woke_us: us(woke),
+                        published_us: us(published_ns),
+                    });
+                }
                 self.tick.saturating_record(self.dt_ns);
                 self.jitter
                     .saturating_record(first_pub.saturating_sub(start_ns));
@@ -279,7 +300,9 @@ mod tests {
         o.on_tick(0, 0, 0, Some(1));
         o.on_late_command(&cmd(0, 10_000, 20_000, 30_000), 1_100_000);
         o.on_tick(1, 1_000_000, 1_010_000, Some(1_080_000));
-        o.on_tick(2, 2_000_000, 2_010_000, None);
+        // Tick 2 missed: the world's tick 1 ended 620 us into it, it woke at +650.
+        o.on_tick_start(2, Some(2_620_000), 2_650_000);
+        o.on_tick(2, 2_000_000, 2_660_000, None);
         // Tick 2's command: perception out at +10 us, held at +1,200 us (after the
         // 1 ms deadline), sent at +1,210, in at tick 3 (+1,250).
         o.on_late_command(&cmd(2, 2_010_000, 3_200_000, 3_210_000), 3_250_000);
@@ -292,5 +315,13 @@ mod tests {
         assert!((l.sent_us - 1210.0).abs() < 1e-9, "{l:?}");
         assert!((l.arrived_us - 1250.0).abs() < 1e-9, "{l:?}");
         assert_eq!(l.passed_in(s.period_us), contract::bench::PassedIn::Deliver);
+        assert_eq!(s.missed_ticks.len(), 1);
+        let m = s.missed_ticks[0];
+        assert_eq!(m.tick, 2);
+        assert!((m.previous_end_us.unwrap() - 620.0).abs() < 1e-9, "{m:?}");
+        assert!((m.woke_us - 650.0).abs() < 1e-9, "{m:?}");
+        assert!((m.published_us - 660.0).abs() < 1e-9, "{m:?}");
+        let start = m.world_start(s.period_us);
+        assert_eq!(start, contract::bench::WorldStart::Overran);
     }
 }

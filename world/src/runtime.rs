@@ -167,6 +167,10 @@ pub trait TickObserver {
     fn on_command(&mut self, _cmd: &Command, _recv_ns: u64) {}
     /// A command of an earlier tick arrived at `recv_ns` (after its deadline).
     fn on_late_command(&mut self, _cmd: &Command, _recv_ns: u64) {}
+    /// Tick `tick` begins: the world's work of the previous one ended at
+    /// `previous_end_ns` (none before the first), and it came out of its wait for this
+    /// one's start at `woke_ns`.
+    fn on_tick_start(&mut self, _tick: u64, _previous_end_ns: Option<u64>, _woke_ns: u64) {}
     /// Tick done: scheduled/actual start, last perception sent, last command in.
     fn on_tick(
         &mut self,
@@ -246,6 +250,8 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
     }
     let start_ns = mono_ns() + 2_000_000;
     let (mut ticks_skipped, mut skipped_in_a_row) = (0u64, 0u64);
+    // When the world's work of the previous tick was done.
+    let mut previous_end_ns: Option<u64> = None;
     let cpu_times = transport::steal::CpuTimes::read();
 
     for tick in 0..=sc.ticks {
@@ -261,6 +267,8 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
             }
             Mode::Lockstep => mono_ns(),
         };
+        let woke_ns = mono_ns();
+        observer.on_tick_start(tick, previous_end_ns, woke_ns);
         if transport::signals::stop_requested() {
             interrupted = Some(stopped("before", tick));
             break;
@@ -268,7 +276,7 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
         // Realtime: a tick begun more than a period late has no window left for the
         // agents; skip its exchange (every agent's command held) to catch up.
         let late_ns = match s.mode {
-            Mode::Realtime => mono_ns().saturating_sub(tick_start),
+            Mode::Realtime => woke_ns.saturating_sub(tick_start),
             Mode::Lockstep => 0,
         };
         let skip = late_ns > dt_ns;
@@ -375,6 +383,7 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
             let _ = o.flush();
         }
         core.step();
+        previous_end_ns = Some(mono_ns());
     }
 
     // Tell everyone the run is over.

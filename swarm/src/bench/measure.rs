@@ -10,7 +10,7 @@ use crate::{load, Failure};
 use anyhow::{bail, Context, Result};
 use contract::bench::{
     BenchResult, CpuPerAgentTick, CpuSeconds, Floor, Hop, Hops, LateCommands, LinkLatency,
-    ProbeStats, PssKb, Ratio, WorldBench,
+    MissedTicks, ProbeStats, PssKb, Ratio, WorldBench,
 };
 use contract::events::Event;
 use contract::progress::Progress;
@@ -98,6 +98,8 @@ pub struct Probed {
     /// The world's late commands of the recorded ticks by where their deadline passed
     /// (`None` as for `misses_unexplained`).
     pub late: Option<LateCommands>,
+    /// The recorded missed ticks by how the world began them (`None` likewise).
+    pub missed: Option<MissedTicks>,
 }
 
 /// Watches a benchmark run: tick 0's time from the world's progress, and the PSS of every
@@ -289,7 +291,10 @@ fn probed(
     let unexplained_ticks = unexplained(&stalls);
     let misses_unexplained = unexplained_ticks.as_ref().map(|t| t.len() as u64);
     let misses_without_half_stall = unexplained(&half_stalls).map(|t| t.len() as u64);
-    let late = unexplained_ticks.map(|ticks| late_commands(world, &ticks));
+    let late = unexplained_ticks
+        .as_ref()
+        .map(|ticks| late_commands(world, ticks));
+    let missed = unexplained_ticks.map(|ticks| world_starts(world, &ticks));
     let us = |ns: u64| ns as f64 / 1e3;
     let stats = ProbeStats {
         threads: threads.len(),
@@ -307,7 +312,21 @@ fn probed(
         misses_unexplained,
         misses_without_half_stall,
         late,
+        missed,
     }
+}
+
+/// The world's missed ticks by how it began them: all, and the `unexplained` ones.
+fn world_starts(world: &WorldBench, unexplained: &BTreeSet<u64>) -> MissedTicks {
+    let mut m = MissedTicks::default();
+    for t in &world.missed_ticks {
+        let start = t.world_start(world.period_us);
+        m.all.count(start);
+        if unexplained.contains(&t.tick) {
+            m.unexplained.count(start);
+        }
+    }
+    m
 }
 
 /// The world's late commands by where their tick's deadline passed: all of them, and
@@ -512,6 +531,7 @@ pub fn result(
         misses_unexplained: m.probe.as_ref().and_then(|p| p.misses_unexplained),
         misses_without_half_stall: m.probe.as_ref().and_then(|p| p.misses_without_half_stall),
         late_commands: m.probe.as_ref().and_then(|p| p.late),
+        missed_ticks: m.probe.as_ref().and_then(|p| p.missed),
         pss_kb: m.pss_kb,
         link: m.link.clone(),
         cpu_per_agent_tick: per_agent_tick(

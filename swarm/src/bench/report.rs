@@ -357,6 +357,38 @@ fn late(s: &mut String, doc: &Bench) {
     }
 }
 
+/// How the world began the missed ticks.
+fn missed(s: &mut String, doc: &Bench) {
+    let rows = having(doc, |r| {
+        r.missed_ticks.as_ref().filter(|m| m.all.total() > 0)
+    });
+    if rows.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "\nmissed ticks by how the world began them: overran (its previous tick's work ran half \
+         a period into this one), woke late (out of its wait more than half a period late), on time \
+         (the agents or the hops were late); all, and those the probe does not explain"
+    );
+    let _ = writeln!(
+        s,
+        "{:>8} {:<8} {:<7} {:<9} {:>31} | {:>23}",
+        "n/K", "mode", "wait", "placement", "all: overran/woke late/on time", "unexplained"
+    );
+    let cols =
+        |c: &contract::bench::StartCounts| format!("{}/{}/{}", c.overran, c.woke_late, c.on_time);
+    for (r, m) in rows {
+        let _ = writeln!(
+            s,
+            "{} {:>31} | {:>23}",
+            config_cols(r),
+            cols(&m.all),
+            cols(&m.unexplained)
+        );
+    }
+}
+
 /// What the links added in each configuration over hosts, beside the Zenoh floor.
 fn links(s: &mut String, doc: &Bench) {
     let over_hosts = having(doc, |r| r.link.as_ref());
@@ -426,6 +458,7 @@ pub fn table(doc: &Bench) -> String {
     links(&mut s, doc);
     machine(&mut s, doc);
     late(&mut s, doc);
+    missed(&mut s, doc);
     for r in &doc.failed {
         let _ = writeln!(s, "FAILED {}: {}", r.label, r.error);
     }
@@ -627,8 +660,24 @@ mod tests {
                 ret: 1,
             },
         });
+        r.missed_ticks = Some(contract::bench::MissedTicks {
+            all: contract::bench::StartCounts {
+                overran: 1,
+                woke_late: 3,
+                on_time: 5,
+            },
+            unexplained: contract::bench::StartCounts {
+                overran: 1,
+                woke_late: 0,
+                on_time: 0,
+            },
+        });
         let misses = r.deadline_misses;
         let t = table(&b);
+        assert!(
+            t.contains("                          1/3/5 |                   1/0/0"),
+            "{t}"
+        );
         assert!(
             t.contains("                          0/7/2/1 |                       0/0/1/1"),
             "{t}"
