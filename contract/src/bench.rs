@@ -143,6 +143,18 @@ impl StartCounts {
 /// The most late commands the world records in its bench file.
 pub const MAX_LATE_COMMANDS: usize = 10_000;
 
+/// The most unexplained ticks `bench.json` lists per configuration.
+pub const MAX_UNEXPLAINED_TICKS: usize = 1000;
+
+/// A missed tick no probe stall explains, and the probe's latest wake-up near it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct UnexplainedTick {
+    pub tick: u64,
+    /// Per probe thread (one per CPU, in CPU order), the latest of its wake-ups due from a
+    /// period before the tick's start to its deadline (us).
+    pub probe_worst_us: Vec<f64>,
+}
+
 /// A command that came after its tick's deadline: when each step of its tick happened,
 /// in us after the tick's scheduled start (one CLOCK_MONOTONIC: the same machine).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -378,6 +390,11 @@ pub struct BenchResult {
     /// (the world's record of them, `late_commands` of its bench file).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub late_commands: Option<LateCommands>,
+    /// Realtime: the unexplained missed ticks (the first [`MAX_UNEXPLAINED_TICKS`]) with
+    /// the machine probe's latest wake-up on each CPU due from a period before the tick
+    /// to its deadline: how near a stall they came.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub unexplained_ticks: Vec<UnexplainedTick>,
     /// Realtime: the missed ticks by how the world began them (the world's record,
     /// `missed_ticks` of its bench file).
     #[serde(default, skip_serializing_if = "Option::is_none")]

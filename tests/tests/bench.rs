@@ -270,6 +270,8 @@ fn a_realtime_bench_reports_the_machine_probe_steal_unexplained_misses_and_pss()
     let misses = r["deadline_misses"].as_u64().unwrap();
     let unexplained = r["misses_unexplained"].as_u64().unwrap();
     assert!(unexplained <= misses, "{r}");
+    let listed = r["unexplained_ticks"].as_array().map_or(0, Vec::len);
+    assert_eq!(listed as u64, unexplained, "{r}");
     // Half-period stalls explain at least what whole ones do.
     assert!(
         r["misses_without_half_stall"].as_u64().unwrap() <= unexplained,
@@ -469,6 +471,23 @@ fn a_slow_agent_s_late_commands_are_kept_with_where_their_deadline_passed() {
         .sum();
     assert_eq!(starts, missed.len() as u64, "{m}");
     assert!(m["on_time"].as_u64().unwrap() * 2 > starts, "{m}");
+    // Every unexplained tick is listed with the probe's latest wake-up on each CPU near
+    // it, and none of those came a whole period (10 ms) late: that would explain it.
+    let listed = r["unexplained_ticks"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default();
+    assert_eq!(
+        listed.len() as u64,
+        r["misses_unexplained"].as_u64().unwrap(),
+        "{r}"
+    );
+    let threads = r["probe"]["threads"].as_u64().unwrap() as usize;
+    for u in &listed {
+        let worst = u["probe_worst_us"].as_array().unwrap();
+        assert_eq!(worst.len(), threads, "{u}");
+        assert!(worst.iter().all(|w| w.as_f64().unwrap() < 10_000.0), "{u}");
+    }
     assert!(
         o.stdout
             .contains("missed ticks by how the world began them"),

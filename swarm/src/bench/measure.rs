@@ -10,7 +10,7 @@ use crate::{load, Failure};
 use anyhow::{bail, Context, Result};
 use contract::bench::{
     BenchResult, CpuPerAgentTick, CpuSeconds, Floor, Hop, Hops, LateCommands, LinkLatency,
-    MissedTicks, ProbeStats, PssKb, Ratio, WorldBench,
+    MissedTicks, ProbeStats, PssKb, Ratio, UnexplainedTick, WorldBench, MAX_UNEXPLAINED_TICKS,
 };
 use contract::events::Event;
 use contract::progress::Progress;
@@ -100,6 +100,8 @@ pub struct Probed {
     pub late: Option<LateCommands>,
     /// The recorded missed ticks by how the world began them (`None` likewise).
     pub missed: Option<MissedTicks>,
+    /// The unexplained ticks with the probe's latest wake-up near each.
+    pub unexplained: Vec<UnexplainedTick>,
 }
 
 /// Watches a benchmark run: tick 0's time from the world's progress, and the PSS of every
@@ -294,6 +296,10 @@ fn probed(
     let late = unexplained_ticks
         .as_ref()
         .map(|ticks| late_commands(world, ticks));
+    let near = match (start_ns, &unexplained_ticks) {
+        (Some(s), Some(ticks)) => probe_near(&wakes, ticks, s, dt_ns),
+        _ => Vec::new(),
+    };
     let missed = unexplained_ticks.map(|ticks| world_starts(world, &ticks));
     let us = |ns: u64| ns as f64 / 1e3;
     let stats = ProbeStats {
@@ -313,7 +319,39 @@ fn probed(
         misses_without_half_stall,
         late,
         missed,
+        unexplained: near,
     }
+}
+
+/// Each unexplained tick (tick `k` from `start_ns + k dt_ns` to its deadline) with the
+/// latest wake-up of each probe thread due from a period before it to its deadline.
+fn probe_near(
+    wakes: &[Wakes<'_>],
+    ticks: &BTreeSet<u64>,
+    start_ns: u64,
+    dt_ns: u64,
+) -> Vec<UnexplainedTick> {
+    let us = |ns: u64| ns as f64 / 1e3;
+    ticks
+        .iter()
+        .take(MAX_UNEXPLAINED_TICKS)
+        .map(|&k| {
+            let begin = start_ns + k * dt_ns;
+            UnexplainedTick {
+                tick: k,
+                probe_worst_us: wakes
+                    .iter()
+                    .map(|w| {
+                        us(stalls::worst_within(
+                            w,
+                            begin.saturating_sub(dt_ns),
+                            begin + dt_ns,
+                        ))
+                    })
+                    .collect(),
+            }
+        })
+        .collect()
 }
 
 /// The world's missed ticks by how it began them: all, and the `unexplained` ones.
@@ -532,6 +570,11 @@ pub fn result(
         misses_without_half_stall: m.probe.as_ref().and_then(|p| p.misses_without_half_stall),
         late_commands: m.probe.as_ref().and_then(|p| p.late),
         missed_ticks: m.probe.as_ref().and_then(|p| p.missed),
+        unexplained_ticks: m
+            .probe
+            .as_ref()
+            .map(|p| p.unexplained.clone())
+            .unwrap_or_default(),
         pss_kb: m.pss_kb,
         link: m.link.clone(),
         cpu_per_agent_tick: per_agent_tick(

@@ -387,6 +387,34 @@ fn missed(s: &mut String, doc: &Bench) {
             cols(&m.unexplained)
         );
     }
+    // How near a stall the unexplained ticks came, the first few of each configuration.
+    for r in doc
+        .results
+        .iter()
+        .filter(|r| !r.unexplained_ticks.is_empty())
+    {
+        let shown: Vec<String> = r
+            .unexplained_ticks
+            .iter()
+            .take(8)
+            .map(|u| {
+                let w: Vec<String> = u.probe_worst_us.iter().map(|&x| us(x)).collect();
+                format!("{}: {}", u.tick, w.join("/"))
+            })
+            .collect();
+        let more = r.unexplained_ticks.len().saturating_sub(shown.len());
+        let _ = writeln!(
+            s,
+            "  {}: unexplained ticks, the probe's latest wake-up per CPU near each (us): {}{}",
+            r.label,
+            shown.join(", "),
+            if more > 0 {
+                format!(" (+{more} more)")
+            } else {
+                String::new()
+            }
+        );
+    }
 }
 
 /// What the links added in each configuration over hosts, beside the Zenoh floor.
@@ -672,8 +700,16 @@ mod tests {
                 on_time: 0,
             },
         });
+        r.unexplained_ticks = vec![contract::bench::UnexplainedTick {
+            tick: 1610,
+            probe_worst_us: vec![812.5, 45.0],
+        }];
         let misses = r.deadline_misses;
         let t = table(&b);
+        assert!(
+            t.contains("unexplained ticks, the probe's latest wake-up per CPU near each (us): 1610: 812.5/45.0"),
+            "{t}"
+        );
         assert!(
             t.contains("                          1/3/5 |                   1/0/0"),
             "{t}"

@@ -30,6 +30,11 @@ impl Wakes<'_> {
     }
 }
 
+/// The latest (ns) of one thread's wake-ups due in `[from_ns, to_ns)`; 0 if none was due.
+pub fn worst_within(w: &Wakes<'_>, from_ns: u64, to_ns: u64) -> u64 {
+    w.within(from_ns, to_ns).map(|(_, l)| l).max().unwrap_or(0)
+}
+
 /// A stretch during which the machine did not run a probe thread: from a wake-up's due
 /// time to the moment it ran.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -191,6 +196,19 @@ mod tests {
         let h = lateness(&threads, 0, 10_000);
         assert_eq!(h.len(), 8);
         assert_eq!(h.max(), h.highest_equivalent(1200));
+    }
+
+    #[test]
+    fn the_worst_wake_up_of_a_window_is_its_latest() {
+        let late = [10, 70, 30, 40, 50];
+        let w = Wakes {
+            first_due_ns: 100,
+            period_ns: 10,
+            late_ns: &late,
+        };
+        assert_eq!(worst_within(&w, 100, 130), 70);
+        assert_eq!(worst_within(&w, 120, 150), 50);
+        assert_eq!(worst_within(&w, 200, 300), 0);
     }
 
     #[test]
