@@ -110,13 +110,8 @@ impl MissedTick {
     }
 }
 
-/// The missed ticks of a configuration by how the world began them, all and those no
-/// probe stall explains.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub struct MissedTicks {
-    pub all: StartCounts,
-    pub unexplained: StartCounts,
-}
+/// The missed ticks of a configuration by how the world began them.
+pub type MissedTicks = ByUnexplained<StartCounts>;
 
 /// Missed ticks counted by [`WorldStart`].
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -126,15 +121,18 @@ pub struct StartCounts {
     pub on_time: u64,
 }
 
-impl StartCounts {
-    pub fn count(&mut self, s: WorldStart) {
+impl Tally for StartCounts {
+    type Kind = WorldStart;
+    fn count(&mut self, s: WorldStart) {
         *match s {
             WorldStart::Overran => &mut self.overran,
             WorldStart::WokeLate => &mut self.woke_late,
             WorldStart::OnTime => &mut self.on_time,
         } += 1;
     }
+}
 
+impl StartCounts {
     pub fn total(&self) -> u64 {
         self.overran + self.woke_late + self.on_time
     }
@@ -200,13 +198,35 @@ impl LateCommand {
     }
 }
 
-/// The late commands of a configuration by where their deadline passed, all of them and
-/// those of the misses no probe stall explains.
+/// Counts of a configuration's events by kind, all of them and those in the misses no
+/// probe stall explains.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub struct LateCommands {
-    pub all: PassedCounts,
-    pub unexplained: PassedCounts,
+pub struct ByUnexplained<C> {
+    pub all: C,
+    pub unexplained: C,
 }
+
+/// Counts by a kind.
+pub trait Tally {
+    type Kind;
+    fn count(&mut self, kind: Self::Kind);
+}
+
+impl<C: Tally> ByUnexplained<C> {
+    /// One event of `kind`, in an unexplained miss or not.
+    pub fn count(&mut self, kind: C::Kind, unexplained: bool)
+    where
+        C::Kind: Copy,
+    {
+        self.all.count(kind);
+        if unexplained {
+            self.unexplained.count(kind);
+        }
+    }
+}
+
+/// The late commands of a configuration by where their deadline passed.
+pub type LateCommands = ByUnexplained<PassedCounts>;
 
 /// Late commands counted by [`PassedIn`].
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -218,8 +238,9 @@ pub struct PassedCounts {
     pub ret: u64,
 }
 
-impl PassedCounts {
-    pub fn count(&mut self, p: PassedIn) {
+impl Tally for PassedCounts {
+    type Kind = PassedIn;
+    fn count(&mut self, p: PassedIn) {
         *match p {
             PassedIn::Start => &mut self.start,
             PassedIn::Deliver => &mut self.deliver,
@@ -227,7 +248,9 @@ impl PassedCounts {
             PassedIn::Return => &mut self.ret,
         } += 1;
     }
+}
 
+impl PassedCounts {
     pub fn total(&self) -> u64 {
         self.start + self.deliver + self.compute + self.ret
     }
@@ -714,6 +737,10 @@ mod tests {
         let mut c = StartCounts::default();
         c.count(WorldStart::Overran);
         c.count(WorldStart::OnTime);
+        let mut m = MissedTicks::default();
+        m.count(WorldStart::WokeLate, true);
+        m.count(WorldStart::WokeLate, false);
+        assert_eq!((m.all.woke_late, m.unexplained.woke_late), (2, 1));
         assert_eq!((c.overran, c.woke_late, c.on_time, c.total()), (1, 0, 1, 2));
     }
 

@@ -9,8 +9,9 @@ use crate::launching::prepare_out;
 use crate::{load, Failure};
 use anyhow::{bail, Context, Result};
 use contract::bench::{
-    BenchResult, CpuPerAgentTick, CpuSeconds, Floor, Hop, Hops, LateCommands, LinkLatency,
-    MissedTicks, ProbeStats, PssKb, Ratio, UnexplainedTick, WorldBench, MAX_UNEXPLAINED_TICKS,
+    BenchResult, ByUnexplained, CpuPerAgentTick, CpuSeconds, Floor, Hop, Hops, LateCommands,
+    LinkLatency, MissedTicks, ProbeStats, PssKb, Ratio, Tally, UnexplainedTick, WorldBench,
+    MAX_UNEXPLAINED_TICKS,
 };
 use contract::events::Event;
 use contract::progress::Progress;
@@ -293,14 +294,21 @@ fn probed(
     let unexplained_ticks = unexplained(&stalls);
     let misses_unexplained = unexplained_ticks.as_ref().map(|t| t.len() as u64);
     let misses_without_half_stall = unexplained(&half_stalls).map(|t| t.len() as u64);
-    let late = unexplained_ticks
-        .as_ref()
-        .map(|ticks| late_commands(world, ticks));
+    let period = world.period_us;
+    let late: Option<LateCommands> = unexplained_ticks.as_ref().map(|ticks| {
+        by_unexplained(&world.late_commands, ticks, |c| {
+            (c.tick, c.passed_in(period))
+        })
+    });
     let near = match (start_ns, &unexplained_ticks) {
         (Some(s), Some(ticks)) => probe_near(&wakes, ticks, s, dt_ns),
         _ => Vec::new(),
     };
-    let missed = unexplained_ticks.map(|ticks| world_starts(world, &ticks));
+    let missed: Option<MissedTicks> = unexplained_ticks.as_ref().map(|ticks| {
+        by_unexplained(&world.missed_ticks, ticks, |t| {
+            (t.tick, t.world_start(period))
+        })
+    });
     let us = |ns: u64| ns as f64 / 1e3;
     let stats = ProbeStats {
         threads: threads.len(),
@@ -354,31 +362,23 @@ fn probe_near(
         .collect()
 }
 
-/// The world's missed ticks by how it began them: all, and the `unexplained` ones.
-fn world_starts(world: &WorldBench, unexplained: &BTreeSet<u64>) -> MissedTicks {
-    let mut m = MissedTicks::default();
-    for t in &world.missed_ticks {
-        let start = t.world_start(world.period_us);
-        m.all.count(start);
-        if unexplained.contains(&t.tick) {
-            m.unexplained.count(start);
-        }
+/// `items` counted by their kind, all and those of the `unexplained` ticks;
+/// `tick_kind`: an item's tick and kind.
+fn by_unexplained<T, C>(
+    items: &[T],
+    unexplained: &BTreeSet<u64>,
+    tick_kind: impl Fn(&T) -> (u64, C::Kind),
+) -> ByUnexplained<C>
+where
+    C: Tally + Default,
+    C::Kind: Copy,
+{
+    let mut b = ByUnexplained::<C>::default();
+    for it in items {
+        let (tick, kind) = tick_kind(it);
+        b.count(kind, unexplained.contains(&tick));
     }
-    m
-}
-
-/// The world's late commands by where their tick's deadline passed: all of them, and
-/// those of the `unexplained` ticks.
-fn late_commands(world: &WorldBench, unexplained: &BTreeSet<u64>) -> LateCommands {
-    let mut late = LateCommands::default();
-    for c in &world.late_commands {
-        let passed = c.passed_in(world.period_us);
-        late.all.count(passed);
-        if unexplained.contains(&c.tick) {
-            late.unexplained.count(passed);
-        }
-    }
-    late
+    b
 }
 
 /// The probe threads' CPU time per wake-up (us), over all of them.
