@@ -746,21 +746,20 @@ mod tests {
 
     #[test]
     fn every_bench_json_in_docs_loads_and_writes_back_the_same_keys_and_values() {
-        let docs = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/bench");
-        let mut files = vec![docs.join("bench.json"), docs.join("quiet/bench.json")];
-        for f in [
-            "realtime-60s.json",
-            "realtime-384-100hz.json",
-            "quiet/realtime-60s.json",
-            "probe/quick.json",
-            "probe/quick-rt.json",
-            "probe/realtime-20s.json",
-            "probe/realtime-20s-rt.json",
-            "probe/realtime-60s.json",
-            "probe/realtime-60s-rt.json",
-        ] {
-            files.push(docs.join(f));
+        // Every file under docs/bench, its folders included.
+        let mut dirs = vec![std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/bench")];
+        let mut files = Vec::new();
+        while let Some(d) = dirs.pop() {
+            for e in std::fs::read_dir(&d).unwrap() {
+                let p = e.unwrap().path();
+                if p.is_dir() {
+                    dirs.push(p);
+                } else if p.extension().is_some_and(|x| x == "json") {
+                    files.push(p);
+                }
+            }
         }
+        assert!(files.len() >= 40, "{files:?}");
         for f in files {
             let text = std::fs::read_to_string(&f).unwrap();
             let old: serde_json::Value = serde_json::from_str(&text).unwrap();
