@@ -38,6 +38,18 @@ pub struct Placement {
     pub agents: Option<String>,
 }
 
+impl Default for Placement {
+    /// The kernel decides for every role (`default`).
+    fn default() -> Self {
+        Placement {
+            name: PlacementKind::Default.name().into(),
+            world: None,
+            navigator: None,
+            agents: None,
+        }
+    }
+}
+
 impl Placement {
     /// The placement on this machine.
     pub fn new(kind: PlacementKind) -> Result<Self> {
@@ -98,6 +110,10 @@ mod tests {
                 .unwrap()
                 .world,
             None
+        );
+        assert_eq!(
+            Placement::default(),
+            Placement::for_cores(PlacementKind::Default, 8).unwrap()
         );
     }
 }

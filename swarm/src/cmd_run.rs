@@ -88,9 +88,10 @@ pub fn run(a: &RunArgs) -> CmdResult {
         .out
         .clone()
         .unwrap_or_else(|| load::default_out("run", &s.name));
-    let mut cfg = launching::launch_config(&a.common, a.mode, &s, a.agents_per_process, &out)?;
+    let hosts = (&a.hosts, a.remote_hosts);
+    let mut cfg =
+        launching::launch_config(&a.common, a.mode, &s, a.agents_per_process, &out, hosts)?;
     cfg.agents.delay_us = delays;
-    cfg.agents.hosts = launching::hosts(&a.hosts, a.remote_hosts, s.n(), &cfg.external)?;
     let json = a.common.output.json;
     let mut view = RunView {
         on_agent_exit: a.on_agent_exit,

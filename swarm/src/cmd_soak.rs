@@ -33,14 +33,14 @@ fn settings(a: &SoakArgs) -> Result<Settings, Failure> {
         .out
         .clone()
         .unwrap_or_else(|| load::default_out("soak", &s.name));
-    let mut launch = launching::launch_config(
+    let launch = launching::launch_config(
         &a.common,
         Mode::Realtime,
         &s,
         launch::PerProcess::Fixed(1),
         &out,
+        (&a.hosts, false),
     )?;
-    launch.agents.hosts = launching::hosts(&a.hosts, false, s.n(), &launch.external)?;
     launching::announce_viewer(&launch);
     Ok(Settings {
         scenario: s,

@@ -13,6 +13,7 @@ use launch::{
 use shared::scenario::Scenario;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
+use transport::wait::Wait;
 
 /// The launch of `s` in `mode` into `out`, `per_process` agents to a process: checks
 /// what the parsers could not (the placement on this machine), resolves `auto`, then
@@ -23,30 +24,25 @@ pub fn launch_config(
     s: &Scenario,
     per_process: PerProcess,
     out: &Path,
+    hosts: (&HostOptions, bool),
 ) -> Result<LaunchConfig, Failure> {
     let (p, f) = (&o.processes, &o.failsafe);
     let external = external_agents(&p.external, s.n())?;
     let per_process = per_process.resolve(mode, s.dt, s.n());
-    let agent_processes = (s.n() - external.len()).div_ceil(per_process);
+    let hosts = self::hosts(hosts.0, hosts.1, s.n(), &external)?;
     // `auto` never spins, so --rt is decided before it is resolved.
     let rt = launch::rt::plan(p.rt, p.wait.fixed().as_slice())
         .map_err(|e| Failure::bad_input(anyhow!(e)))?;
-    let wait = p.wait.resolve(mode, s.dt, agent_processes, rt.is_some());
-    let kind = match p.placement {
-        PlacementKind::Auto => launch::auto::placement(wait, launch::auto::cores()),
-        k => k,
-    };
-    let placement =
-        Placement::new(kind).map_err(|e| Failure::bad_input(anyhow!("--placement: {e}")))?;
     let scenario_file = prepare_out(out, s)?;
-    Ok(LaunchConfig {
+    let mut cfg = LaunchConfig {
         run_id: p.run_id.clone().unwrap_or_else(RunId::fresh),
         scenario_file,
         out: out.to_path_buf(),
         n: s.n(),
         mode,
-        wait,
-        placement,
+        // Resolved below, once the agent processes are known.
+        wait: Wait::Block,
+        placement: Placement::default(),
         log_level: p.log_level.clone(),
         start_timeout: Duration::from_secs_f64(p.start_timeout),
         world: WorldOptions {
@@ -56,12 +52,24 @@ pub fn launch_config(
         },
         agents: AgentOptions {
             per_process,
+            hosts,
             ..AgentOptions::default()
         },
         external,
         viewer: o.live.foxglove.map(|addr| ViewerOptions { addr }),
         rt,
-    })
+    };
+    // `auto` counts the agent processes this launcher starts, as they are: a group cut
+    // around an external agent is two, the hosts' processes on this machine count too.
+    let agent_processes = cfg.agent_processes().len();
+    cfg.wait = p.wait.resolve(mode, s.dt, agent_processes, rt.is_some());
+    let kind = match p.placement {
+        PlacementKind::Auto => launch::auto::placement(cfg.wait, launch::auto::cores()),
+        k => k,
+    };
+    cfg.placement =
+        Placement::new(kind).map_err(|e| Failure::bad_input(anyhow!("--placement: {e}")))?;
+    Ok(cfg)
 }
 
 /// Say where to watch the run live, if a viewer is started (on stderr: stdout may be

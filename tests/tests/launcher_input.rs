@@ -118,3 +118,63 @@ fn every_soak_and_bench_option_is_checked_before_any_process_starts() {
         "--modes",
     );
 }
+
+/// `auto` counts the agent processes as the launcher starts them: six agents to a process
+/// with agent 3 external are two processes (0-2 and 4-5). At 1 kHz under SCHED_FIFO it
+/// paces one agent process on the core the world leaves free, but two would take turns
+/// polling there, so on two cores they block.
+#[test]
+fn auto_waits_count_a_group_cut_by_an_external_agent_as_two_processes() {
+    let d = tmp();
+    let run = |id: &str, extra: &[&str]| {
+        let out = arg(&d.path().join(id));
+        let mut args = vec![
+            "run",
+            "--mode",
+            "realtime",
+            "--set",
+            "run.dt=0.001",
+            "--agents-per-process",
+            "6",
+            "--rt",
+            "--duration",
+            "0.2",
+            "--start-timeout",
+            "2",
+            "--run-id",
+            id,
+            "--out",
+            &out,
+        ];
+        args.extend_from_slice(extra);
+        swarm(&args, WATCHDOG)
+    };
+    let (one, two) = (run_id("auto-one"), run_id("auto-two"));
+    let alone = run(&one, &[]);
+    alone.ok();
+    // The external agent never comes: the run fails, but it has said how it waits.
+    let cut = run(&two, &["--external", "3"]);
+    cut.expect_code(1);
+    let fifo = alone.stderr.contains("--rt: SCHED_FIFO");
+    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+    // A finished run's summary says `wait  <w>, ...`; the launch line on stderr `(wait <w>: ...`.
+    let waits = |o: &tests::Output| {
+        ["paced", "block"]
+            .into_iter()
+            .find(|w| {
+                o.stderr.contains(&format!("(wait {w}:"))
+                    || o.stdout.contains(&format!("  wait           {w},"))
+            })
+            .unwrap_or_else(|| panic!("no wait line in\n{}\n{}", o.stdout, o.stderr))
+    };
+    assert_eq!(
+        waits(&alone),
+        if fifo && cores >= 2 { "paced" } else { "block" }
+    );
+    assert_eq!(
+        waits(&cut),
+        if fifo && cores >= 3 { "paced" } else { "block" }
+    );
+    tests::assert_clean(&one);
+    tests::assert_clean(&two);
+}
