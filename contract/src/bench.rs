@@ -62,10 +62,10 @@ pub struct WorldBench {
     pub period_us: f64,
     pub histograms: WorldHistograms,
     /// Realtime: the commands that came after their tick's deadline (the first
-    /// [`MAX_LATE_COMMANDS`] recorded), with the time stamps they carried.
+    /// [`MAX_TICK_RECORDS`] recorded), with the time stamps they carried.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub late_commands: Vec<LateCommand>,
-    /// Realtime: how the world began each missed tick (the first [`MAX_LATE_COMMANDS`]).
+    /// Realtime: how the world began each missed tick (the first [`MAX_TICK_RECORDS`]).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub missed_ticks: Vec<MissedTick>,
 }
@@ -138,8 +138,8 @@ impl StartCounts {
     }
 }
 
-/// The most late commands the world records in its bench file.
-pub const MAX_LATE_COMMANDS: usize = 10_000;
+/// The most late commands, and the most missed ticks, the world records in its bench file.
+pub const MAX_TICK_RECORDS: usize = 10_000;
 
 /// The most unexplained ticks `bench.json` lists per configuration.
 pub const MAX_UNEXPLAINED_TICKS: usize = 1000;

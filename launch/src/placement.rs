@@ -41,16 +41,21 @@ pub struct Placement {
 impl Default for Placement {
     /// The kernel decides for every role (`default`).
     fn default() -> Self {
-        Placement {
-            name: PlacementKind::Default.name().into(),
-            world: None,
-            navigator: None,
-            agents: None,
-        }
+        Self::every_role(PlacementKind::Default, None)
     }
 }
 
 impl Placement {
+    /// `kind`'s placement with every role on `cpus` (`None`: not pinned).
+    fn every_role(kind: PlacementKind, cpus: Option<&str>) -> Self {
+        Placement {
+            name: kind.name().into(),
+            world: cpus.map(String::from),
+            navigator: cpus.map(String::from),
+            agents: cpus.map(String::from),
+        }
+    }
+
     /// The placement on this machine.
     pub fn new(kind: PlacementKind) -> Result<Self> {
         Self::for_cores(kind, crate::auto::cores())
@@ -59,12 +64,7 @@ impl Placement {
     /// The placement on a machine with `cores` CPUs (`split` needs two or more; `auto`
     /// is resolved first, by [`crate::auto::placement`], else taken as `default`).
     pub fn for_cores(kind: PlacementKind, cores: usize) -> Result<Self> {
-        let all = |c: Option<&str>| Placement {
-            name: kind.name().into(),
-            world: c.map(String::from),
-            navigator: c.map(String::from),
-            agents: c.map(String::from),
-        };
+        let all = |c| Self::every_role(kind, c);
         Ok(match kind {
             PlacementKind::Default | PlacementKind::Auto => all(None),
             PlacementKind::OneCore => all(Some("0")),

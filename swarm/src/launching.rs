@@ -131,7 +131,7 @@ pub fn prepare_out(out: &Path, s: &Scenario) -> Result<PathBuf> {
 
 /// `--hosts H` (with `--link-endpoint`; `remote_hosts`: only host 0 starts here): the
 /// agents' split and host 0's endpoint, checked before anything starts.
-pub fn hosts(
+fn hosts(
     o: &HostOptions,
     remote_hosts: bool,
     n: usize,

@@ -13,7 +13,7 @@ use crate::runtime::{Mode, TickObserver};
 use anyhow::{anyhow, Context, Result};
 use contract::bench::{
     to_sorted_json, HistogramStats, LateCommand, MissedTick, WorldBench, WorldHistograms,
-    MAX_LATE_COMMANDS,
+    MAX_TICK_RECORDS,
 };
 use contract::wire::Command;
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
@@ -156,6 +156,11 @@ impl BenchObserver {
     }
 }
 
+/// `ns` (CLOCK_MONOTONIC) in us after `start_ns`; negative before it.
+fn us_after(start_ns: u64, ns: u64) -> f64 {
+    (ns as f64 - start_ns as f64) / 1e3
+}
+
 impl TickObserver for BenchObserver {
     fn on_command(&mut self, c: &Command, recv_ns: u64) {
         if c.tick < self.warmup {
@@ -181,11 +186,11 @@ impl TickObserver for BenchObserver {
         if self.mode != Mode::Realtime || c.tick < self.first_tick {
             return;
         }
-        if self.late.len() >= MAX_LATE_COMMANDS {
+        if self.late.len() >= MAX_TICK_RECORDS {
             return;
         }
         let start = first + (c.tick - self.first_tick) * self.dt_ns;
-        let us = |ns: u64| (ns as f64 - start as f64) / 1e3;
+        let us = |ns| us_after(start, ns);
         self.late.push(LateCommand {
             tick: c.tick,
             agent: c.agent,
@@ -224,8 +229,8 @@ impl TickObserver for BenchObserver {
             }
             (_, None) => {
                 self.missed_ticks += 1;
-                if self.mode == Mode::Realtime && self.missed.len() < MAX_LATE_COMMANDS {
-                    let us = |ns: u64| (ns as f64 - start_ns as f64) / 1e3;
+                if self.mode == Mode::Realtime && self.missed.len() < MAX_TICK_RECORDS {
+                    let us = |ns| us_after(start_ns, ns);
                     let (previous_end, woke) = self.began;
                     self.missed.push(MissedTick {
                         tick,

@@ -301,7 +301,6 @@ fn cpu(s: &mut String, doc: &Bench) {
         "runs/tick",
         "wakes"
     );
-    let opt = |v: Option<f64>, prec: usize| v.map_or("-".into(), |v| format!("{v:.prec$}"));
     for (r, c) in rows {
         let runs = match (c.runs_per_tick, c.world_runs_per_tick) {
             (Some(a), Some(w)) => format!("{a:.1} ({w:.1})"),
@@ -318,7 +317,7 @@ fn cpu(s: &mut String, doc: &Bench) {
             c.floor_us,
             c.to_floor,
             runs,
-            opt(c.wakes_us, 2),
+            c.wakes_us.map_or("-".into(), |w| format!("{w:.2}")),
         );
     }
 }
