@@ -10,25 +10,27 @@ use transport::wait::{Wait, HYBRID_SPIN, PACED_LEAD};
 /// share of the period, so the agents must be polling when their perception comes.
 pub const FAST_TICK_S: f64 = 0.002;
 
-/// More agents than this are spread over [`MANY_PROCESSES`] processes.
+/// More agents than this share one agent process per core.
+///
+/// Each agent process is woken once a tick, so a process more than the cores adds a
+/// wake-up and a group perception a tick and no parallelism. On 2 cores at 100 Hz, 1000
+/// agents in 2 processes cost 1.44-1.55 us of CPU per agent-tick against 2.04 in 8, 384 in
+/// 2 cost 2.02 against 2.95, and neither missed a deadline in 60 s (docs/performance.md,
+/// "Agent processes per core").
 pub const MANY_AGENTS: usize = 64;
-
-/// The processes many agents share: 384 agents in 8 (48 each) and 1000 in 8 (125 each)
-/// missed the fewest deadlines of the counts measured (1, 2, 4 and 8 on 2 cores).
-pub const MANY_PROCESSES: usize = 8;
 
 /// The CPUs this process may run on.
 pub fn cores() -> usize {
     std::thread::available_parallelism().map_or(1, |c| c.get())
 }
 
-/// `auto` agents per process for `n` agents: [`MANY_PROCESSES`] processes for many;
+/// `auto` agents per process for `n` agents: one process per core for many;
 /// a realtime run with fast ticks puts its agents in one process per core the world
 /// leaves free (two cores: one agent process), where the agents can poll without
 /// taking the world's core; otherwise a process per agent.
 pub fn agents_per_process(mode: Mode, dt_s: f64, n: usize, cores: usize) -> usize {
     if n > MANY_AGENTS {
-        n.div_ceil(MANY_PROCESSES)
+        n.div_ceil(cores.max(1))
     } else if mode == Mode::Realtime && dt_s <= FAST_TICK_S && cores >= 2 {
         n.div_ceil(cores - 1).max(1)
     } else {
@@ -145,11 +147,13 @@ mod tests {
     }
 
     #[test]
-    fn many_agents_share_eight_processes() {
-        assert_eq!(agents_per_process(Mode::Realtime, 0.01, 1000, 2), 125);
-        assert_eq!(agents_per_process(Mode::Lockstep, 0.01, 384, 2), 48);
+    fn many_agents_share_one_process_per_core() {
+        assert_eq!(agents_per_process(Mode::Realtime, 0.01, 1000, 2), 500);
+        assert_eq!(agents_per_process(Mode::Lockstep, 0.01, 384, 2), 192);
+        assert_eq!(agents_per_process(Mode::Realtime, 0.001, 1000, 4), 250);
         assert_eq!(agents_per_process(Mode::Realtime, 0.01, 64, 2), 1);
-        assert_eq!(agents_per_process(Mode::Realtime, 0.01, 65, 2), 9);
+        assert_eq!(agents_per_process(Mode::Realtime, 0.01, 65, 2), 33);
+        assert_eq!(agents_per_process(Mode::Realtime, 0.01, 65, 1), 65);
     }
 
     #[test]
