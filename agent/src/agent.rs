@@ -1,6 +1,6 @@
 //! One agent inside an agent process: its perception (its own subscriber, or its part
-//! of the process's group perception, [`Group`]), the newest perception it holds, and the
-//! step that turns a perception into a command.
+//! of the process's group perception, [`Group`], read in place), the newest perception it
+//! holds, and the step that turns a perception into a command.
 
 use anyhow::{Context, Result};
 use contract::names::ServiceNames;
@@ -187,7 +187,14 @@ impl Shared {
 pub struct Group {
     agents: RangeInclusive<u32>,
     subscriber: Subscriber<[PerceptionRecord], GroupPerceptionHeader>,
+    /// The newest group perception not yet answered, and when it arrived: the agents read
+    /// their parts of it in place, in shared memory, when they answer.
+    newest: Option<(GroupSample, u64)>,
 }
+
+/// A group perception sample as received.
+type GroupSample =
+    iceoryx2::sample::Sample<transport::Ipc, [PerceptionRecord], GroupPerceptionHeader>;
 
 impl Group {
     /// A subscriber on the group perception of `agents` (the world has created it when
@@ -207,53 +214,94 @@ impl Group {
         })?;
         let subscriber = transport::port::subscriber(&service)
             .with_context(|| format!("{who}: a port on the group perception service"))?;
-        Ok(Self { agents, subscriber })
+        Ok(Self {
+            agents,
+            subscriber,
+            newest: None,
+        })
     }
 
-    /// Take what arrived: each of `agents` (this group's, in id order) keeps its part of
-    /// every sample, as [`Agent::receive`] does with its own. A sample for another group
-    /// is an error (the world's groups are not the processes'); a malformed one is
-    /// rejected from the first agent it does not fit.
-    pub fn receive(&self, agents: &mut [Agent]) -> Result<()> {
-        let (first, count) = (*self.agents.start(), agents.len() as u32);
+    /// Take what arrived, keeping the newest sample (an older one not yet answered is
+    /// dropped, as an agent alone keeps only its newest perception). A sample for another
+    /// group is an error (the world's groups are not the processes'). True: a sample is
+    /// waiting for its answers.
+    pub fn receive(&mut self) -> Result<bool> {
+        let (first, last) = (*self.agents.start(), *self.agents.end());
+        let count = last - first + 1;
         while let Some(s) = self.subscriber.receive()? {
             // Every agent of the group holds its perception from now: one clock read.
             let received_ns = mono_ns();
-            let h = *s.user_header();
+            let h = s.user_header();
             anyhow::ensure!(
                 h.first == first && h.agents == count,
-                "agents {first}-{}: the world's group perception holds agents {}-{} (its --groups must list each process's --ids)",
-                self.agents.end(),
+                "agents {first}-{last}: the world's group perception holds agents {}-{} (its --groups must list each process's --ids)",
                 h.first,
                 (h.first + h.agents).saturating_sub(1)
             );
-            for (ag, part) in agents
-                .iter_mut()
-                .zip(group_parts(s.payload(), first, count))
-            {
-                match part {
-                    Ok(p) => ag.take(
-                        h.agent_header(p.own),
-                        p.neighbours.iter().map(|r| Neighbour {
-                            id: r.id,
-                            rel_x: Vec3::from(r.x),
-                            rel_v: Vec3::from(r.v),
-                        }),
-                        received_ns,
-                    ),
-                    Err(e) => {
+            self.newest = Some((s, received_ns));
+        }
+        Ok(self.newest.is_some())
+    }
+
+    /// Answer the newest sample: each of `agents` (this group's, in id order) computes its
+    /// command from its part, read in place, and pushes it to `out`; `faults` is asked once
+    /// for each agent that answers. A part that is malformed is rejected from the first
+    /// agent it does not fit; a stale one (a tick the agent answered) is rejected.
+    pub fn answer(
+        &mut self,
+        agents: &mut [Agent],
+        s: &Scenario,
+        mut faults: impl FnMut() -> Faults,
+        out: &mut Vec<Command>,
+    ) {
+        let Some((sample, received_ns)) = self.newest.take() else {
+            return;
+        };
+        let h = *sample.user_header();
+        let parts = group_parts(sample.payload(), h.first, h.agents);
+        for (ag, part) in agents.iter_mut().zip(parts) {
+            match part {
+                Ok(p) => {
+                    let mine = h.agent_header(p.own);
+                    if ag.held.accepts(ag.id, &mine) {
+                        let neighbours = neighbours_in_place(p.neighbours);
+                        out.push(ag.command(mine, received_ns, neighbours, s, faults()));
+                    } else {
                         ag.rejected += 1;
-                        tracing::warn!(
-                            agent = ag.id,
-                            tick = h.tick,
-                            "group perception rejected: {e}"
-                        );
                     }
+                }
+                Err(e) => {
+                    ag.rejected += 1;
+                    tracing::warn!(
+                        agent = ag.id,
+                        tick = h.tick,
+                        "group perception rejected: {e}"
+                    );
                 }
             }
         }
-        Ok(())
     }
+}
+
+/// A group perception's neighbour records as the control law's neighbours, in place: a
+/// record is `id`, a `u32` the neighbour does not use, `x_j - x_i`, `v_j - v_i`, and
+/// [`Neighbour`] is laid out the same (`repr(C)`, checked below), so the agents read the
+/// world's sample without copying it.
+fn neighbours_in_place(records: &[PerceptionRecord]) -> &[Neighbour] {
+    use std::mem::{align_of, offset_of, size_of};
+    const _: () = {
+        assert!(size_of::<Neighbour>() == size_of::<PerceptionRecord>());
+        assert!(align_of::<Neighbour>() == align_of::<PerceptionRecord>());
+        assert!(offset_of!(Neighbour, id) == offset_of!(PerceptionRecord, id));
+        assert!(offset_of!(Neighbour, rel_x) == offset_of!(PerceptionRecord, x));
+        assert!(offset_of!(Neighbour, rel_v) == offset_of!(PerceptionRecord, v));
+        assert!(size_of::<Vec3>() == size_of::<[f64; 3]>());
+    };
+    // SAFETY: the two types have the same size, alignment and field offsets (asserted
+    // above); `Neighbour`'s fields are a `u32` and six `f64`s, valid for any bits, and
+    // its padding lies over the record's initialised `neighbours` field. The slice keeps
+    // the records' length and lifetime.
+    unsafe { std::slice::from_raw_parts(records.as_ptr().cast::<Neighbour>(), records.len()) }
 }
 
 /// What an agent holds between ticks: the newest perception it has not answered.
@@ -275,6 +323,17 @@ impl Held {
         neighbours: impl Iterator<Item = Neighbour>,
         received_ns: u64,
     ) -> bool {
+        if !self.accepts(id, &h) {
+            return false;
+        }
+        self.neighbours.clear();
+        self.neighbours.extend(neighbours);
+        self.pending = Some((h, received_ns));
+        true
+    }
+
+    /// Is perception `h` for agent `id` and for a tick it has not answered yet?
+    fn accepts(&self, id: u32, h: &PerceptionHeader) -> bool {
         if h.agent != id {
             tracing::warn!(
                 agent = id,
@@ -288,9 +347,6 @@ impl Held {
             tracing::warn!(agent = id, tick = h.tick, last = ?self.last_tick, "stale perception rejected");
             return false;
         }
-        self.neighbours.clear();
-        self.neighbours.extend(neighbours);
-        self.pending = Some((h, received_ns));
         true
     }
 }
@@ -349,19 +405,6 @@ impl Agent {
         Ok(())
     }
 
-    /// Keep perception `h` (with its `neighbours`, held since `received_ns`), or count it
-    /// rejected.
-    fn take(
-        &mut self,
-        h: PerceptionHeader,
-        neighbours: impl Iterator<Item = Neighbour>,
-        received_ns: u64,
-    ) {
-        if !self.held.take(self.id, h, neighbours, received_ns) {
-            self.rejected += 1;
-        }
-    }
-
     /// Is a perception waiting for its answer?
     pub fn has_pending(&self) -> bool {
         self.held.pending.is_some()
@@ -371,6 +414,22 @@ impl Agent {
     /// process to send with its other agents' ([`Shared::send`], which stamps `sent_ns`).
     pub fn answer(&mut self, s: &Scenario, faults: Faults) -> Option<Command> {
         let (h, received) = self.held.pending.take()?;
+        let neighbours = std::mem::take(&mut self.held.neighbours);
+        let command = self.command(h, received, &neighbours, s, faults);
+        self.held.neighbours = neighbours;
+        Some(command)
+    }
+
+    /// The command for perception `h` (held since `received`) with its `neighbours`: the
+    /// control law, the safety filter, the faults; the tick counts as answered.
+    fn command(
+        &mut self,
+        h: PerceptionHeader,
+        received: u64,
+        neighbours: &[Neighbour],
+        s: &Scenario,
+        faults: Faults,
+    ) -> Command {
         let r = h.reference;
         let reference = RefState {
             x: Vec3::from(r.x),
@@ -378,22 +437,8 @@ impl Agent {
             f: Vec3::from(r.f),
         };
         let (i, x, v) = (self.id as usize, Vec3::from(h.x), Vec3::from(h.v));
-        let u_nom = control_terms(
-            i,
-            x,
-            v,
-            &self.held.neighbours,
-            &s.offsets,
-            &reference,
-            &s.params,
-        );
-        let filtered = safe_control(
-            u_nom.total(),
-            i,
-            v,
-            &self.held.neighbours,
-            s.safety.as_ref(),
-        );
+        let u_nom = control_terms(i, x, v, neighbours, &s.offsets, &reference, &s.params);
+        let filtered = safe_control(u_nom.total(), i, v, neighbours, s.safety.as_ref());
         let mut u = filtered.u;
         if !faults.delay.is_zero() {
             std::thread::sleep(faults.delay);
@@ -421,6 +466,6 @@ impl Agent {
         };
         self.commands += 1;
         self.held.last_tick = Some(h.tick);
-        Some(command)
+        command
     }
 }

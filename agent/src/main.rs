@@ -101,7 +101,7 @@ fn run(a: &Args) -> Result<u8> {
         c.start_timeout,
         grouped.then_some(k),
     )?;
-    let group = if grouped {
+    let mut group = if grouped {
         Some(Group::open(&shared, ids.clone())?)
     } else {
         None
@@ -139,15 +139,16 @@ fn run(a: &Args) -> Result<u8> {
         // Wait for new perceptions (they carry the tick's reference) or the stop.
         let got = waiter.wait(Some(mono_ns() + 1_000_000_000), || {
             let stop = shared.stop_requested()?;
-            match &group {
-                Some(g) => g.receive(&mut agents)?,
+            let pending = match group.as_mut() {
+                Some(g) => g.receive()?,
                 None => {
                     for ag in agents.iter_mut() {
                         ag.receive()?;
                     }
+                    agents.iter().any(Agent::has_pending)
                 }
-            }
-            Ok((stop || agents.iter().any(Agent::has_pending)).then_some(stop))
+            };
+            Ok((stop || pending).then_some(stop))
         })?;
         match got {
             Waited::Got(true) => break,
@@ -165,18 +166,19 @@ fn run(a: &Args) -> Result<u8> {
             }
         }
         commands.clear();
-        for ag in agents.iter_mut() {
-            let f = Faults {
-                delay: Duration::from_micros(
-                    a.delay_us + if faults::slow() { a.slow_us } else { 0 },
-                ),
-                corrupt: if ag.has_pending() {
-                    faults::take_corruption()
-                } else {
-                    None
-                },
-            };
-            commands.extend(ag.answer(sc, f));
+        let delay = Duration::from_micros(a.delay_us + if faults::slow() { a.slow_us } else { 0 });
+        // Asked only for an agent that answers: a corruption goes into a command.
+        let fault = || Faults {
+            delay,
+            corrupt: faults::take_corruption(),
+        };
+        match group.as_mut() {
+            Some(g) => g.answer(&mut agents, sc, fault, &mut commands),
+            None => {
+                for ag in agents.iter_mut().filter(|ag| ag.has_pending()) {
+                    commands.extend(ag.answer(sc, fault()));
+                }
+            }
         }
         shared
             .send(&commands)

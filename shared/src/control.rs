@@ -5,8 +5,11 @@
 use crate::potential::{adjacency, phi, ControlParams};
 use crate::Vec3;
 
-/// A neighbour as an agent perceives it (Assumption 1): relative to itself.
+/// A neighbour as an agent perceives it (Assumption 1): relative to itself. `repr(C)`:
+/// laid out as the wire's neighbour records (an id, 4 unused bytes, two `[f64; 3]`), so an
+/// agent process reads its neighbours in place in the world's sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C)]
 pub struct Neighbour {
     pub id: u32,
     /// `x_j - x_i`
