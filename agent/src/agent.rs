@@ -183,7 +183,8 @@ impl Shared {
 }
 
 /// The group perception of the agents of one process (`--ids A-B` on the world's host):
-/// one subscriber and one sample a tick for all of them, each agent taking its own part.
+/// one subscriber and one sample a tick for all of them, each agent reading its own part
+/// in place.
 pub struct Group {
     agents: RangeInclusive<u32>,
     subscriber: Subscriber<[PerceptionRecord], GroupPerceptionHeader>,
