@@ -103,11 +103,10 @@ fn settings(a: &Args) -> Result<WorldSettings> {
         brake_tau: a.brake_tau,
         max_command: a.max_command,
         hosts: a.groups.0.clone(),
-        spin_start: match (a.spin_start_us, c.wait) {
-            (Some(us), _) => Duration::from_micros(us),
-            (None, transport::wait::Wait::Paced { lead }) => lead,
-            (None, _) => Duration::ZERO,
-        },
+        spin_start: a.spin_start_us.map_or_else(
+            || world::runtime::spin_start_for(c.wait),
+            Duration::from_micros,
+        ),
         state: a.state,
         rt: c.rt,
     })

@@ -191,6 +191,16 @@ pub struct WorldOutcome {
     pub interrupted: bool,
 }
 
+/// How long before a realtime tick is due the world wakes and spins, unless told
+/// otherwise (`swarm-world --spin-start-us`): the lead of `paced`, else none (it sleeps to
+/// the tick's start).
+pub fn spin_start_for(wait: Wait) -> Duration {
+    match wait {
+        Wait::Paced { lead } => lead,
+        _ => Duration::ZERO,
+    }
+}
+
 pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOutcome> {
     let sc = &s.scenario;
     let n = sc.n();
@@ -248,7 +258,9 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
         ),
         Waited::Stopped => interrupted = Some(stopped("before", 0)),
     }
-    let start_ns = mono_ns() + 2_000_000;
+    // Realtime ticks start on multiples of the period on CLOCK_MONOTONIC, which is where
+    // `swarm bench`'s machine probe times its own wake-ups (`spin_start_for` before them).
+    let start_ns = (mono_ns() + 2_000_000).next_multiple_of(dt_ns.max(1));
     let (mut ticks_skipped, mut skipped_in_a_row) = (0u64, 0u64);
     // When the world's work of the previous tick was done.
     let mut previous_end_ns: Option<u64> = None;

@@ -446,7 +446,8 @@ pub fn run_config(c: &Config<'_>) -> Result<Measured> {
         let period = super::probe::period_for(Duration::from_nanos(dt_ns));
         // Room for the ticks and a minute of start-up.
         let expected = ((s.ticks as f64 * s.dt + 60.0) / period.as_secs_f64()) as usize;
-        Some(Probe::start(period, fifo, expected)?)
+        let wake_before = world::runtime::spin_start_for(c.wait);
+        Some(Probe::start(period, wake_before, fifo, expected)?)
     } else {
         None
     };

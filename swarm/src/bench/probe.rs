@@ -2,7 +2,11 @@
 //! of `cyclictest`: one thread per CPU, pinned to it, sleeping to absolute deadlines at
 //! the tick period or 1 ms, whichever is shorter (`clock_nanosleep(TIMER_ABSTIME)` on CLOCK_MONOTONIC, 1 ns timer
 //! slack, SCHED_FIFO above every role under `--rt`), recording how late each wake-up
-//! came, and its own CPU time (what a timer wake-up of an idle thread costs here). What
+//! came, and its own CPU time (what a timer wake-up of an idle thread costs here). Its
+//! deadlines fall where the swarm's wake-ups do: the world starts its ticks on multiples
+//! of the period and wakes `wake_before` ahead of them, and so does the probe (a stall
+//! that delays the world's wake-up, or a paced agent's just after it, delays the probe's
+//! by as much, instead of by whatever part of it followed the probe's own phase). What
 //! the samples say is [`super::stalls`]'s.
 
 use super::stalls::Wakes;
@@ -59,9 +63,17 @@ pub struct Probe {
     pub fifo_priority: Option<u8>,
 }
 
+/// The first deadline after `now_ns + period_ns` that lies `before_ns` before a
+/// multiple of the period.
+fn first_due(now_ns: u64, period_ns: u64, before_ns: u64) -> u64 {
+    let before_ns = before_ns % period_ns;
+    (now_ns + period_ns + before_ns).next_multiple_of(period_ns) - before_ns
+}
+
 fn run_thread(
     cpu: usize,
     period_ns: u64,
+    before_ns: u64,
     fifo: Option<u8>,
     expected: usize,
     stop: &AtomicBool,
@@ -72,7 +84,7 @@ fn run_thread(
     }
     let mut late_ns = Vec::with_capacity(expected.min(MAX_WAKES));
     let mut dropped = 0;
-    let first_due_ns = mono_ns() + period_ns;
+    let first_due_ns = first_due(mono_ns(), period_ns, before_ns);
     let mut due = first_due_ns;
     let cpu0 = transport::time::thread_cpu_ns();
     // At least one wake-up, then until told to stop.
@@ -101,18 +113,25 @@ fn run_thread(
 }
 
 impl Probe {
-    /// Start one thread per allowed CPU with this period; `expected`: about how many
-    /// wake-ups each will make (their buffers are reserved up front). `fifo`: run them
-    /// under SCHED_FIFO at that priority.
-    pub fn start(period: Duration, fifo: Option<u8>, expected: usize) -> Result<Probe> {
+    /// Start one thread per allowed CPU with this period, its deadlines `wake_before`
+    /// before the multiples of the period; `expected`: about how many wake-ups each will
+    /// make (their buffers are reserved up front). `fifo`: run them under SCHED_FIFO at
+    /// that priority.
+    pub fn start(
+        period: Duration,
+        wake_before: Duration,
+        fifo: Option<u8>,
+        expected: usize,
+    ) -> Result<Probe> {
         let period_ns = u64::try_from(period.as_nanos()).unwrap_or(u64::MAX).max(1);
+        let before_ns = u64::try_from(wake_before.as_nanos()).unwrap_or(0);
         let stop = Arc::new(AtomicBool::new(false));
         let mut threads = Vec::new();
         for cpu in transport::time::allowed_cpus()? {
             let stop = stop.clone();
             let h = std::thread::Builder::new()
                 .name(format!("probe-cpu{cpu}"))
-                .spawn(move || run_thread(cpu, period_ns, fifo, expected, &stop))
+                .spawn(move || run_thread(cpu, period_ns, before_ns, fifo, expected, &stop))
                 .context("starting a machine probe thread")?;
             threads.push(h);
         }
@@ -151,9 +170,27 @@ mod tests {
     }
 
     #[test]
+    fn the_first_deadline_lies_the_lead_before_a_multiple_of_the_period_and_a_period_ahead() {
+        // Period 1 ms, now 10.3 ms: the first multiple after 11.3 ms (+ the lead) is 12 ms.
+        assert_eq!(first_due(10_300_000, 1_000_000, 200_000), 11_800_000);
+        assert_eq!(first_due(10_300_000, 1_000_000, 0), 12_000_000);
+        // A lead of a period or more wraps.
+        assert_eq!(first_due(10_300_000, 1_000_000, 1_200_000), 11_800_000);
+        // At least a period ahead.
+        assert_eq!(first_due(10_900_000, 1_000_000, 200_000), 12_800_000);
+        assert_eq!(first_due(10_700_000, 1_000_000, 200_000), 11_800_000);
+    }
+
+    #[test]
     fn every_cpu_gets_a_thread_whose_wakes_follow_the_period() {
         let t0 = mono_ns();
-        let p = Probe::start(Duration::from_millis(2), None, 100).unwrap();
+        let p = Probe::start(
+            Duration::from_millis(2),
+            Duration::from_micros(200),
+            None,
+            100,
+        )
+        .unwrap();
         std::thread::sleep(Duration::from_millis(20));
         let t = p.stop().unwrap();
         let t1 = mono_ns();
@@ -168,6 +205,8 @@ mod tests {
                 w.cpu_ns
             );
             assert!(w.first_due_ns > t0 && w.first_due_ns <= t1 + w.period_ns);
+            // 200 us before a multiple of the period, as the world's paced wake-ups.
+            assert_eq!((w.first_due_ns + 200_000) % w.period_ns, 0, "cpu {cpu}");
             // Every wake-up kept happened (due and late) before the stop was over.
             let n = w.late_ns.len() as u64;
             assert!(n >= 1, "cpu {cpu}");
