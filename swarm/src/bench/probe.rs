@@ -4,10 +4,10 @@
 //! slack, SCHED_FIFO above every role under `--rt`), recording how late each wake-up
 //! came, and its own CPU time (what a timer wake-up of an idle thread costs here). Its
 //! deadlines fall where the swarm's wake-ups do: the world starts its ticks on multiples
-//! of the period and wakes `wake_before` ahead of them, and so does the probe (a stall
-//! that delays the world's wake-up, or a paced agent's just after it, delays the probe's
-//! by as much, instead of by whatever part of it followed the probe's own phase). What
-//! the samples say is [`super::stalls`]'s.
+//! of the period and wakes its spin-start lead ahead of them, and the probe
+//! [`AHEAD_OF_THE_WORLD`] before that (a stall that delays the world's wake-up, or a paced
+//! agent's just after it, delays the probe's by as much, instead of by whatever part of it
+//! followed the probe's own phase). What the samples say is [`super::stalls`]'s.
 
 use super::stalls::Wakes;
 use anyhow::{anyhow, Context, Result};
@@ -26,6 +26,12 @@ pub const MAX_PERIOD: Duration = Duration::from_millis(1);
 pub fn period_for(dt: Duration) -> Duration {
     dt.min(MAX_PERIOD)
 }
+
+/// How much earlier than the world's wake-up the probe's deadlines lie: enough for a
+/// probe thread to have run and slept again when the world's timer fires on the same CPU
+/// (they would otherwise wake on one interrupt, the probe first, and delay the world),
+/// little against the stalls it is there to see (a millisecond and more).
+pub const AHEAD_OF_THE_WORLD: Duration = Duration::from_micros(20);
 
 /// Wake-ups one thread keeps (4 bytes each: 128 MiB, 9 hours at 1 kHz); later ones are
 /// counted as dropped.
