@@ -13,9 +13,9 @@ pub const FAST_TICK_S: f64 = 0.002;
 /// More agents than this share one agent process per core.
 ///
 /// Each agent process is woken once a tick, so a process more than the cores adds a
-/// wake-up and a group perception a tick and no parallelism. On 2 cores at 100 Hz, 1000
-/// agents in 2 processes cost 1.44-1.55 us of CPU per agent-tick against 2.04 in 8, 384 in
-/// 2 cost 2.02 against 2.95, and neither missed a deadline in 60 s (docs/performance.md,
+/// wake-up and a group perception a tick and no parallelism. On 2 cores at 100 Hz, 384 and
+/// 1000 agents in 2 processes cost 16-28 % less CPU per agent-tick than in 8 (the two in
+/// one bench run, twice each), and neither missed a deadline in 60 s (docs/performance.md,
 /// "Agent processes per core").
 pub const MANY_AGENTS: usize = 64;
 

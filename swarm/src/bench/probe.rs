@@ -7,7 +7,9 @@
 //! of the period and wakes its spin-start lead ahead of them, and the probe
 //! [`AHEAD_OF_THE_WORLD`] before that (a stall that delays the world's wake-up, or a paced
 //! agent's just after it, delays the probe's by as much, instead of by whatever part of it
-//! followed the probe's own phase). What the samples say is [`super::stalls`]'s.
+//! followed the probe's own phase). The two grids meet at every tick when the tick is
+//! [`MAX_PERIOD`] or shorter, or a whole number of periods. What the samples say is
+//! [`super::stalls`]'s.
 
 use super::stalls::Wakes;
 use anyhow::{anyhow, Context, Result};
