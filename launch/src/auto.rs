@@ -10,13 +10,16 @@ use transport::wait::{Wait, HYBRID_SPIN, PACED_LEAD};
 /// share of the period, so the agents must be polling when their perception comes.
 pub const FAST_TICK_S: f64 = 0.002;
 
-/// More agents than this share one agent process per core.
+/// More agents than this share agent processes: in realtime one per core the world leaves
+/// free, in lockstep one per core.
 ///
-/// Each agent process is woken once a tick, so a process more than the cores adds a
-/// wake-up and a group perception a tick and no parallelism. On 2 cores at 100 Hz, 384 and
-/// 1000 agents in 2 processes cost 16-28 % less CPU per agent-tick than in 8 (the two in
-/// one bench run, twice each), and neither missed a deadline in 60 s (docs/performance.md,
-/// "Agent processes per core").
+/// Each agent process is woken once a tick and wakes the world once, and on this VM a
+/// wake-up costs about 35 us of CPU. At 100 Hz on 2 cores, 384 and 1000 agents in 2
+/// processes cost 16-28 % less CPU per agent-tick than in 8, and in 1 process 9-17 % less
+/// than in 2, with a lower tick latency too (the pairs in one bench run, twice each; 0
+/// misses in all): the agents' parallel compute does not pay for the wake-ups
+/// (docs/performance.md, "Agent processes per core"). Lockstep waits for the last agent of
+/// every tick, so there the agents compute on every core.
 pub const MANY_AGENTS: usize = 64;
 
 /// The CPUs this process may run on.
@@ -24,15 +27,16 @@ pub fn cores() -> usize {
     std::thread::available_parallelism().map_or(1, |c| c.get())
 }
 
-/// `auto` agents per process for `n` agents: one process per core for many;
-/// a realtime run with fast ticks puts its agents in one process per core the world
-/// leaves free (two cores: one agent process), where the agents can poll without
-/// taking the world's core; otherwise a process per agent.
+/// `auto` agents per process for `n` agents: a realtime run with many agents or fast
+/// ticks puts its agents in one process per core the world leaves free (two cores: one
+/// agent process; fast ticks: the agents poll without taking the world's core); many
+/// agents in lockstep get one process per core; otherwise a process per agent.
 pub fn agents_per_process(mode: Mode, dt_s: f64, n: usize, cores: usize) -> usize {
-    if n > MANY_AGENTS {
-        n.div_ceil(cores.max(1))
-    } else if mode == Mode::Realtime && dt_s <= FAST_TICK_S && cores >= 2 {
+    let beside_the_world = n > MANY_AGENTS || dt_s <= FAST_TICK_S;
+    if mode == Mode::Realtime && beside_the_world && cores >= 2 {
         n.div_ceil(cores - 1).max(1)
+    } else if n > MANY_AGENTS {
+        n.div_ceil(cores.max(1))
     } else {
         1
     }
@@ -147,12 +151,17 @@ mod tests {
     }
 
     #[test]
-    fn many_agents_share_one_process_per_core() {
-        assert_eq!(agents_per_process(Mode::Realtime, 0.01, 1000, 2), 500);
+    fn many_agents_share_the_cores_the_world_leaves_in_realtime_and_all_in_lockstep() {
+        assert_eq!(agents_per_process(Mode::Realtime, 0.01, 1000, 2), 1000);
+        assert_eq!(agents_per_process(Mode::Realtime, 0.01, 384, 2), 384);
         assert_eq!(agents_per_process(Mode::Lockstep, 0.01, 384, 2), 192);
-        assert_eq!(agents_per_process(Mode::Realtime, 0.001, 1000, 4), 250);
+        assert_eq!(agents_per_process(Mode::Lockstep, 0.01, 1000, 4), 250);
+        assert_eq!(agents_per_process(Mode::Realtime, 0.001, 1000, 4), 334);
+        assert_eq!(agents_per_process(Mode::Realtime, 0.01, 1000, 4), 334);
         assert_eq!(agents_per_process(Mode::Realtime, 0.01, 64, 2), 1);
-        assert_eq!(agents_per_process(Mode::Realtime, 0.01, 65, 2), 33);
+        assert_eq!(agents_per_process(Mode::Realtime, 0.01, 65, 2), 65);
+        assert_eq!(agents_per_process(Mode::Lockstep, 0.01, 65, 2), 33);
+        // One core: nothing beside the world; every agent in the one process.
         assert_eq!(agents_per_process(Mode::Realtime, 0.01, 65, 1), 65);
     }
 

@@ -255,9 +255,10 @@ pub struct RunArgs {
     pub agent_delay: Vec<String>,
     /// Agents per process: K agents share one process (each still its own perception and
     /// deadline; one command publisher and one clock subscriber for all), woken once a tick
-    /// instead of K times. 1: a process per agent. auto: one process per core for more
-    /// than 64 agents; in realtime with ticks of 2 ms or less, one process per core the world
-    /// leaves free (2 cores: all agents in one); else a process per agent.
+    /// instead of K times. 1: a process per agent. auto: in realtime with more than 64
+    /// agents or ticks of 2 ms or less, one process per core the world leaves free (2 cores:
+    /// all agents in one); in lockstep with more than 64 agents, one process per core; else
+    /// a process per agent.
     #[arg(long, default_value = "auto", value_name = "K", value_parser = values::per_process)]
     pub agents_per_process: launch::PerProcess,
     #[command(flatten)]
