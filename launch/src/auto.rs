@@ -18,8 +18,9 @@ pub const FAST_TICK_S: f64 = 0.002;
 /// processes cost 16-28 % less CPU per agent-tick than in 8, and in 1 process 9-17 % less
 /// than in 2, with a lower tick latency too (the pairs in one bench run, twice each; 0
 /// misses in all): the agents' parallel compute does not pay for the wake-ups
-/// (docs/performance.md, "Agent processes per core"). Lockstep waits for the last agent of
-/// every tick, so there the agents compute on every core.
+/// (docs/performance.md, "Agent processes per core", "One agent process beside the world").
+/// Lockstep waits for the last agent of every tick, so there the agents compute on every
+/// core.
 pub const MANY_AGENTS: usize = 64;
 
 /// The CPUs this process may run on.
