@@ -249,10 +249,11 @@ fn a_realtime_bench_reports_the_machine_probe_steal_unexplained_misses_and_pss()
     let ticks = r["ticks"].as_u64().unwrap();
     assert_eq!(ticks, 1426, "{r}");
     let p = &r["probe"];
-    // A thread per CPU, also after the IPC floor of `split` pinned the bench to CPU 0
-    // for its ping.
+    // A thread per CPU and phase (at 1 ms: ahead of the world's wake-up and after the
+    // tick's start), also after the IPC floor of `split` pinned the bench to CPU 0 for
+    // its ping.
     let threads = p["threads"].as_u64().unwrap();
-    assert_eq!(threads, b["machine"]["cores"].as_u64().unwrap(), "{p}");
+    assert_eq!(threads, 2 * b["machine"]["cores"].as_u64().unwrap(), "{p}");
     // Each thread wakes once a period over the recorded ticks (fewer if it was stalled).
     let wakes = p["wakes"].as_u64().unwrap();
     assert!(wakes >= 1 && wakes <= threads * ticks, "{p}");
@@ -471,7 +472,7 @@ fn a_slow_agent_s_late_commands_are_kept_with_where_their_deadline_passed() {
         .sum();
     assert_eq!(starts, missed.len() as u64, "{m}");
     assert!(m["on_time"].as_u64().unwrap() * 2 > starts, "{m}");
-    // Every unexplained tick is listed with the probe's latest wake-up on each CPU near
+    // Every unexplained tick is listed with the latest wake-up of each probe thread near
     // it, and none of those came a whole period (10 ms) late: that would explain it.
     let listed = r["unexplained_ticks"]
         .as_array()

@@ -447,7 +447,8 @@ pub fn run_config(c: &Config<'_>) -> Result<Measured> {
         // Room for the ticks and a minute of start-up.
         let expected = ((s.ticks as f64 * s.dt + 60.0) / period.as_secs_f64()) as usize;
         let wake_before = world::runtime::spin_start_for(c.wait) + super::probe::AHEAD_OF_THE_WORLD;
-        Some(Probe::start(period, wake_before, fifo, expected)?)
+        let phases = super::probe::phases(period, wake_before);
+        Some(Probe::start(period, &phases, fifo, expected)?)
     } else {
         None
     };

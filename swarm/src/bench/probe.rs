@@ -1,5 +1,5 @@
 //! The machine probe `swarm bench` runs beside every realtime configuration, in the way
-//! of `cyclictest`: one thread per CPU, pinned to it, sleeping to absolute deadlines at
+//! of `cyclictest`: threads pinned to each CPU, sleeping to absolute deadlines at
 //! the tick period or 1 ms, whichever is shorter (`clock_nanosleep(TIMER_ABSTIME)` on CLOCK_MONOTONIC, 1 ns timer
 //! slack, SCHED_FIFO above every role under `--rt`), recording how late each wake-up
 //! came, and its own CPU time (what a timer wake-up of an idle thread costs here). Its
@@ -7,9 +7,11 @@
 //! of the period and wakes its spin-start lead ahead of them, and the probe
 //! [`AHEAD_OF_THE_WORLD`] before that (a stall that delays the world's wake-up, or a paced
 //! agent's just after it, delays the probe's by as much, instead of by whatever part of it
-//! followed the probe's own phase). The two grids meet at every tick when the tick is
-//! [`MAX_PERIOD`] or shorter, or a whole number of periods. What the samples say is
-//! [`super::stalls`]'s.
+//! followed the probe's own phase), and a second thread per CPU [`AFTER_THE_TICK`] after
+//! the multiples (a stall that begins after the first thread's wake-up, while the swarm
+//! answers, shows nearly whole there instead of only from the next period on). The grids
+//! meet at every tick when the tick is [`MAX_PERIOD`] or shorter, or a whole number of
+//! periods. What the samples say is [`super::stalls`]'s.
 
 use super::stalls::Wakes;
 use anyhow::{anyhow, Context, Result};
@@ -34,6 +36,23 @@ pub fn period_for(dt: Duration) -> Duration {
 /// (they would otherwise wake on one interrupt, the probe first, and delay the world),
 /// little against the stalls it is there to see (a millisecond and more).
 pub const AHEAD_OF_THE_WORLD: Duration = Duration::from_micros(20);
+
+/// Where the second phase's deadlines lie after a multiple of the period: past the work
+/// of an ordinary tick (1 kHz, 6 agents: tick p99 81-124 us on this VM), so that its
+/// wake-ups seldom preempt the swarm, and soon enough to see a stall that began during
+/// that work nearly whole.
+pub const AFTER_THE_TICK: Duration = Duration::from_micros(150);
+
+/// The phases a probe of `period` runs, each as how long before a multiple of the period
+/// its deadlines lie: `wake_before` (ahead of the world's wake-up) and, where the period
+/// leaves room for both with their margins, [`AFTER_THE_TICK`] after the multiples.
+pub fn phases(period: Duration, wake_before: Duration) -> Vec<Duration> {
+    let mut p = vec![wake_before];
+    if period >= 2 * (wake_before + AFTER_THE_TICK) {
+        p.push(period - AFTER_THE_TICK);
+    }
+    p
+}
 
 /// Wake-ups one thread keeps (4 bytes each: 128 MiB, 9 hours at 1 kHz); later ones are
 /// counted as dropped.
@@ -121,27 +140,29 @@ fn run_thread(
 }
 
 impl Probe {
-    /// Start one thread per allowed CPU with this period, its deadlines `wake_before`
-    /// before the multiples of the period; `expected`: about how many wake-ups each will
-    /// make (their buffers are reserved up front). `fifo`: run them under SCHED_FIFO at
-    /// that priority.
+    /// Start, on every allowed CPU, one thread per phase with this period, its deadlines
+    /// that phase's time before the multiples of the period (CPU by CPU, the phases in
+    /// order); `expected`: about how many wake-ups each will make (their buffers are
+    /// reserved up front). `fifo`: run them under SCHED_FIFO at that priority.
     pub fn start(
         period: Duration,
-        wake_before: Duration,
+        phases: &[Duration],
         fifo: Option<u8>,
         expected: usize,
     ) -> Result<Probe> {
         let period_ns = u64::try_from(period.as_nanos()).unwrap_or(u64::MAX).max(1);
-        let before_ns = u64::try_from(wake_before.as_nanos()).unwrap_or(0);
         let stop = Arc::new(AtomicBool::new(false));
         let mut threads = Vec::new();
         for cpu in transport::time::allowed_cpus()? {
-            let stop = stop.clone();
-            let h = std::thread::Builder::new()
-                .name(format!("probe-cpu{cpu}"))
-                .spawn(move || run_thread(cpu, period_ns, before_ns, fifo, expected, &stop))
-                .context("starting a machine probe thread")?;
-            threads.push(h);
+            for (i, before) in phases.iter().enumerate() {
+                let before_ns = u64::try_from(before.as_nanos()).unwrap_or(0);
+                let stop = stop.clone();
+                let h = std::thread::Builder::new()
+                    .name(format!("probe-cpu{cpu}-{i}"))
+                    .spawn(move || run_thread(cpu, period_ns, before_ns, fifo, expected, &stop))
+                    .context("starting a machine probe thread")?;
+                threads.push(h);
+            }
         }
         Ok(Probe {
             stop,
@@ -190,20 +211,29 @@ mod tests {
     }
 
     #[test]
-    fn every_cpu_gets_a_thread_whose_wakes_follow_the_period() {
+    fn a_second_phase_lies_after_the_tick_where_the_period_has_room() {
+        let us = Duration::from_micros;
+        // 1 kHz, paced (200 us spin-start lead + 20): before the world, and 150 us after.
+        assert_eq!(phases(us(1000), us(220)), [us(220), us(850)]);
+        // 100 Hz probed every 1 ms, block (no lead): 20 us before, 150 us after.
+        assert_eq!(phases(us(1000), us(20)), [us(20), us(850)]);
+        // 2 kHz: no room for both with their margins.
+        assert_eq!(phases(us(500), us(220)), [us(220)]);
+        assert_eq!(phases(us(740), us(220)), [us(220), us(590)]);
+        assert_eq!(phases(us(739), us(220)), [us(220)]);
+    }
+
+    #[test]
+    fn every_cpu_gets_a_thread_per_phase_whose_wakes_follow_the_period() {
         let t0 = mono_ns();
-        let p = Probe::start(
-            Duration::from_millis(2),
-            Duration::from_micros(200),
-            None,
-            100,
-        )
-        .unwrap();
+        let (before, after) = (Duration::from_micros(200), Duration::from_micros(1850));
+        let p = Probe::start(Duration::from_millis(2), &[before, after], None, 100).unwrap();
         std::thread::sleep(Duration::from_millis(20));
         let t = p.stop().unwrap();
         let t1 = mono_ns();
-        assert_eq!(t.len(), transport::time::allowed_cpus().unwrap().len());
-        for (cpu, w) in t.iter().enumerate() {
+        assert_eq!(t.len(), 2 * transport::time::allowed_cpus().unwrap().len());
+        for (i, w) in t.iter().enumerate() {
+            let cpu = i / 2;
             assert_eq!(w.period_ns, 2_000_000);
             assert_eq!(w.dropped, 0);
             // Some CPU, and less than the wall time it ran.
@@ -213,8 +243,10 @@ mod tests {
                 w.cpu_ns
             );
             assert!(w.first_due_ns > t0 && w.first_due_ns <= t1 + w.period_ns);
-            // 200 us before a multiple of the period, as the world's paced wake-ups.
-            assert_eq!((w.first_due_ns + 200_000) % w.period_ns, 0, "cpu {cpu}");
+            // The first thread of a CPU 200 us before a multiple of the period, as the
+            // world's paced wake-ups; the second 150 us after one.
+            let phase = if i % 2 == 0 { 200_000 } else { 1_850_000 };
+            assert_eq!((w.first_due_ns + phase) % w.period_ns, 0, "thread {i}");
             // Every wake-up kept happened (due and late) before the stop was over.
             let n = w.late_ns.len() as u64;
             assert!(n >= 1, "cpu {cpu}");

@@ -93,10 +93,13 @@ fn machine(s: &mut String, doc: &Bench) {
     }
     let _ = writeln!(
         s,
-        "\nmachine probe (timer wake-up lateness at the tick period or 1 ms, a thread per CPU; \
+        "\nmachine probe (timer wake-up lateness at the tick period or 1 ms, a thread per CPU and \
+         phase: ahead of the world's wake-up and, where the period has room, {} us after the \
+         tick's start; \
          cpu/wake: its CPU us per wake-up), host steal, \
          misses no probe stall explains (unexpl: no wake-up a period late in the tick; no dt/2: \
-         none even half a period late), PSS per role (MiB, near the end)"
+         none even half a period late), PSS per role (MiB, near the end)",
+        super::probe::AFTER_THE_TICK.as_micros()
     );
     let _ = writeln!(
         s,
@@ -404,7 +407,7 @@ fn missed(s: &mut String, doc: &Bench) {
         let more = r.unexplained_ticks.len().saturating_sub(shown.len());
         let _ = writeln!(
             s,
-            "  {}: unexplained ticks, the probe's latest wake-up per CPU near each (us): {}{}",
+            "  {}: unexplained ticks, the probe's latest wake-up per thread near each (us; CPU by CPU): {}{}",
             r.label,
             shown.join(", "),
             if more > 0 {
@@ -706,7 +709,7 @@ mod tests {
         let misses = r.deadline_misses;
         let t = table(&b);
         assert!(
-            t.contains("unexplained ticks, the probe's latest wake-up per CPU near each (us): 1610: 812.5/45.0"),
+            t.contains("unexplained ticks, the probe's latest wake-up per thread near each (us; CPU by CPU): 1610: 812.5/45.0"),
             "{t}"
         );
         assert!(
