@@ -35,7 +35,7 @@ pub fn period_for(dt: Duration) -> Duration {
 /// probe thread to have run and slept again when the world's timer fires on the same CPU
 /// (they would otherwise wake on one interrupt, the probe first, and delay the world),
 /// little against the stalls it is there to see (a millisecond and more).
-pub const AHEAD_OF_THE_WORLD: Duration = Duration::from_micros(20);
+const AHEAD_OF_THE_WORLD: Duration = Duration::from_micros(20);
 
 /// Where the second phase's deadlines lie after a multiple of the period: past the work
 /// of an ordinary tick (1 kHz, 6 agents: tick p99 81-124 us on this VM), so that its
@@ -43,10 +43,13 @@ pub const AHEAD_OF_THE_WORLD: Duration = Duration::from_micros(20);
 /// that work nearly whole.
 pub const AFTER_THE_TICK: Duration = Duration::from_micros(150);
 
-/// The phases a probe of `period` runs, each as how long before a multiple of the period
-/// its deadlines lie: `wake_before` (ahead of the world's wake-up) and, where the period
-/// leaves room for both with their margins, [`AFTER_THE_TICK`] after the multiples.
-pub fn phases(period: Duration, wake_before: Duration) -> Vec<Duration> {
+/// The phases a probe of `period` runs beside a world that wakes `world_lead` before each
+/// multiple of the period (`world::runtime::spin_start_for`), each as how long before a
+/// multiple its deadlines lie: [`AHEAD_OF_THE_WORLD`] before the world's wake-up and,
+/// where the period leaves room for both with their margins, [`AFTER_THE_TICK`] after the
+/// multiples.
+pub fn phases(period: Duration, world_lead: Duration) -> Vec<Duration> {
+    let wake_before = world_lead + AHEAD_OF_THE_WORLD;
     let mut p = vec![wake_before];
     if period >= 2 * (wake_before + AFTER_THE_TICK) {
         p.push(period - AFTER_THE_TICK);
@@ -213,14 +216,14 @@ mod tests {
     #[test]
     fn a_second_phase_lies_after_the_tick_where_the_period_has_room() {
         let us = Duration::from_micros;
-        // 1 kHz, paced (200 us spin-start lead + 20): before the world, and 150 us after.
-        assert_eq!(phases(us(1000), us(220)), [us(220), us(850)]);
+        // 1 kHz, paced (200 us spin-start lead): 20 us before the world, and 150 us after.
+        assert_eq!(phases(us(1000), us(200)), [us(220), us(850)]);
         // 100 Hz probed every 1 ms, block (no lead): 20 us before, 150 us after.
-        assert_eq!(phases(us(1000), us(20)), [us(20), us(850)]);
+        assert_eq!(phases(us(1000), us(0)), [us(20), us(850)]);
         // 2 kHz: no room for both with their margins.
-        assert_eq!(phases(us(500), us(220)), [us(220)]);
-        assert_eq!(phases(us(740), us(220)), [us(220), us(590)]);
-        assert_eq!(phases(us(739), us(220)), [us(220)]);
+        assert_eq!(phases(us(500), us(200)), [us(220)]);
+        assert_eq!(phases(us(740), us(200)), [us(220), us(590)]);
+        assert_eq!(phases(us(739), us(200)), [us(220)]);
     }
 
     #[test]
