@@ -25,6 +25,27 @@ pub fn root() -> PathBuf {
 
 const BUILD: &str = "run `cargo build --release --workspace` first";
 
+/// Set (to anything) where every test must run: a test whose tool is missing then fails
+/// instead of skipping (`.ci/run`, after it installed the tools).
+pub const REQUIRE_TOOLS: &str = "SWARM_REQUIRE_TOOLS";
+
+/// `Some(path)` when `ok`, else a test that cannot run here: it prints `SKIPPED: {test}:
+/// {why}` and gets `None`, or fails with `why` when [`REQUIRE_TOOLS`] is set.
+pub fn tool_or_skip(test: &str, path: PathBuf, ok: bool, why: &str) -> Option<PathBuf> {
+    if ok {
+        return Some(path);
+    }
+    assert!(
+        std::env::var_os(REQUIRE_TOOLS).is_none(),
+        "{test}: {why}, and {REQUIRE_TOOLS} is set"
+    );
+    // Straight to the stderr handle: the test harness captures eprintln! of passing
+    // tests, and a skip must be seen.
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "SKIPPED: {test}: {why}");
+    None
+}
+
 /// A release binary of the workspace, built from the current source.
 pub fn bin(name: &str) -> PathBuf {
     static CHECKED: Mutex<BTreeSet<String>> = Mutex::new(BTreeSet::new());

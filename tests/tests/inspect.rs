@@ -5,14 +5,14 @@
 //! none of it.
 //!
 //! The tool comes from `scripts/iox2-cli` (`.tools/bin`, or the folder in $SWARM_TOOLS);
-//! without it the test prints `SKIPPED: ...` and returns.
+//! without it the test prints `SKIPPED: ...` and returns, or fails where
+//! $SWARM_REQUIRE_TOOLS is set (`.ci/run`).
 
 use contract::names::ServiceNames;
 use contract::run_folder::IOX2_CONFIG_FILE;
 use nix::sys::signal::Signal;
 use serde_json::Value;
 use std::collections::BTreeMap;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
@@ -28,18 +28,12 @@ fn iox2_bin(test: &str) -> Option<PathBuf> {
         .map(PathBuf::from)
         .unwrap_or_else(|| tests::root().join(".tools"));
     let bin = tools.join("bin");
-    if bin.join("iox2").exists() && bin.join("iox2-service").exists() {
-        Some(bin)
-    } else {
-        // Straight to the stderr handle: the test harness captures eprintln! of passing
-        // tests, and a skip must be seen.
-        let _ = writeln!(
-            std::io::stderr(),
-            "SKIPPED: {test}: no iceoryx2-cli at {} (run scripts/iox2-cli)",
-            bin.display()
-        );
-        None
-    }
+    let ok = bin.join("iox2").exists() && bin.join("iox2-service").exists();
+    let why = format!(
+        "no iceoryx2-cli at {} (run scripts/iox2-cli)",
+        bin.display()
+    );
+    tests::tool_or_skip(test, bin, ok, &why)
 }
 
 /// `iox2 ARGS -f JSON` started in `cwd` with `bin` on PATH (iox2 finds its subcommands

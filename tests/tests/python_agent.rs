@@ -4,7 +4,8 @@
 //! and an impostor publishing for a live agent is refused and changes nothing.
 //!
 //! The Python environment comes from `scripts/python-env` (`.venv/`, or the interpreter
-//! in $SWARM_PYTHON); without it every test here prints `SKIPPED: ...` and returns.
+//! in $SWARM_PYTHON); without it every test here prints `SKIPPED: ...` and returns, or
+//! fails where $SWARM_REQUIRE_TOOLS is set (`.ci/run`).
 
 use shared::control::{control_terms, Neighbour, RefState};
 use shared::neighbours::Perception;
@@ -28,18 +29,12 @@ fn python(test: &str) -> Option<PathBuf> {
     let p = std::env::var_os("SWARM_PYTHON")
         .map(PathBuf::from)
         .unwrap_or_else(|| root().join(".venv/bin/python"));
-    if p.exists() {
-        Some(p)
-    } else {
-        // Straight to the stderr handle: the test harness captures eprintln! of passing
-        // tests, and a skip must be seen.
-        let _ = writeln!(
-            std::io::stderr(),
-            "SKIPPED: {test}: no Python environment at {} (run scripts/python-env; it needs Python 3.11 or newer)",
-            p.display()
-        );
-        None
-    }
+    let why = format!(
+        "no Python environment at {} (run scripts/python-env; it needs Python 3.11 or newer)",
+        p.display()
+    );
+    let ok = p.exists();
+    tests::tool_or_skip(test, p, ok, &why)
 }
 
 fn client(script: &str) -> String {
