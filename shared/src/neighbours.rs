@@ -196,11 +196,19 @@ impl CellIndex {
     }
 }
 
-/// Reusable buffers for the per-tick neighbour lists of all agents.
+/// The sensing filter's result for one tick: every agent's neighbour records in one flat
+/// buffer, reused from tick to tick, agent by agent. The world runs the filter after
+/// sleeping through most of the period, on cold caches, where a list per agent (a heap
+/// buffer each, anywhere in memory) cost it more than the filter's arithmetic.
 #[derive(Debug, Default)]
 pub struct Perception {
-    /// `lists[i]`: the neighbours of agent i with `d < R`, ascending id.
-    pub lists: Vec<Vec<Neighbour>>,
+    /// `records[start[i]..start[i + 1]]`: the neighbours of agent i with `d < R`,
+    /// ascending id.
+    records: Vec<Neighbour>,
+    start: Vec<usize>,
+    /// Every pair within `R` once, `i < j`, in ascending `(i, j)` order.
+    pairs: Vec<(u32, u32)>,
+    fill: Vec<usize>,
     cand: Vec<usize>,
     spare: Vec<usize>,
     index: CellIndex,
@@ -208,24 +216,26 @@ pub struct Perception {
 }
 
 impl Perception {
-    /// Recompute every agent's neighbour list from the state (the sensing filter).
+    /// Recompute every agent's neighbours from the state (the sensing filter).
     ///
-    /// Each pair is tested once, for `i < j`, and entered in both lists, `i` before `j`:
-    /// list `j` gets its lower neighbours while `i` counts up to `j`, then its higher
-    /// ones, so every list comes out ascending. The test is symmetric to the bit
-    /// (`x_i - x_j` is exactly `-(x_j - x_i)` in floating point), and each entry holds
-    /// its own `x_j - x_i` and `v_j - v_i`, as a per-agent scan would compute them.
+    /// Each pair is tested once, for `i < j`, and entered in both lists: list `j` gets its
+    /// lower neighbours while `i` counts up to `j`, then its higher ones, so every list
+    /// comes out ascending. The test is symmetric to the bit (`x_i - x_j` is exactly
+    /// `-(x_j - x_i)` in floating point), and each entry holds its own `x_j - x_i` and
+    /// `v_j - v_i`, as a per-agent scan would compute them.
     pub fn update(&mut self, x: &[Vec3], v: &[Vec3], r_sense: f64) {
         let n = x.len();
         let Self {
-            lists,
+            records,
+            start,
+            pairs,
+            fill,
             cand,
             spare,
             index,
             grid,
         } = self;
-        lists.resize_with(n, Vec::new);
-        lists.iter_mut().for_each(Vec::clear);
+        pairs.clear();
         let indexed = index.rebuild(x, r_sense);
         if !indexed {
             grid.refill(x, r_sense);
@@ -256,19 +266,58 @@ impl Perception {
             near.sort_unstable();
             for &j in near.iter() {
                 if (x[j] - xi).norm() < r_sense {
-                    lists[i].push(Neighbour {
-                        id: j as u32,
-                        rel_x: x[j] - xi,
-                        rel_v: v[j] - v[i],
-                    });
-                    lists[j].push(Neighbour {
-                        id: i as u32,
-                        rel_x: xi - x[j],
-                        rel_v: v[i] - v[j],
-                    });
+                    pairs.push((i as u32, j as u32));
                 }
             }
         }
+        // The lists from the pairs: a counting sort, the pairs in order.
+        start.clear();
+        start.resize(n + 1, 0);
+        for &(i, j) in pairs.iter() {
+            start[i as usize + 1] += 1;
+            start[j as usize + 1] += 1;
+        }
+        for i in 0..n {
+            start[i + 1] += start[i];
+        }
+        fill.clear();
+        fill.extend_from_slice(&start[..n]);
+        let empty = Neighbour {
+            id: 0,
+            rel_x: Vec3::zeros(),
+            rel_v: Vec3::zeros(),
+        };
+        records.resize(start[n], empty);
+        for &(i, j) in pairs.iter() {
+            let (i, j) = (i as usize, j as usize);
+            records[fill[i]] = Neighbour {
+                id: j as u32,
+                rel_x: x[j] - x[i],
+                rel_v: v[j] - v[i],
+            };
+            fill[i] += 1;
+            records[fill[j]] = Neighbour {
+                id: i as u32,
+                rel_x: x[i] - x[j],
+                rel_v: v[i] - v[j],
+            };
+            fill[j] += 1;
+        }
+    }
+
+    /// The number of agents of the last update.
+    pub fn agents(&self) -> usize {
+        self.start.len().saturating_sub(1)
+    }
+
+    /// Agent `i`'s neighbours, ascending id, each relative to `i`.
+    pub fn neighbours(&self, i: usize) -> &[Neighbour] {
+        &self.records[self.start[i]..self.start[i + 1]]
+    }
+
+    /// Every pair within `R` once, `i < j`, in ascending `(i, j)` order.
+    pub fn pairs(&self) -> &[(u32, u32)] {
+        &self.pairs
     }
 }
 
@@ -353,7 +402,7 @@ mod tests {
                 .collect();
             p.update(&x, &v, r);
             assert_eq!(
-                bits(&p.lists),
+                bits(&(0..n).map(|i| p.neighbours(i).to_vec()).collect::<Vec<_>>()),
                 bits(&per_agent_scan(&x, &v, r)),
                 "trial {trial}"
             );
@@ -379,7 +428,7 @@ mod tests {
             let mut p = Perception::default();
             p.update(&x, &v, r);
             for i in 0..x.len() {
-                let ids: Vec<usize> = p.lists[i].iter().map(|n| n.id as usize).collect();
+                let ids: Vec<usize> = p.neighbours(i).iter().map(|nb| nb.id as usize).collect();
                 let want_i: Vec<usize> = (0..x.len()).filter(|&j| j != i && (x[j] - x[i]).norm() < r).collect();
                 prop_assert_eq!(ids, want_i);
             }

@@ -458,7 +458,7 @@ fn the_python_control_law_is_the_rust_one_to_the_bit() {
         let mut perception = Perception::default();
         perception.update(&x, &v, p.r_sense);
         for i in 0..n {
-            let nb: &[Neighbour] = &perception.lists[i];
+            let nb: &[Neighbour] = perception.neighbours(i);
             let u = control_terms(i, x[i], v[i], nb, &offsets, &r, &p).total();
             want.push([u.x, u.y, u.z]);
             let row = |w: Vec3| vec![w.x, w.y, w.z];

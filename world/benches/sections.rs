@@ -2,8 +2,9 @@
 //! `swarm sim lattice-50 --set initial.count=1000 --set initial.box_size=400`: the whole
 //! tick (`world::sim::Sim::tick`) with metrics on every tick, every 10th tick and never,
 //! and each of its sections on the state of tick 100 (hundreds of small groups), the
-//! monitor of a swarm with no pair within R, and the tick of the formed lattice (tick
-//! 1500, one component).
+//! sensing filter also called once after each 9 ms asleep (as the world calls it at
+//! 100 Hz), the monitor of a swarm with no pair within R, and the tick of the formed
+//! lattice (tick 1500, one component).
 //! Formatting the run folder's rows is timed, writing them to files is not.
 //! Run: `cargo bench -p world --bench sections`.
 
@@ -86,13 +87,13 @@ impl World {
     }
 
     fn pairs(&self) -> Vec<(usize, usize, f64)> {
-        let mut pairs = Vec::new();
-        for (i, list) in self.perception().lists.iter().enumerate() {
-            for nb in list.iter().filter(|nb| nb.id as usize > i) {
-                pairs.push((i, nb.id as usize, nb.rel_x.norm()));
-            }
-        }
-        pairs
+        let p = self.perception();
+        let x = &self.sim.core.x;
+        let pair = |&(i, j): &(u32, u32)| {
+            let (i, j) = (i as usize, j as usize);
+            (i, j, (x[j] - x[i]).norm())
+        };
+        p.pairs().iter().map(pair).collect()
     }
 }
 
@@ -135,15 +136,36 @@ fn section_sensing_filter(bencher: Bencher) {
     bencher.bench_local(|| p.update(black_box(x), black_box(v), w.s.params.r_sense));
 }
 
+/// The sensing filter as the world runs it at 100 Hz: after sleeping 9 ms, on caches the
+/// rest of the machine has used meanwhile (an iteration a sample, each after the sleep).
+#[divan::bench(sample_count = 200, sample_size = 1)]
+fn section_sensing_filter_after_9ms_asleep(bencher: Bencher) {
+    let w = World::at_tick_100(10);
+    let (x, v) = (&w.sim.core.x, &w.sim.core.v);
+    let mut p = Perception::default();
+    p.update(x, v, w.s.params.r_sense);
+    bencher
+        .with_inputs(|| std::thread::sleep(std::time::Duration::from_millis(9)))
+        .bench_local_values(|()| p.update(black_box(x), black_box(v), w.s.params.r_sense));
+}
+
 #[divan::bench]
 fn section_control_all(bencher: Bencher) {
     let w = World::at_tick_100(10);
-    let (r, c, lists) = (w.reference(), &w.sim.core, &w.perception().lists);
+    let (r, c, p) = (w.reference(), &w.sim.core, w.perception());
     let mut u = vec![Vec3::zeros(); N];
     bencher.bench_local(|| {
         for (i, ui) in u.iter_mut().enumerate() {
-            *ui =
-                control_terms(i, c.x[i], c.v[i], &lists[i], &w.s.offsets, &r, &w.s.params).total();
+            *ui = control_terms(
+                i,
+                c.x[i],
+                c.v[i],
+                p.neighbours(i),
+                &w.s.offsets,
+                &r,
+                &w.s.params,
+            )
+            .total();
         }
     });
 }
@@ -209,7 +231,7 @@ fn section_monitor_no_pairs(bencher: Bencher) {
     let v = vec![Vec3::zeros(); N];
     let mut p = Perception::default();
     p.update(&x, &v, s.params.r_sense);
-    assert!(p.lists.iter().all(|l| l.is_empty()));
+    assert!(p.pairs().is_empty());
     let mut m = monitor(u64::MAX);
     let r = s.trajectory.eval(0.0);
     let mut tick = 0;

@@ -175,12 +175,10 @@ impl Monitor {
         let n = x.len();
         self.ticks_observed += 1;
         self.pairs.clear();
-        for (i, list) in perception.lists.iter().enumerate().take(n) {
-            for nb in list {
-                let j = nb.id as usize;
-                if j > i {
-                    self.pairs.push((i, j, nb.rel_x.norm()));
-                }
+        for &(i, j) in perception.pairs() {
+            let (i, j) = (i as usize, j as usize);
+            if j < n {
+                self.pairs.push((i, j, (x[j] - x[i]).norm()));
             }
         }
         // Smallest distance this tick; beyond R only a full scan knows it.

@@ -571,7 +571,7 @@ fn publish_one(
     reference: &Reference,
 ) -> Result<u64> {
     let a = &ports.agents[i];
-    let list = &core.perception().lists[i];
+    let list = core.perception().neighbours(i);
     let mut sample = a.publisher.loan_slice_uninit(list.len())?;
     let published_ns = mono_ns();
     *sample.user_header_mut() = PerceptionHeader {
@@ -607,8 +607,9 @@ fn publish_group(
     reference: &Reference,
 ) -> Result<u64> {
     let (first, last) = (*g.agents.start() as usize, *g.agents.end() as usize);
-    let lists = &core.perception().lists[first..=last];
-    let len = lists.len() + lists.iter().map(Vec::len).sum::<usize>();
+    let perception = core.perception();
+    let lists = (first..last + 1).map(|i| perception.neighbours(i));
+    let len = lists.len() + lists.clone().map(<[_]>::len).sum::<usize>();
     let mut sample = g.publisher.loan_slice_uninit(len)?;
     let published_ns = mono_ns();
     *sample.user_header_mut() = GroupPerceptionHeader {
@@ -619,7 +620,7 @@ fn publish_group(
         published_ns,
         tick_start_ns: tick_start,
     };
-    let mut records = lists.iter().zip(first..).flat_map(|(list, i)| {
+    let mut records = lists.zip(first..).flat_map(|(list, i)| {
         let own = PerceptionRecord::own(
             i as u32,
             list.len() as u32,

@@ -61,9 +61,9 @@ impl<'s> Sim<'s> {
         let r = s.trajectory.eval(t);
         let core = &mut self.core;
         core.perceive(tick, t);
-        let lists = &core.perception().lists;
+        let perception = core.perception();
         for (i, ui) in self.u.iter_mut().enumerate() {
-            let (l, o, p) = (&lists[i], &s.offsets, &s.params);
+            let (l, o, p) = (perception.neighbours(i), &s.offsets, &s.params);
             *ui = if self.stalled == Some(i) {
                 Filtered::unfiltered(hover_brake(core.v[i], self.brake_limit))
             } else {
