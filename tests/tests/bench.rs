@@ -524,9 +524,11 @@ fn realtime_bench_reports_cpu_per_agent_tick_beside_its_floor() {
     // before the end (tick 300) span at least 150 ticks.
     let ticks = c["ticks"].as_u64().unwrap();
     assert!((150..=285).contains(&ticks), "{c}");
-    // Ticks of 10 ms are probed every 1 ms: about ten wake-ups a thread a recorded tick
-    // (285 of them), fewer only for stalls.
+    // Ticks of 10 ms are probed every 1 ms, by one thread per CPU (ahead of the world's
+    // wake-ups only: a second thread's after the tick's start would preempt the work):
+    // about ten wake-ups a thread a recorded tick (285 of them), fewer only for stalls.
     let p = &b["results"][0]["probe"];
+    assert_eq!(p["threads"], b["machine"]["cores"], "{p}");
     let per_thread = p["wakes"].as_u64().unwrap() / p["threads"].as_u64().unwrap();
     assert!((1000..=2860).contains(&per_thread), "{p}");
     let (all, world, agents, floor) = (

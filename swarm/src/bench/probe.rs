@@ -7,9 +7,10 @@
 //! of the period and wakes its spin-start lead ahead of them, and the probe
 //! [`AHEAD_OF_THE_WORLD`] before that (a stall that delays the world's wake-up, or a paced
 //! agent's just after it, delays the probe's by as much, instead of by whatever part of it
-//! followed the probe's own phase), and a second thread per CPU [`AFTER_THE_TICK`] after
-//! the multiples (a stall that begins after the first thread's wake-up, while the swarm
-//! answers, shows nearly whole there instead of only from the next period on). The grids
+//! followed the probe's own phase), and, where the probe's period is the tick's, a second
+//! thread per CPU [`AFTER_THE_TICK`] after the multiples (a stall that begins after the
+//! first thread's wake-up, while the swarm answers, shows nearly whole there instead of
+//! only from the next period on). The grids
 //! meet at every tick when the tick is [`MAX_PERIOD`] or shorter, or a whole number of
 //! periods. What the samples say is [`super::stalls`]'s.
 
@@ -43,15 +44,21 @@ const AHEAD_OF_THE_WORLD: Duration = Duration::from_micros(20);
 /// that work nearly whole.
 pub const AFTER_THE_TICK: Duration = Duration::from_micros(150);
 
-/// The phases a probe of `period` runs beside a world that wakes `world_lead` before each
-/// multiple of the period (`world::runtime::spin_start_for`), each as how long before a
-/// multiple its deadlines lie: [`AHEAD_OF_THE_WORLD`] before the world's wake-up and,
-/// where the period leaves room for both with their margins, [`AFTER_THE_TICK`] after the
-/// multiples.
-pub fn phases(period: Duration, world_lead: Duration) -> Vec<Duration> {
+/// The phases a probe runs beside ticks of `dt` whose world wakes `world_lead` before
+/// each multiple of the probe's period ([`period_for`]; the lead is
+/// `world::runtime::spin_start_for`), each as how long before a multiple its deadlines
+/// lie: [`AHEAD_OF_THE_WORLD`] before the world's wake-up and, where the probe's period is
+/// the tick's and leaves room for both with their margins, [`AFTER_THE_TICK`] after the
+/// multiples. Slower ticks get no second phase: the probe wakes several times a tick, so
+/// a stall long enough to cost a deadline shows whole at a later wake-up of the same tick,
+/// and a wake-up after the tick's start would land in the work of a large swarm (384
+/// agents at 100 Hz work 400-600 us a tick here) and preempt it, one more run of the world
+/// and of the agents a tick, in the CPU the bench measures.
+pub fn phases(dt: Duration, world_lead: Duration) -> Vec<Duration> {
+    let period = period_for(dt);
     let wake_before = world_lead + AHEAD_OF_THE_WORLD;
     let mut p = vec![wake_before];
-    if period >= 2 * (wake_before + AFTER_THE_TICK) {
+    if period == dt && period >= 2 * (wake_before + AFTER_THE_TICK) {
         p.push(period - AFTER_THE_TICK);
     }
     p
@@ -214,12 +221,15 @@ mod tests {
     }
 
     #[test]
-    fn a_second_phase_lies_after_the_tick_where_the_period_has_room() {
+    fn a_second_phase_lies_after_the_tick_where_the_probe_runs_at_the_tick_and_has_room() {
         let us = Duration::from_micros;
         // 1 kHz, paced (200 us spin-start lead): 20 us before the world, and 150 us after.
         assert_eq!(phases(us(1000), us(200)), [us(220), us(850)]);
-        // 100 Hz probed every 1 ms, block (no lead): 20 us before, 150 us after.
+        // 1 kHz, block (no lead): 20 us before, 150 us after.
         assert_eq!(phases(us(1000), us(0)), [us(20), us(850)]);
+        // 100 Hz, probed every 1 ms: only ahead of the world's wake-ups.
+        assert_eq!(phases(us(10_000), us(0)), [us(20)]);
+        assert_eq!(phases(us(1001), us(200)), [us(220)]);
         // 2 kHz: no room for both with their margins.
         assert_eq!(phases(us(500), us(200)), [us(220)]);
         assert_eq!(phases(us(740), us(200)), [us(220), us(590)]);

@@ -94,8 +94,8 @@ fn machine(s: &mut String, doc: &Bench) {
     let _ = writeln!(
         s,
         "\nmachine probe (timer wake-up lateness at the tick period or 1 ms, a thread per CPU and \
-         phase: ahead of the world's wake-up and, where the period has room, {} us after the \
-         tick's start; \
+         phase: ahead of the world's wake-up and, where it runs at the tick's period and that \
+         has room, {} us after the tick's start; \
          cpu/wake: its CPU us per wake-up), host steal, \
          misses no probe stall explains (unexpl: no wake-up a period late in the tick; no dt/2: \
          none even half a period late), PSS per role (MiB, near the end)",
