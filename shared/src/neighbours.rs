@@ -305,11 +305,6 @@ impl Perception {
         }
     }
 
-    /// The number of agents of the last update.
-    pub fn agents(&self) -> usize {
-        self.start.len().saturating_sub(1)
-    }
-
     /// Agent `i`'s neighbours, ascending id, each relative to `i`.
     pub fn neighbours(&self, i: usize) -> &[Neighbour] {
         &self.records[self.start[i]..self.start[i + 1]]
