@@ -206,8 +206,9 @@ pub struct Perception {
     /// ascending id.
     records: Vec<Neighbour>,
     start: Vec<usize>,
-    /// Every pair within `R` once, `i < j`, in ascending `(i, j)` order.
-    pairs: Vec<(u32, u32)>,
+    /// Every pair within `R` once, `(i, j, |x_j - x_i|)` with `i < j`, in ascending
+    /// `(i, j)` order.
+    pairs: Vec<(usize, usize, f64)>,
     fill: Vec<usize>,
     cand: Vec<usize>,
     spare: Vec<usize>,
@@ -265,17 +266,18 @@ impl Perception {
             let near = &mut cand[..len];
             near.sort_unstable();
             for &j in near.iter() {
-                if (x[j] - xi).norm() < r_sense {
-                    pairs.push((i as u32, j as u32));
+                let d = (x[j] - xi).norm();
+                if d < r_sense {
+                    pairs.push((i, j, d));
                 }
             }
         }
         // The lists from the pairs: a counting sort, the pairs in order.
         start.clear();
         start.resize(n + 1, 0);
-        for &(i, j) in pairs.iter() {
-            start[i as usize + 1] += 1;
-            start[j as usize + 1] += 1;
+        for &(i, j, _) in pairs.iter() {
+            start[i + 1] += 1;
+            start[j + 1] += 1;
         }
         for i in 0..n {
             start[i + 1] += start[i];
@@ -288,8 +290,7 @@ impl Perception {
             rel_v: Vec3::zeros(),
         };
         records.resize(start[n], empty);
-        for &(i, j) in pairs.iter() {
-            let (i, j) = (i as usize, j as usize);
+        for &(i, j, _) in pairs.iter() {
             records[fill[i]] = Neighbour {
                 id: j as u32,
                 rel_x: x[j] - x[i],
@@ -310,8 +311,9 @@ impl Perception {
         &self.records[self.start[i]..self.start[i + 1]]
     }
 
-    /// Every pair within `R` once, `i < j`, in ascending `(i, j)` order.
-    pub fn pairs(&self) -> &[(u32, u32)] {
+    /// Every pair within `R` once, `(i, j, |x_j - x_i|)` with `i < j`, in ascending
+    /// `(i, j)` order: the sensing graph's edges as the metrics take them.
+    pub fn pairs(&self) -> &[(usize, usize, f64)] {
         &self.pairs
     }
 }
@@ -401,6 +403,11 @@ mod tests {
                 bits(&per_agent_scan(&x, &v, r)),
                 "trial {trial}"
             );
+            // Every pair once, with its distance, and two records for it.
+            let mut want = Vec::new();
+            for_each_pair_within(&x, r, |i, j, d| want.push((i, j, d)));
+            assert_eq!(p.pairs(), want.as_slice(), "trial {trial}");
+
         }
     }
 

@@ -85,16 +85,6 @@ impl World {
     fn reference(&self) -> shared::control::RefState {
         self.s.trajectory.eval(self.s.time(self.tick))
     }
-
-    fn pairs(&self) -> Vec<(usize, usize, f64)> {
-        let p = self.perception();
-        let x = &self.sim.core.x;
-        let pair = |&(i, j): &(u32, u32)| {
-            let (i, j) = (i as usize, j as usize);
-            (i, j, (x[j] - x[i]).norm())
-        };
-        p.pairs().iter().map(pair).collect()
-    }
 }
 
 fn monitor(record_every: u64) -> Monitor {
@@ -122,10 +112,10 @@ fn sim_tick_formed(bencher: Bencher) {
 #[divan::bench]
 fn section_laplacian_spectrum_formed(bencher: Bencher) {
     let w = World::at_tick(1500, 10);
-    let pairs = w.pairs();
-    let (rank, lambda2) = metrics::laplacian_spectrum(&pairs, N, &w.s.params);
+    let pairs = w.perception().pairs();
+    let (rank, lambda2) = metrics::laplacian_spectrum(pairs, N, &w.s.params);
     assert!(rank == N - 1 && lambda2 > 0.0, "{rank} {lambda2}");
-    bencher.bench_local(|| metrics::laplacian_spectrum(black_box(&pairs), N, &w.s.params));
+    bencher.bench_local(|| metrics::laplacian_spectrum(black_box(pairs), N, &w.s.params));
 }
 
 #[divan::bench]
@@ -200,24 +190,24 @@ fn section_monitor_recorded(bencher: Bencher) {
 #[divan::bench]
 fn section_laplacian_spectrum(bencher: Bencher) {
     let w = World::at_tick_100(10);
-    let pairs = w.pairs();
-    bencher.bench_local(|| metrics::laplacian_spectrum(black_box(&pairs), N, &w.s.params));
+    let pairs = w.perception().pairs();
+    bencher.bench_local(|| metrics::laplacian_spectrum(black_box(pairs), N, &w.s.params));
 }
 
 #[divan::bench]
 fn section_energy(bencher: Bencher) {
     let w = World::at_tick_100(10);
-    let (pairs, r, c) = (w.pairs(), w.reference(), &w.sim.core);
+    let (pairs, r, c) = (w.perception().pairs(), w.reference(), &w.sim.core);
     bencher.bench_local(|| {
-        metrics::energy(&c.x, &c.v, &w.s.offsets, &r, black_box(&pairs), &w.s.params)
+        metrics::energy(&c.x, &c.v, &w.s.offsets, &r, black_box(pairs), &w.s.params)
     });
 }
 
 #[divan::bench]
 fn section_connectivity(bencher: Bencher) {
     let w = World::at_tick_100(10);
-    let pairs = w.pairs();
-    bencher.bench_local(|| metrics::is_connected(black_box(&pairs), N));
+    let pairs = w.perception().pairs();
+    bencher.bench_local(|| metrics::is_connected(black_box(pairs), N));
 }
 
 /// The monitor when no pair is within R (1000 agents 12 m apart): its smallest distance

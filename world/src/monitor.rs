@@ -20,7 +20,6 @@ pub struct Monitor {
     offsets: Vec<Vec3>,
     record_every: u64,
     last_tick: u64,
-    pairs: Vec<(usize, usize, f64)>,
     in_contact: BTreeSet<(usize, usize)>,
     connected: Option<bool>,
     events: Vec<Event>,
@@ -125,7 +124,6 @@ impl Monitor {
             offsets,
             record_every: record_every.max(1),
             last_tick,
-            pairs: Vec::new(),
             in_contact: BTreeSet::new(),
             connected: None,
             events: Vec::new(),
@@ -174,16 +172,10 @@ impl Monitor {
     ) -> Option<TickMetrics> {
         let n = x.len();
         self.ticks_observed += 1;
-        self.pairs.clear();
-        for &(i, j) in perception.pairs() {
-            let (i, j) = (i as usize, j as usize);
-            if j < n {
-                self.pairs.push((i, j, (x[j] - x[i]).norm()));
-            }
-        }
+        let pairs = perception.pairs();
         // Smallest distance this tick; beyond R only a full scan knows it.
         let mut tick_min: Option<(f64, usize, usize)> = None;
-        for &(i, j, d) in &self.pairs {
+        for &(i, j, d) in pairs {
             if tick_min.is_none_or(|m| d < m.0) {
                 tick_min = Some((d, i, j));
             }
@@ -213,15 +205,14 @@ impl Monitor {
         }
         // Contacts: each entry into d <= 2 r_in counts once.
         let c = self.params.c();
-        let now: BTreeSet<(usize, usize)> = self
-            .pairs
+        let now: BTreeSet<(usize, usize)> = pairs
             .iter()
             .filter(|p| p.2 <= c)
             .map(|p| (p.0, p.1))
             .collect();
         // `pairs` ascend by (i, j), as the set does: walk the two together.
         let mut before = self.in_contact.iter().peekable();
-        for &(i, j, d) in &self.pairs {
+        for &(i, j, d) in pairs {
             if d <= c {
                 while before.next_if(|&&q| q < (i, j)).is_some() {}
                 if before.next_if_eq(&&(i, j)).is_none() {
@@ -238,7 +229,7 @@ impl Monitor {
         }
         self.in_contact = now;
         // Connectivity (a_ij > 0 iff d < R).
-        let connected = metrics::is_connected(&self.pairs, n);
+        let connected = metrics::is_connected(pairs, n);
         match (self.connected, connected) {
             (Some(true), false) => self.events.push(Event::ConnectivityLost { tick, t }),
             (Some(false), true) => self.events.push(Event::ConnectivityRegained { tick, t }),
@@ -250,14 +241,14 @@ impl Monitor {
         if !self.is_recorded(tick) {
             return None;
         }
-        let (rank, lambda2) = metrics::laplacian_spectrum(&self.pairs, n, &self.params);
+        let (rank, lambda2) = metrics::laplacian_spectrum(pairs, n, &self.params);
         let m = TickMetrics {
             min_distance: tick_min.map_or(f64::INFINITY, |m| m.0),
             laplacian_rank: rank,
             lambda2,
             max_velocity_error: metrics::velocity_error(v, r),
             max_formation_error: metrics::formation_error(x, &self.offsets, r),
-            energy: metrics::energy(x, v, &self.offsets, r, &self.pairs, &self.params),
+            energy: metrics::energy(x, v, &self.offsets, r, pairs, &self.params),
         };
         if self.energy_initial.is_none() {
             self.energy_initial = Some(m.energy);
