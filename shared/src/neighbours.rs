@@ -311,6 +311,11 @@ impl Perception {
         &self.records[self.start[i]..self.start[i + 1]]
     }
 
+    /// How many neighbour records the agents of `agents` have between them.
+    pub fn records_of(&self, agents: std::ops::Range<usize>) -> usize {
+        self.start[agents.end] - self.start[agents.start]
+    }
+
     /// Every pair within `R` once, `(i, j, |x_j - x_i|)` with `i < j`, in ascending
     /// `(i, j)` order: the sensing graph's edges as the metrics take them.
     pub fn pairs(&self) -> &[(usize, usize, f64)] {
@@ -407,7 +412,12 @@ mod tests {
             let mut want = Vec::new();
             for_each_pair_within(&x, r, |i, j, d| want.push((i, j, d)));
             assert_eq!(p.pairs(), want.as_slice(), "trial {trial}");
-
+            assert_eq!(p.records_of(0..n), 2 * want.len(), "trial {trial}");
+            if n >= 2 {
+                let half = n / 2;
+                let lower: usize = (0..half).map(|i| p.neighbours(i).len()).sum();
+                assert_eq!(p.records_of(0..half), lower, "trial {trial}");
+            }
         }
     }
 

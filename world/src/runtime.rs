@@ -606,21 +606,21 @@ fn publish_group(
     tick_start: u64,
     reference: &Reference,
 ) -> Result<u64> {
-    let (first, last) = (*g.agents.start() as usize, *g.agents.end() as usize);
+    let agents = *g.agents.start() as usize..*g.agents.end() as usize + 1;
     let perception = core.perception();
-    let lists = (first..last + 1).map(|i| perception.neighbours(i));
-    let len = lists.len() + lists.clone().map(<[_]>::len).sum::<usize>();
+    let len = agents.len() + perception.records_of(agents.clone());
     let mut sample = g.publisher.loan_slice_uninit(len)?;
     let published_ns = mono_ns();
     *sample.user_header_mut() = GroupPerceptionHeader {
         tick,
-        first: first as u32,
-        agents: lists.len() as u32,
+        first: agents.start as u32,
+        agents: agents.len() as u32,
         reference: *reference,
         published_ns,
         tick_start_ns: tick_start,
     };
-    let mut records = lists.zip(first..).flat_map(|(list, i)| {
+    let mut records = agents.flat_map(|i| {
+        let list = perception.neighbours(i);
         let own = PerceptionRecord::own(
             i as u32,
             list.len() as u32,
