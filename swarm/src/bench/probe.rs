@@ -10,9 +10,9 @@
 //! followed the probe's own phase), and, where the probe's period is the tick's, a second
 //! thread per CPU [`AFTER_THE_TICK`] after the multiples (a stall that begins after the
 //! first thread's wake-up, while the swarm answers, shows nearly whole there instead of
-//! only from the next period on). The grids
-//! meet at every tick when the tick is [`MAX_PERIOD`] or shorter, or a whole number of
-//! periods. What the samples say is [`super::stalls`]'s.
+//! only from the next period on). The grids meet at every tick when the tick is
+//! [`MAX_PERIOD`] or shorter, or a whole number of periods. What the samples say is
+//! [`super::stalls`]'s.
 
 use super::stalls::Wakes;
 use anyhow::{anyhow, Context, Result};
