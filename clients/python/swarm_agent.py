@@ -114,7 +114,7 @@ class Ports:
         commands = retry("opening commands", timeout,
                          lambda: svc(names.commands()).publish_subscribe(wire.Command).open())
         world_wake = retry("opening world wake event", timeout,
-                           lambda: svc(names.world_wake()).event().open())
+                           lambda: svc(names.world_wake_external()).event().open())
         self.clock_service = retry(
             "opening clock", timeout,
             lambda: svc(names.clock()).publish_subscribe(wire.Clock).open())

@@ -52,7 +52,7 @@ def main() -> int:
                      lambda: svc(names.commands()).publish_subscribe(wire.Command).open())
     clock_service = retry("opening clock", t,
                           lambda: svc(names.clock()).publish_subscribe(wire.Clock).open())
-    world_wake = retry("opening world wake", t, lambda: svc(names.world_wake()).event().open())
+    world_wake = retry("opening world wake", t, lambda: svc(names.world_wake_external()).event().open())
     publisher = commands.publisher_builder().create()
     clock = clock_service.subscriber_builder().create()
     notifier = world_wake.notifier_builder().create()

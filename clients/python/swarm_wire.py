@@ -171,8 +171,10 @@ class ServiceNames:
     def commands(self) -> str:
         return f"{self.prefix}/commands"
 
-    def world_wake(self) -> str:
-        return f"{self.prefix}/world/wake"
+    def world_wake_external(self) -> str:
+        # An external agent's "a command arrived" (the world's own world/wake is of the
+        # runtime's service type, which iceoryx2's bindings cannot open; docs/wire.md).
+        return f"{self.prefix}/world/wake-external"
 
     def reference(self) -> str:
         return f"{self.prefix}/reference"

@@ -44,9 +44,16 @@ impl ServiceNames {
         format!("{}/group/commands", self.prefix)
     }
 
-    /// Event, agents → world: "a command arrived".
+    /// Event, the swarm's own agent processes and navigator → world: "a command (or a
+    /// reference) arrived". Its listener sleeps on a futex (the runtime's service type).
     pub fn world_wake(&self) -> String {
         format!("{}/world/wake", self.prefix)
+    }
+
+    /// Event, external agents → world: "a command arrived", as iceoryx2's standard `ipc`
+    /// event (what iceoryx2's language bindings speak); the world relays it to its own.
+    pub fn world_wake_external(&self) -> String {
+        format!("{}/world/wake-external", self.prefix)
     }
 
     /// Pub-sub, navigator → agents and world: the reference.
@@ -96,6 +103,7 @@ mod tests {
             n.commands(),
             n.group_commands(),
             n.world_wake(),
+            n.world_wake_external(),
             n.reference(),
             n.clock(),
             n.navigator_wake(),

@@ -59,7 +59,7 @@ pub fn instructions(cfg: &LaunchConfig) -> String {
         cfg.mode,
         cfg.wait,
         if cfg.wait.needs_notify() {
-            "the world notifies swarm/<ID>/agent/<i>/wake"
+            "the world notifies swarm/<ID>/agent/<i>/wake; notify swarm/<ID>/world/wake-external"
         } else {
             "nobody notifies; poll the perception"
         }

@@ -105,6 +105,10 @@ pub fn command_line(cfg: &LaunchConfig, role: Role) -> CommandLine {
             if !groups.is_empty() {
                 push(&mut a, "--groups", groups.join(","));
             }
+            if !cfg.external.is_empty() {
+                let ids: Vec<String> = cfg.external.iter().map(u32::to_string).collect();
+                push(&mut a, "--external", ids.join(","));
+            }
             if cfg.viewer.is_some() {
                 a.push("--state".into());
             }

@@ -96,6 +96,8 @@ impl Run {
         let mut procs = Vec::new();
         let mut world = common(None);
         world.extend(["--out".into(), arg(run), "--mode".into(), mode.into()]);
+        // The Python agent's events are iceoryx2's standard ones (docs/wire.md).
+        world.extend(["--external".into(), PY_AGENT.to_string()]);
         let spawn = |bin: &str, a: &[String]| {
             let a: Vec<&str> = a.iter().map(String::as_str).collect();
             Proc::spawn(cmd(bin, &a))

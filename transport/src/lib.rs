@@ -8,6 +8,7 @@ pub mod clean;
 pub mod error;
 pub mod exit;
 pub mod floor;
+pub mod futex;
 pub mod logging;
 pub mod node;
 pub mod port;
@@ -23,5 +24,9 @@ pub use error::{
     CreateError, InvalidRunId, ListError, NodeError, OpenError, PortError, ReceiveError, SendError,
     Transient, WaitError,
 };
-pub use iceoryx2::prelude::ipc::Service as Ipc;
+/// The runtime's own iceoryx2 service type: `ipc` with futex events ([`futex`]).
+pub use futex::Swarm as Ipc;
+/// iceoryx2's standard `ipc` service (unix-datagram events): what processes outside
+/// the runtime speak through iceoryx2's language bindings (external agents).
+pub use iceoryx2::prelude::ipc::Service as Standard;
 pub use services::RetryError;

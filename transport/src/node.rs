@@ -111,6 +111,16 @@ pub fn create_node(id: &str, name: &str) -> Result<Node<crate::Ipc>, NodeError> 
 
 /// A node of run `id` in domain `domain` (a link has one in each of two domains).
 pub fn create_node_in(id: &str, name: &str, domain: u32) -> Result<Node<crate::Ipc>, NodeError> {
+    create_node_of::<crate::Ipc>(id, name, domain)
+}
+
+/// A node of service type `S` (the runtime's [`crate::Ipc`], or [`crate::Standard`] for
+/// the events of processes outside it).
+pub fn create_node_of<S: iceoryx2::service::Service>(
+    id: &str,
+    name: &str,
+    domain: u32,
+) -> Result<Node<S>, NodeError> {
     let cfg = domain_config(id, domain)?;
     let node_name = NodeName::new(name).map_err(|cause| NodeError::InvalidName {
         node: name.to_string(),
@@ -120,16 +130,16 @@ pub fn create_node_in(id: &str, name: &str, domain: u32) -> Result<Node<crate::I
         .name(&node_name)
         .config(&cfg)
         .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<crate::Ipc>()
+        .create::<S>()
         .map_err(|cause| NodeError::new(name, id, cause))
 }
 
 /// How many nodes of `node`'s run are alive besides `node` itself (a node that cannot
 /// be inspected counts as alive). `None` if the nodes cannot be listed.
-pub fn other_live_nodes(node: &Node<crate::Ipc>) -> Option<usize> {
+pub fn other_live_nodes<S: iceoryx2::service::Service>(node: &Node<S>) -> Option<usize> {
     let me = *node.id();
     let mut live = 0;
-    Node::<crate::Ipc>::list(node.config(), |state| {
+    Node::<S>::list(node.config(), |state| {
         match &state {
             NodeState::Alive(view) if *view.id() == me => {}
             NodeState::Alive(_) | NodeState::Inaccessible(_) | NodeState::Undefined(_) => live += 1,

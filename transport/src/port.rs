@@ -10,6 +10,7 @@ use iceoryx2::sample::Sample;
 use iceoryx2::sample_mut::SampleMut;
 use iceoryx2::sample_mut_uninit::SampleMutUninit;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
+use iceoryx2::service::Service;
 use std::fmt::Debug;
 use std::mem::MaybeUninit;
 use std::ops::Deref;
@@ -26,15 +27,16 @@ pub struct Subscriber<P: Debug + IceoryxSend + ?Sized + 'static, H: Debug + Zero
     service: String,
 }
 
-/// A notifier on a named event service.
-pub struct Notifier {
-    inner: iceoryx2::port::notifier::Notifier<Ipc>,
+/// A notifier on a named event service (of the runtime's service type unless `S` says
+/// otherwise).
+pub struct Notifier<S: Service = Ipc> {
+    inner: iceoryx2::port::notifier::Notifier<S>,
     service: String,
 }
 
 /// A listener on a named event service (what a [`crate::wait::Waiter`] sleeps on).
-pub struct Listener {
-    pub(crate) inner: iceoryx2::port::listener::Listener<Ipc>,
+pub struct Listener<S: Service = Ipc> {
+    pub(crate) inner: iceoryx2::port::listener::Listener<S>,
     service: String,
 }
 
@@ -94,13 +96,13 @@ pub fn subscriber_with_history<P: Debug + IceoryxSend + ?Sized, H: Debug + ZeroC
 }
 
 /// A notifier on the event `service`.
-pub fn notifier(service: &event::PortFactory<Ipc>) -> Result<Notifier, PortError> {
+pub fn notifier<S: Service>(service: &event::PortFactory<S>) -> Result<Notifier<S>, PortError> {
     let (inner, service) = named(service, service.notifier_builder().create())?;
     Ok(Notifier { inner, service })
 }
 
 /// A listener on the event `service`.
-pub fn listener(service: &event::PortFactory<Ipc>) -> Result<Listener, PortError> {
+pub fn listener<S: Service>(service: &event::PortFactory<S>) -> Result<Listener<S>, PortError> {
     let (inner, service) = named(service, service.listener_builder().create())?;
     Ok(Listener { inner, service })
 }
@@ -186,7 +188,7 @@ impl<P: Debug + IceoryxSend + ?Sized, H: Debug + ZeroCopySend> Deref for Subscri
     }
 }
 
-impl Notifier {
+impl<S: Service> Notifier<S> {
     /// The event service this notifier signals.
     pub fn service(&self) -> &str {
         &self.service
@@ -201,22 +203,22 @@ impl Notifier {
     }
 }
 
-impl Deref for Notifier {
-    type Target = iceoryx2::port::notifier::Notifier<Ipc>;
+impl<S: Service> Deref for Notifier<S> {
+    type Target = iceoryx2::port::notifier::Notifier<S>;
     fn deref(&self) -> &Self::Target {
         &self.inner
     }
 }
 
-impl Listener {
+impl<S: Service> Listener<S> {
     /// The event service this listener is woken by.
     pub fn service(&self) -> &str {
         &self.service
     }
 }
 
-impl Deref for Listener {
-    type Target = iceoryx2::port::listener::Listener<Ipc>;
+impl<S: Service> Deref for Listener<S> {
+    type Target = iceoryx2::port::listener::Listener<S>;
     fn deref(&self) -> &Self::Target {
         &self.inner
     }

@@ -134,10 +134,10 @@ pub struct PubSubCall<'a, P: Debug + IceoryxSend + ?Sized, H: Debug + ZeroCopySe
 }
 
 /// One event service to create or open: its builder and the limits the owner gives it.
-pub struct EventCall<'a> {
-    pub node: &'a Node<Ipc>,
+pub struct EventCall<'a, S: iceoryx2::service::Service = Ipc> {
+    pub node: &'a Node<S>,
     pub service: &'a str,
-    pub builder: event_builder::Builder<Ipc>,
+    pub builder: event_builder::Builder<S>,
     pub limits: &'a EventLimits,
 }
 
@@ -164,7 +164,10 @@ pub trait Access: Copy {
     ) -> Result<F, Self::Error>;
 
     /// Create the event service `call.builder` with `call.limits`, or open it.
-    fn event(self, call: EventCall<'_>) -> Result<EventService, Self::Error>;
+    fn event<S: iceoryx2::service::Service>(
+        self,
+        call: EventCall<'_, S>,
+    ) -> Result<event::PortFactory<S>, Self::Error>;
 }
 
 /// Create the service (the owner).
@@ -177,7 +180,7 @@ pub struct Open;
 
 /// The other live nodes of `node`'s run; 0 if they cannot be listed (the error then
 /// points at `swarm clean`, which lists them itself and leaves a live run alone).
-fn others(node: &Node<Ipc>) -> usize {
+fn others<S: iceoryx2::service::Service>(node: &Node<S>) -> usize {
     crate::node::other_live_nodes(node).unwrap_or(0)
 }
 
@@ -199,7 +202,10 @@ impl Access for Create {
             .map_err(|e| CreateError::new(c.service, e, || others(c.node)))
     }
 
-    fn event(self, c: EventCall<'_>) -> Result<EventService, CreateError> {
+    fn event<S: iceoryx2::service::Service>(
+        self,
+        c: EventCall<'_, S>,
+    ) -> Result<event::PortFactory<S>, CreateError> {
         c.builder
             .max_notifiers(c.limits.notifiers)
             .max_listeners(c.limits.listeners)
@@ -226,7 +232,10 @@ impl Access for Open {
         (c.open)(c.builder).map_err(|e| OpenError::new(c.service, e))
     }
 
-    fn event(self, c: EventCall<'_>) -> Result<EventService, OpenError> {
+    fn event<S: iceoryx2::service::Service>(
+        self,
+        c: EventCall<'_, S>,
+    ) -> Result<event::PortFactory<S>, OpenError> {
         c.builder.open().map_err(|e| OpenError::new(c.service, e))
     }
 }
@@ -257,12 +266,12 @@ pub fn pubsub<P: Debug + IceoryxSend + ZeroCopySend, A: Access>(
 }
 
 /// An event service named `name`.
-pub fn event_named<A: Access>(
-    node: &Node<Ipc>,
+pub fn event_named<S: iceoryx2::service::Service, A: Access>(
+    node: &Node<S>,
     name: &str,
     limits: &EventLimits,
     access: A,
-) -> Result<EventService, A::Error> {
+) -> Result<event::PortFactory<S>, A::Error> {
     let b = node.service_builder(&service_name::<A>(name)?).event();
     access.event(EventCall {
         node,
@@ -434,13 +443,13 @@ pub fn state<A: Access>(
 }
 
 /// An event service of the run; `many` sizes it for every agent as notifier (world wake-up).
-pub fn event<A: Access>(
-    node: &Node<Ipc>,
+pub fn event<S: iceoryx2::service::Service, A: Access>(
+    node: &Node<S>,
     name: &str,
     sz: Sizing,
     many: bool,
     access: A,
-) -> Result<EventService, A::Error> {
+) -> Result<event::PortFactory<S>, A::Error> {
     let ports = if many { sz.many() } else { 4 };
     let limits = EventLimits {
         notifiers: ports,

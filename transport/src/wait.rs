@@ -6,7 +6,6 @@ use crate::error::WaitError;
 use crate::port::Listener;
 use anyhow::{anyhow, Result};
 use iceoryx2::port::listener::ListenerWaitError;
-use iceoryx2::prelude::FileDescriptorBased;
 use std::str::FromStr;
 use std::time::Duration;
 
@@ -193,36 +192,12 @@ impl Waiter {
         }
     }
 
-    /// Sleep until the listener's socket has a notification or `slice` passes, then drain it.
+    /// Sleep until the listener has a notification or `slice` passes, then drain it.
     ///
-    /// Not `Listener::timed_wait`: iceoryx2 0.10 implements it with SO_RCVTIMEO, which the
-    /// kernel rounds up to whole jiffies (measured here: any timeout from 1 us to 1 ms
-    /// sleeps 8 ms), so a realtime world overslept every deadline with a late agent.
-    /// `ppoll` on the same descriptor honours the timeout to the microsecond.
+    /// The listener sleeps on a futex in the event's shared memory (`crate::futex`),
+    /// with a relative monotonic timeout honoured to the microsecond.
     fn block(&self, slice: Duration) -> Result<(), WaitError> {
-        // SAFETY: the descriptor stays open while `self.listener` lives; it is only polled.
-        let fd = unsafe { self.listener.inner.file_descriptor().native_handle() };
-        let mut pfd = libc::pollfd {
-            fd,
-            events: libc::POLLIN,
-            revents: 0,
-        };
-        let ts = libc::timespec {
-            tv_sec: slice.as_secs() as libc::time_t,
-            tv_nsec: slice.subsec_nanos() as libc::c_long,
-        };
-        // SAFETY: one valid pollfd, a valid timespec, no signal mask change.
-        let r = unsafe { libc::ppoll(&mut pfd, 1, &ts, std::ptr::null()) };
-        if r < 0 {
-            let cause = std::io::Error::last_os_error();
-            if cause.kind() != std::io::ErrorKind::Interrupted {
-                return Err(WaitError::Poll {
-                    service: self.listener.service().to_string(),
-                    cause,
-                });
-            }
-        }
-        match self.listener.inner.try_wait(|_| {}) {
+        match self.listener.inner.timed_wait(|_| {}, slice) {
             // A signal (a soak's SIGUSR1/SIGUSR2, SIGCONT after a stall) cut the call
             // short: the caller polls again; SIGINT/SIGTERM are seen by its stop check.
             Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(()),

@@ -7,5 +7,6 @@ pub mod core;
 pub mod monitor;
 pub mod ports;
 pub mod record;
+pub mod relay;
 pub mod runtime;
 pub mod sim;

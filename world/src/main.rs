@@ -45,6 +45,10 @@ struct Args {
     /// the wake event of its first agent.
     #[arg(long, value_name = "A-B,..", value_parser = parse_groups, default_value = "")]
     groups: Groups,
+    /// Agents of processes outside the runtime (`swarm run --external`, e.g. 1,4): they
+    /// are woken, and wake the world, through iceoryx2's standard `ipc` events.
+    #[arg(long, value_name = "I,..", value_delimiter = ',')]
+    external: Vec<u32>,
     /// Realtime: wake this many microseconds before a tick is due and spin to its start
     /// (default: the lead of `--wait paced`, else 0: sleep to the start).
     #[arg(long, value_name = "US")]
@@ -87,6 +91,9 @@ fn settings(a: &Args) -> Result<WorldSettings> {
             r.end()
         );
     }
+    if let Some(i) = a.external.iter().find(|&&i| i >= n) {
+        anyhow::bail!("--external: agent {i} is beyond the scenario's {n} agents");
+    }
     Ok(WorldSettings {
         run_id: c.run_id,
         scenario: c.scenario,
@@ -103,6 +110,7 @@ fn settings(a: &Args) -> Result<WorldSettings> {
         brake_tau: a.brake_tau,
         max_command: a.max_command,
         hosts: a.groups.0.clone(),
+        external: a.external.clone(),
         spin_start: a.spin_start_us.map_or_else(
             || world::runtime::spin_start_for(c.wait),
             Duration::from_micros,

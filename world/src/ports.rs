@@ -6,6 +6,7 @@
 //! processes on this host read instead (one sample a tick for all their agents).
 
 use crate::core::TickCore;
+use crate::relay::Relay;
 use anyhow::{bail, Context, Result};
 use contract::names::ServiceNames;
 use contract::wire::{
@@ -13,6 +14,7 @@ use contract::wire::{
     PerceptionRecord, Reference, WorldState,
 };
 use iceoryx2::prelude::{Node, PortFactory};
+use iceoryx2::service::port_factory::event;
 use std::time::{Duration, Instant};
 use transport::port::{self, Listener, Notifier, Publisher, Subscriber};
 use transport::services::{
@@ -20,13 +22,29 @@ use transport::services::{
     GroupPerceptionService, PerceptionService, ReferenceService, Sizing, StateService,
 };
 use transport::time::mono_ns;
-use transport::Ipc;
+use transport::{Ipc, Standard};
 
 pub struct AgentPorts {
     pub service: PerceptionService,
     pub publisher: Publisher<[NeighbourSample], PerceptionHeader>,
-    pub wake_service: EventService,
-    pub wake: Notifier,
+    pub wake: AgentWake,
+}
+
+/// An agent's wake-up: the runtime's own event for the swarm's agent processes, the
+/// standard `ipc` one for an external agent (`--external`; see [`crate::relay`]).
+pub enum AgentWake {
+    Own(EventService, Notifier),
+    External(event::PortFactory<Standard>, Notifier<Standard>),
+}
+
+impl AgentWake {
+    /// Wake the agent's listeners; returns how many were notified.
+    pub fn notify(&self) -> Result<usize, transport::SendError> {
+        match self {
+            AgentWake::Own(_, n) => n.notify(),
+            AgentWake::External(_, n) => n.notify(),
+        }
+    }
 }
 
 /// The group perception of agents that share a process.
@@ -45,6 +63,8 @@ impl GroupPorts {
 }
 
 pub struct WorldPorts {
+    /// External agents' wake-ups passed on to `wake` (only with external agents).
+    pub relay: Option<Relay>,
     pub agents: Vec<AgentPorts>,
     /// One per group of two agents or more, in the order of the groups.
     pub groups: Vec<GroupPorts>,
@@ -65,22 +85,38 @@ pub struct WorldPorts {
     /// for: one per agent process (its agents share them; host 0's link speaks for every
     /// far agent), one per agent alone.
     pub speakers: usize,
-    // Dropped last: the ports above hold the node's resources.
+    // Dropped last: the ports above hold the nodes' resources.
     pub node: Node<Ipc>,
+    /// The external agents' wake-ups (only with external agents).
+    pub outside_node: Option<Node<Standard>>,
 }
 
 impl WorldPorts {
     /// Create every service of the run and the world's ports on them; `groups`: the
-    /// agents that share a process (and one publisher of commands). Fails at once if the
-    /// run's services exist already (the run id is in use).
+    /// agents that share a process (and one publisher of commands); `external`: the
+    /// agents of processes outside the runtime, woken by standard `ipc` events. Fails at
+    /// once if the run's services exist already (the run id is in use).
     pub fn create(
         run_id: &str,
         names: &ServiceNames,
         n: usize,
         groups: &[std::ops::RangeInclusive<u32>],
+        external: &[u32],
     ) -> Result<Self> {
         let node =
             transport::node::create_node(run_id, "world").context("world: starting iceoryx2")?;
+        let outside_node = if external.is_empty() {
+            None
+        } else {
+            Some(
+                transport::node::create_node_of::<Standard>(
+                    run_id,
+                    "world",
+                    transport::node::domain(),
+                )
+                .context("world: starting iceoryx2")?,
+            )
+        };
         let (speakers, batch) = services::command_speakers(n, groups);
         let sz = Sizing::new(n).spoken_by(speakers);
         // Every error names its service; a run id in use fails at the first one.
@@ -89,13 +125,24 @@ impl WorldPorts {
         for id in 0..n as u32 {
             let service = services::perception(&node, names, id, Create).context(creating)?;
             let publisher = port::slice_publisher(&service, sz.max_neighbours())?;
-            let wake_service = services::event(&node, &names.agent_wake(id), sz, false, Create)
-                .context(creating)?;
-            let wake = port::notifier(&wake_service)?;
+            let wake_name = names.agent_wake(id);
+            let wake = match outside_node.as_ref().filter(|_| external.contains(&id)) {
+                Some(outside) => {
+                    let s = services::event(outside, &wake_name, sz, false, Create)
+                        .context(creating)?;
+                    let n = port::notifier(&s)?;
+                    AgentWake::External(s, n)
+                }
+                None => {
+                    let s =
+                        services::event(&node, &wake_name, sz, false, Create).context(creating)?;
+                    let n = port::notifier(&s)?;
+                    AgentWake::Own(s, n)
+                }
+            };
             agents.push(AgentPorts {
                 service,
                 publisher,
-                wake_service,
                 wake,
             });
         }
@@ -127,7 +174,12 @@ impl WorldPorts {
         let navigator_wake_service =
             services::event(&node, &names.navigator_wake(), sz, false, Create).context(creating)?;
         let navigator_wake = port::notifier(&navigator_wake_service)?;
+        let relay = match external.is_empty() {
+            true => None,
+            false => Some(Relay::start(run_id, sz)?),
+        };
         Ok(Self {
+            relay,
             agents,
             groups: group_ports,
             commands_service,
@@ -144,14 +196,15 @@ impl WorldPorts {
             navigator_wake,
             speakers,
             node,
+            outside_node,
         })
     }
 
     /// How many services the world created: a perception and a wake-up per agent, a
-    /// perception per group, the commands and the group commands, the world's wake-up,
-    /// the reference, the clock, the navigator's wake-up.
+    /// perception per group, the commands and the group commands, the world's wake-up
+    /// (and the external agents' one), the reference, the clock, the navigator's wake-up.
     pub fn services(&self) -> usize {
-        2 * self.agents.len() + self.groups.len() + 6
+        2 * self.agents.len() + self.groups.len() + 6 + usize::from(self.relay.is_some())
     }
 
     /// What is still missing before tick 0 can go out.

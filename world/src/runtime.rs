@@ -116,6 +116,8 @@ pub struct WorldSettings {
     /// and reads the group's one perception sample (or, behind host 0's link, each
     /// agent's own). Agents in no range run alone.
     pub hosts: Vec<std::ops::RangeInclusive<u32>>,
+    /// The agents of processes outside the runtime (`swarm run --external`).
+    pub external: Vec<u32>,
     /// Realtime: sleep until this long before a tick is due, then spin to its start
     /// (0: sleep to the start).
     pub spin_start: Duration,
@@ -205,7 +207,7 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
     let sc = &s.scenario;
     let n = sc.n();
     let names = ServiceNames::new(&s.run_id);
-    let mut ports = WorldPorts::create(&s.run_id, &names, n, &s.hosts)?;
+    let mut ports = WorldPorts::create(&s.run_id, &names, n, &s.hosts, &s.external)?;
     let mut state = if s.state {
         Some(StatePort::create(&ports.node, &names, n)?)
     } else {

@@ -185,6 +185,7 @@ fn the_pages_service_table_names_every_service_of_a_run() {
         n.commands(),
         n.group_commands(),
         n.world_wake(),
+        n.world_wake_external(),
         n.clock(),
         n.reference(),
         n.navigator_wake(),
