@@ -541,13 +541,6 @@ impl ReceiveError {
 /// Sleeping on an event listener.
 #[derive(Debug, thiserror::Error)]
 pub enum WaitError {
-    /// Polling the listener's descriptor failed.
-    #[error("waiting on event service {service} failed")]
-    Poll {
-        service: String,
-        #[source]
-        cause: std::io::Error,
-    },
     /// Draining the listener's notifications failed.
     #[error("draining event service {service} failed")]
     Drain {
