@@ -290,27 +290,21 @@ mod tests {
             let node = crate::node::create_node(&id, "futex-listener").unwrap();
             let svc = event_named(&node, &service, &LIMITS, Create).unwrap();
             let listener = crate::port::listener(&svc).unwrap();
+            // How many notifications one wait of at most `limit` got, and how long it took.
+            let wait = |limit: Duration| {
+                let t = Instant::now();
+                let got = listener.timed_wait(|_| {}, limit).unwrap();
+                (got, t.elapsed())
+            };
             ready.send(()).unwrap();
             // 1: asleep when the notification comes.
-            let t0 = Instant::now();
-            let woken = listener
-                .timed_wait(|_| {}, Duration::from_secs(20))
-                .unwrap();
-            let asleep = t0.elapsed();
+            let (woken, asleep) = wait(Duration::from_secs(20));
             ready.send(()).unwrap();
             // 2: two notifications sent while nobody slept are there at once.
             std::thread::sleep(Duration::from_millis(200));
-            let t1 = Instant::now();
-            let pending = listener
-                .timed_wait(|_| {}, Duration::from_secs(20))
-                .unwrap();
-            let pending_wait = t1.elapsed();
+            let (pending, pending_wait) = wait(Duration::from_secs(20));
             // 3: nothing sent: the timeout, honoured.
-            let t2 = Instant::now();
-            let none = listener
-                .timed_wait(|_| {}, Duration::from_millis(30))
-                .unwrap();
-            let timed_out = t2.elapsed();
+            let (none, timed_out) = wait(Duration::from_millis(30));
             (woken, asleep, pending, pending_wait, none, timed_out)
         });
         let got = (|| {

@@ -1,8 +1,8 @@
 //! The iceoryx2 plumbing every process of a run shares: its service type (`futex`),
 //! the per-run config and node, the services sized from the swarm's n, named ports,
-//! wait strategies, clocks and CPU placement, real-time scheduling (`rt`), the host's steal time (`steal`),
-//! signal handling, logging, the cleanup of crashed runs, and the typed errors of all
-//! of these.
+//! wait strategies, clocks and CPU placement, real-time scheduling (`rt`), the host's
+//! steal time (`steal`), signal handling, logging, the cleanup of crashed runs, and the
+//! typed errors of all of these.
 
 pub mod clean;
 pub mod error;

@@ -255,8 +255,9 @@ impl Waiter {
                 slice = slice.min(Duration::from_nanos(plan.from - now));
             }
             if let Some(d) = deadline_ns {
-                // At least 1 us. (With `Listener::timed_wait` a timeout under 1 us became a
-                // `timeval` of 0, and SO_RCVTIMEO = 0 blocks forever: hung realtime worlds.)
+                // At least 1 us: a zero timeout is a plain poll, and with the socket events
+                // of before a timeout under 1 us became SO_RCVTIMEO = 0, which blocks forever
+                // (hung realtime worlds); the test below holds the rule.
                 slice = slice.min(Duration::from_nanos(d - now)).max(MIN_SLICE);
             }
             self.block(slice)?;
