@@ -196,15 +196,19 @@ impl CellIndex {
     }
 }
 
-/// The sensing filter's result for one tick: every agent's neighbour records in one flat
-/// buffer, reused from tick to tick, agent by agent. The world runs the filter after
+/// The sensing filter's result for one tick: every pair within `R`, each agent's count of
+/// neighbours, and (from [`Perception::update`]) every agent's neighbour records in one
+/// flat buffer, reused from tick to tick, agent by agent. The world runs the filter after
 /// sleeping through most of the period, on cold caches, where a list per agent (a heap
-/// buffer each, anywhere in memory) cost it more than the filter's arithmetic.
+/// buffer each, anywhere in memory) cost it more than the filter's arithmetic, and where
+/// it writes the records straight into shared memory ([`Perception::find`], then
+/// [`Perception::place`]) rather than into this buffer first.
 #[derive(Debug, Default)]
 pub struct Perception {
     /// `records[start[i]..start[i + 1]]`: the neighbours of agent i with `d < R`,
-    /// ascending id.
+    /// ascending id (empty after [`Perception::find`] alone).
     records: Vec<Neighbour>,
+    /// `start[i]`: the records of the agents before `i`.
     start: Vec<usize>,
     /// Every pair within `R` once, `(i, j, |x_j - x_i|)` with `i < j`, in ascending
     /// `(i, j)` order.
@@ -217,25 +221,50 @@ pub struct Perception {
 }
 
 impl Perception {
-    /// Recompute every agent's neighbours from the state (the sensing filter).
-    ///
-    /// Each pair is tested once, for `i < j`, and entered in both lists: list `j` gets its
-    /// lower neighbours while `i` counts up to `j`, then its higher ones, so every list
-    /// comes out ascending. The test is symmetric to the bit (`x_i - x_j` is exactly
-    /// `-(x_j - x_i)` in floating point), and each entry holds its own `x_j - x_i` and
-    /// `v_j - v_i`, as a per-agent scan would compute them.
+    /// Recompute every agent's neighbours from the state (the sensing filter): the pairs,
+    /// the counts and the records ([`Perception::neighbours`]).
     pub fn update(&mut self, x: &[Vec3], v: &[Vec3], r_sense: f64) {
+        self.find(x, r_sense);
+        self.fill_records(x, v);
+    }
+
+    /// After [`Perception::find`] on the state `x`, `v`: the records buffer, unless it
+    /// is already filled for that state.
+    pub fn fill_records(&mut self, x: &[Vec3], v: &[Vec3]) {
+        if self.records.len() == self.start[x.len()] {
+            return;
+        }
+        let mut records = std::mem::take(&mut self.records);
+        let empty = Neighbour {
+            id: 0,
+            rel_x: Vec3::zeros(),
+            rel_v: Vec3::zeros(),
+        };
+        records.resize(self.start[x.len()], empty);
+        self.place(x, v, 0..x.len(), |at, _, nb| records[at] = nb);
+        self.records = records;
+    }
+
+    /// The pairs within `R` and each agent's count of neighbours, without the records:
+    /// [`Perception::pairs`], [`Perception::start`] and [`Perception::place`] hold until
+    /// the next call; [`Perception::neighbours`] only once [`Perception::fill_records`]
+    /// has run (it holds no record before).
+    ///
+    /// Each pair is tested once, for `i < j`. The test is symmetric to the bit (`x_i -
+    /// x_j` is exactly `-(x_j - x_i)` in floating point).
+    pub fn find(&mut self, x: &[Vec3], r_sense: f64) {
         let n = x.len();
         let Self {
             records,
             start,
             pairs,
-            fill,
             cand,
             spare,
             index,
             grid,
+            ..
         } = self;
+        records.clear();
         pairs.clear();
         let indexed = index.rebuild(x, r_sense);
         if !indexed {
@@ -272,7 +301,7 @@ impl Perception {
                 }
             }
         }
-        // The lists from the pairs: a counting sort, the pairs in order.
+        // Where each list begins: the counts of the pairs, summed.
         start.clear();
         start.resize(n + 1, 0);
         for &(i, j, _) in pairs.iter() {
@@ -282,27 +311,43 @@ impl Perception {
         for i in 0..n {
             start[i + 1] += start[i];
         }
+    }
+
+    /// Hands every neighbour record of the agents in `agents` to `put(at, i, record)`,
+    /// each once, `at` its place in the flat buffer of every agent's list (agent `i`'s
+    /// from `start(i)` to `start(i + 1)`), from the state [`Perception::find`] saw.
+    ///
+    /// A counting sort over the pairs in order: list `j` gets its lower neighbours while
+    /// `i` counts up to `j`, then its higher ones, so every list is ascending; each entry
+    /// holds its own `x_j - x_i` and `v_j - v_i`, as a per-agent scan would compute them.
+    pub fn place(
+        &mut self,
+        x: &[Vec3],
+        v: &[Vec3],
+        agents: std::ops::Range<usize>,
+        mut put: impl FnMut(usize, usize, Neighbour),
+    ) {
+        let Self {
+            start, pairs, fill, ..
+        } = self;
         fill.clear();
-        fill.extend_from_slice(&start[..n]);
-        let empty = Neighbour {
-            id: 0,
-            rel_x: Vec3::zeros(),
-            rel_v: Vec3::zeros(),
+        fill.extend_from_slice(&start[agents.clone()]);
+        let mut entry = |i: usize, j: usize| {
+            if agents.contains(&i) {
+                let at = &mut fill[i - agents.start];
+                let nb = Neighbour {
+                    id: j as u32,
+                    rel_x: x[j] - x[i],
+                    rel_v: v[j] - v[i],
+                };
+                put(*at, i, nb);
+                *at += 1;
+            }
         };
-        records.resize(start[n], empty);
-        for &(i, j, _) in pairs.iter() {
-            records[fill[i]] = Neighbour {
-                id: j as u32,
-                rel_x: x[j] - x[i],
-                rel_v: v[j] - v[i],
-            };
-            fill[i] += 1;
-            records[fill[j]] = Neighbour {
-                id: i as u32,
-                rel_x: x[i] - x[j],
-                rel_v: v[i] - v[j],
-            };
-            fill[j] += 1;
+        // Pairs `(i, j)` with `i < j` ascending: none past the range's last agent counts.
+        for &(i, j, _) in pairs.iter().take_while(|p| p.0 < agents.end) {
+            entry(i, j);
+            entry(j, i);
         }
     }
 
@@ -314,6 +359,12 @@ impl Perception {
     /// How many neighbour records the agents of `agents` have between them.
     pub fn records_of(&self, agents: std::ops::Range<usize>) -> usize {
         self.start[agents.end] - self.start[agents.start]
+    }
+
+    /// The records of the agents before `i`: where agent `i`'s list begins in the flat
+    /// buffer ([`Perception::place`]); `start(i + 1) - start(i)` is its length.
+    pub fn start(&self, i: usize) -> usize {
+        self.start[i]
     }
 
     /// Every pair within `R` once, `(i, j, |x_j - x_i|)` with `i < j`, in ascending
@@ -417,8 +468,45 @@ mod tests {
                 let half = n / 2;
                 let lower: usize = (0..half).map(|i| p.neighbours(i).len()).sum();
                 assert_eq!(p.records_of(0..half), lower, "trial {trial}");
+                // A group's records placed by `place` (as the world writes them into
+                // shared memory): each place of its agents' lists once, the lists' bits.
+                let agents = n / 3..n - n / 4;
+                let lists: Vec<Vec<Neighbour>> =
+                    agents.clone().map(|i| p.neighbours(i).to_vec()).collect();
+                let (base, len) = (p.start(agents.start), p.records_of(agents.clone()));
+                let mut placed: Vec<Option<(usize, Neighbour)>> = vec![None; len];
+                p.place(&x, &v, agents.clone(), |at, i, nb| {
+                    assert!(
+                        placed[at - base].replace((i, nb)).is_none(),
+                        "trial {trial}"
+                    );
+                });
+                let placed: Vec<(usize, Neighbour)> = placed.into_iter().flatten().collect();
+                assert_eq!(placed.len(), len, "trial {trial}");
+                let by_agent: Vec<Vec<Neighbour>> = agents
+                    .clone()
+                    .map(|i| placed.iter().filter(|e| e.0 == i).map(|e| e.1).collect())
+                    .collect();
+                assert_eq!(bits(&by_agent), bits(&lists), "trial {trial}");
             }
         }
+        // The pairs and counts alone leave the lists to `fill_records`, which fills them
+        // as `update` does.
+        let x = [
+            Vec3::zeros(),
+            Vec3::new(3.0, 0.0, 0.0),
+            Vec3::new(30.0, 0.0, 0.0),
+        ];
+        let v = [Vec3::zeros(), Vec3::new(1.0, 0.0, 0.0), Vec3::zeros()];
+        p.find(&x, r);
+        assert_eq!(
+            (p.pairs().len(), p.start(1), p.start(2), p.start(3)),
+            (1, 1, 2, 2)
+        );
+        p.fill_records(&x, &v);
+        assert_eq!(p.neighbours(0)[0].rel_v, Vec3::new(1.0, 0.0, 0.0));
+        assert_eq!(p.neighbours(1)[0].rel_x, Vec3::new(-3.0, 0.0, 0.0));
+        assert!(p.neighbours(2).is_empty());
     }
 
     proptest! {

@@ -129,18 +129,42 @@ impl TickCore {
         }
     }
 
-    /// Begin `tick` at time `t`: the sensing filter on the current state.
+    /// Begin `tick` at time `t`: the sensing filter on the current state, every agent's
+    /// neighbour list with it.
     pub fn perceive(&mut self, tick: u64, t: f64) -> &Perception {
+        self.perceive_pairs(tick, t);
+        self.fill_lists();
+        &self.perception
+    }
+
+    /// Begin `tick` at time `t`: the sensing filter's pairs and counts only; the records
+    /// are placed where the caller wants them ([`TickCore::place`]) or listed on demand
+    /// ([`TickCore::fill_lists`]).
+    pub fn perceive_pairs(&mut self, tick: u64, t: f64) {
         self.tick = tick;
         self.t = t;
         self.answered = 0;
         self.slots.iter_mut().for_each(|s| s.answered = false);
         self.reports.fill(SafetyReport::default());
-        self.perception.update(&self.x, &self.v, self.r_sense);
-        &self.perception
+        self.perception.find(&self.x, self.r_sense);
     }
 
-    /// The neighbour lists of the current tick (every agent within `R`, ascending id).
+    /// Every agent's neighbour list of the tick ([`Perception::neighbours`]), filled in
+    /// once a tick.
+    pub fn fill_lists(&mut self) {
+        self.perception.fill_records(&self.x, &self.v);
+    }
+
+    /// Hands the tick's neighbour records of `agents` to `put` ([`Perception::place`]).
+    pub fn place(
+        &mut self,
+        agents: std::ops::Range<usize>,
+        put: impl FnMut(usize, usize, shared::control::Neighbour),
+    ) {
+        self.perception.place(&self.x, &self.v, agents, put);
+    }
+
+    /// The tick's perception: its pairs and counts, and its lists once filled in.
     pub fn perception(&self) -> &Perception {
         &self.perception
     }

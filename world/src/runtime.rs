@@ -313,7 +313,7 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
                 sc.trajectory.eval(t).into_wire(tick)
             }),
         };
-        core.perceive(tick, t);
+        core.perceive_pairs(tick, t);
         let (published_ns, complete_ns) = if skip {
             let late_ms = late_ns as f64 / 1e6;
             if skipped_in_a_row == 0 {
@@ -330,8 +330,9 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
             (mono_ns(), None)
         } else {
             skipped_in_a_row = 0;
-            let published_ns =
-                publish_perceptions(&ports, &core, tick, tick_start, &reference, &plan, notify)?;
+            let published_ns = publish_perceptions(
+                &ports, &mut core, tick, tick_start, &reference, &plan, notify,
+            )?;
 
             // Collect the commands of this tick.
             let mut complete_ns = None;
@@ -529,7 +530,7 @@ fn send_clock(
 /// perceptions are out (`notify`; else peers spin). Returns the time the last one went out.
 fn publish_perceptions(
     ports: &WorldPorts,
-    core: &TickCore,
+    core: &mut TickCore,
     tick: u64,
     tick_start: u64,
     reference: &Reference,
@@ -566,13 +567,14 @@ fn publish_perceptions(
 /// Agent `i`'s perception on its own service; returns when it was written.
 fn publish_one(
     ports: &WorldPorts,
-    core: &TickCore,
+    core: &mut TickCore,
     i: usize,
     tick: u64,
     tick_start: u64,
     reference: &Reference,
 ) -> Result<u64> {
     let a = &ports.agents[i];
+    core.fill_lists();
     let list = core.perception().neighbours(i);
     let mut sample = a.publisher.loan_slice_uninit(list.len())?;
     let published_ns = mono_ns();
@@ -599,42 +601,53 @@ fn publish_one(
     Ok(published_ns)
 }
 
-/// The group perception of `g`'s agents in one sample (layout: `contract::wire::group_parts`);
-/// returns when it was written.
+/// The group perception of `g`'s agents in one sample (layout: `contract::wire::group_parts`),
+/// each record written once, straight into the loaned shared memory: agent `i`'s own
+/// record, then its neighbours, `i` ascending. Returns when it was written.
 fn publish_group(
     g: &GroupPorts,
-    core: &TickCore,
+    core: &mut TickCore,
     tick: u64,
     tick_start: u64,
     reference: &Reference,
 ) -> Result<u64> {
     let agents = *g.agents.start() as usize..*g.agents.end() as usize + 1;
-    let perception = core.perception();
-    let len = agents.len() + perception.records_of(agents.clone());
+    let (first, base) = (agents.start, core.perception().start(agents.start));
+    let len = agents.len() + core.perception().records_of(agents.clone());
     let mut sample = g.publisher.loan_slice_uninit(len)?;
     let published_ns = mono_ns();
     *sample.user_header_mut() = GroupPerceptionHeader {
         tick,
-        first: agents.start as u32,
+        first: first as u32,
         agents: agents.len() as u32,
         reference: *reference,
         published_ns,
         tick_start_ns: tick_start,
     };
-    let mut records = agents.flat_map(|i| {
-        let list = perception.neighbours(i);
-        let own = PerceptionRecord::own(
-            i as u32,
-            list.len() as u32,
-            core.x[i].into(),
-            core.v[i].into(),
-        );
-        std::iter::once(own).chain(
-            list.iter()
-                .map(|nb| PerceptionRecord::neighbour(nb.id, nb.rel_x.into(), nb.rel_v.into())),
-        )
+    // Agent i's own record, then its list: the records before its list, one own
+    // record for each agent before it.
+    let own_at = |p: &shared::neighbours::Perception, i: usize| p.start(i) - base + (i - first);
+    let slots = sample.payload_mut();
+    for i in agents.clone() {
+        let p = core.perception();
+        let count = (p.start(i + 1) - p.start(i)) as u32;
+        let own = PerceptionRecord::own(i as u32, count, core.x[i].into(), core.v[i].into());
+        slots[own_at(p, i)].write(own);
+    }
+    let mut written = agents.len();
+    core.place(agents.clone(), |at, i, nb| {
+        let record = PerceptionRecord::neighbour(nb.id, nb.rel_x.into(), nb.rel_v.into());
+        slots[at - base + (i - first) + 1].write(record);
+        written += 1;
     });
-    let sample = sample.write_from_fn(|_| records.next().unwrap_or_default());
+    if written != len {
+        bail!("group perception of agents {agents:?}: {written} records written of {len}");
+    }
+    // SAFETY: every slot is written: the own records at each agent's place, and `place`
+    // hands each agent's `start(i + 1) - start(i)` records at `start(i)..start(i + 1)`,
+    // the slots after its own; `len` writes in all (checked above), none out of bounds
+    // (slice indexing).
+    let sample = unsafe { sample.assume_init() };
     g.publisher.send(sample)?;
     Ok(published_ns)
 }
