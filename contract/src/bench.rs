@@ -445,9 +445,16 @@ pub struct CpuPerAgentTick {
     pub all_us: f64,
     pub world_us: f64,
     pub agents_us: f64,
-    /// The compute floor per agent-tick: the in-process simulator's time per tick / n.
+    /// The compute floor per agent-tick: the in-process simulator's CPU time per tick / n,
+    /// the mean of a pass right before the configuration and one right after (files from
+    /// before Dec 23 2026: its wall-clock time per tick in one pass at the bench's start).
     #[serde(deserialize_with = "nan_if_null")]
     pub floor_us: f64,
+    /// The passes before and after, per agent-tick (us).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub floor_before_us: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub floor_after_us: Option<f64>,
     /// `all_us / floor_us` (null, read back as NaN, if the floor was not measured).
     #[serde(deserialize_with = "nan_if_null")]
     pub to_floor: f64,

@@ -14,17 +14,32 @@ use std::time::{Duration, Instant};
 use transport::wait::Wait;
 use world::record::NullSink;
 
-/// The in-process simulator's mean time per tick (us) for `s` (at most `max_ticks` ticks).
-pub fn compute_floor_us(s: &Scenario, max_ticks: u64) -> f64 {
+/// The in-process simulator's mean time per tick (us) over one pass.
+#[derive(Debug, Clone, Copy)]
+pub struct ComputeFloor {
+    /// Wall-clock (what a lockstep tick's latency is compared with).
+    pub wall_us: f64,
+    /// The CPU time of the thread that ran it (what the swarm's CPU per agent-tick is
+    /// compared with: the host's steal and preemption left out of both).
+    pub cpu_us: f64,
+}
+
+/// The in-process simulator's mean time per tick for `s` (at most `max_ticks` ticks).
+pub fn compute_floor(s: &Scenario, max_ticks: u64) -> ComputeFloor {
     let mut s = s.clone();
     s.ticks = s.ticks.min(max_ticks).max(1);
     // One untimed pass warms caches and the allocator.
     let mut warm = s.clone();
     warm.ticks = warm.ticks.min(50);
     let _ = world::sim::simulate(&warm, &mut NullSink);
-    let t0 = Instant::now();
+    let (t0, cpu0) = (Instant::now(), transport::time::thread_cpu_ns());
     let _ = world::sim::simulate(&s, &mut NullSink);
-    t0.elapsed().as_secs_f64() * 1e6 / (s.ticks + 1) as f64
+    let cpu_ns = transport::time::thread_cpu_ns().saturating_sub(cpu0);
+    let ticks = (s.ticks + 1) as f64;
+    ComputeFloor {
+        wall_us: t0.elapsed().as_secs_f64() * 1e6 / ticks,
+        cpu_us: cpu_ns as f64 / 1e3 / ticks,
+    }
 }
 
 /// One measured round-trip distribution.

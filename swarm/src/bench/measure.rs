@@ -189,14 +189,15 @@ fn cpu_of(swarm: &Swarm, tick: u64) -> CpuSample {
     s
 }
 
-/// CPU per agent-tick between two samples, beside the compute floor per agent-tick and
-/// (given the machine probe's CPU per wake-up) what the runs' wake-ups alone cost; `None`
-/// without two samples a tick apart or if a process was restarted between them.
+/// CPU per agent-tick between two samples, beside the compute floor per agent-tick (the
+/// mean of the in-process simulator's CPU per tick in the passes before and after, `[us;
+/// 2]`) and (given the machine probe's CPU per wake-up) what the runs' wake-ups alone cost;
+/// `None` without two samples a tick apart or if a process was restarted between them.
 fn per_agent_tick(
     first: Option<CpuSample>,
     last: Option<CpuSample>,
     n: usize,
-    compute_tick_us: f64,
+    cpu_floor_tick_us: [f64; 2],
     cpu_per_wake_us: Option<f64>,
 ) -> Option<CpuPerAgentTick> {
     let (a, b) = (first?, last?);
@@ -206,7 +207,8 @@ fn per_agent_tick(
     }
     let per = |x: f64, y: f64| (y - x) * 1e6 / (ticks as f64 * n as f64);
     let per_tick = |x: u64, y: u64| y.saturating_sub(x) as f64 / ticks as f64;
-    let floor_us = compute_tick_us / n as f64;
+    let [before, after] = cpu_floor_tick_us.map(|us| us / n as f64);
+    let floor_us = (before + after) / 2.0;
     let all_us = per(a.all, b.all);
     let runs_per_tick = per_tick(a.all_runs, b.all_runs);
     Some(CpuPerAgentTick {
@@ -215,6 +217,8 @@ fn per_agent_tick(
         world_us: per(a.world, b.world),
         agents_us: per(a.agents, b.agents),
         floor_us,
+        floor_before_us: Some(before),
+        floor_after_us: Some(after),
         to_floor: all_us / floor_us,
         runs_per_tick: Some(runs_per_tick),
         world_runs_per_tick: Some(per_tick(a.world_runs, b.world_runs)),
@@ -499,18 +503,29 @@ fn read_json<T: serde::de::DeserializeOwned>(p: &std::path::Path) -> Result<T> {
     serde_json::from_str(&text).with_context(|| format!("parsing {}", p.display()))
 }
 
-/// The row of `bench.json` for a measured configuration; `floor` is (compute us/tick,
-/// one-way IPC p50 us). Its targets are filled in by the caller.
+/// The floors a configuration's figures are divided by.
+pub struct Floors {
+    /// The in-process simulator's wall-clock per tick (us), at the bench's start.
+    pub compute_tick_us: f64,
+    /// Half the IPC floor's p50 round trip (us).
+    pub one_way_us: f64,
+    /// The in-process simulator's CPU per tick (us), right before and right after the
+    /// configuration ran.
+    pub cpu_tick_us: [f64; 2],
+}
+
+/// The row of `bench.json` for a measured configuration. Its targets are filled in by
+/// the caller.
 pub fn result(
     label: &str,
     c: &Config<'_>,
     m: &Measured,
     rate_hz: f64,
-    floor: (f64, f64),
+    floor: &Floors,
 ) -> BenchResult {
     let n = c.scenario.n();
     let h = &m.world.histograms;
-    let (compute, one_way) = floor;
+    let (compute, one_way) = (floor.compute_tick_us, floor.one_way_us);
     let bound = compute + 1.5 * n as f64 * one_way;
     let p50 = h.tick.p50_us;
     let recorded = m.world.ticks;
@@ -583,8 +598,53 @@ pub fn result(
             m.cpu_ticking.0,
             m.cpu_ticking.1,
             n,
-            compute,
+            floor.cpu_tick_us,
             m.probe.as_ref().and_then(|p| p.stats.cpu_per_wake_us),
         ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cpu_per_agent_tick_is_divided_by_the_mean_of_the_floors_before_and_after() {
+        let at = |tick, s: f64| CpuSample {
+            tick,
+            world: s * 0.6,
+            agents: s * 0.4,
+            all: s,
+            world_runs: tick * 2,
+            all_runs: tick * 3,
+        };
+        // 100 ticks of 10 agents in 0.003 CPU-s: 3 us per agent-tick; the floor passes
+        // 8 and 12 us per tick: 1 us per agent-tick.
+        let c = per_agent_tick(
+            Some(at(50, 1.0)),
+            Some(at(150, 1.003)),
+            10,
+            [8.0, 12.0],
+            None,
+        )
+        .unwrap();
+        assert!((c.all_us - 3.0).abs() < 1e-9, "{}", c.all_us);
+        assert!((c.world_us - 1.8).abs() < 1e-9, "{}", c.world_us);
+        assert_eq!(
+            (c.floor_before_us, c.floor_after_us),
+            (Some(0.8), Some(1.2))
+        );
+        assert!((c.floor_us - 1.0).abs() < 1e-12 && (c.to_floor - 3.0).abs() < 1e-9);
+        assert_eq!(
+            (c.runs_per_tick, c.world_runs_per_tick),
+            (Some(3.0), Some(2.0))
+        );
+        // No span, or a process restarted between the samples (its CPU fell): no figure.
+        assert!(
+            per_agent_tick(Some(at(50, 1.0)), Some(at(50, 1.0)), 10, [8.0, 12.0], None).is_none()
+        );
+        assert!(
+            per_agent_tick(Some(at(50, 1.0)), Some(at(150, 0.5)), 10, [8.0, 12.0], None).is_none()
+        );
     }
 }

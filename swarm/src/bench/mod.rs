@@ -11,7 +11,7 @@ pub mod targets;
 
 use anyhow::{Context, Result};
 use contract::bench::{Bench, BenchConfig, FailedConfig, Floors, Machine};
-use floor::{compute_floor_us, ipc_floor, IpcFloor};
+use floor::{compute_floor, ipc_floor, IpcFloor};
 use hdrhistogram::Histogram;
 use launch::{Mode, Placement, RunId};
 use shared::scenario::Scenario;
@@ -157,9 +157,10 @@ pub fn run(st: &Settings) -> Result<Option<Bench>> {
     let started = Instant::now();
 
     // Floors first: compute per n, IPC per (wait, placement) plus block and spin.
+    let floor_ticks = if st.quick { 1000 } else { 5000 };
     let mut compute = BTreeMap::new();
     for (&n, s) in &st.scenarios {
-        let us = compute_floor_us(s, if st.quick { 1000 } else { 5000 });
+        let us = compute_floor(s, floor_ticks).wall_us;
         eprintln!("  floor: compute n={n}: {us:.2} us/tick");
         compute.insert(n, us);
     }
@@ -217,7 +218,16 @@ pub fn run(st: &Settings) -> Result<Option<Bench>> {
                         per_process,
                         hosts: hosts_of(p),
                     };
-                    match measure::run_config(&c) {
+                    // The CPU floor beside the configuration, a pass right before and
+                    // one right after: the host's speed moves by tens of percent within
+                    // minutes, and the swarm's CPU with it.
+                    let before = compute_floor(c.scenario, floor_ticks).cpu_us;
+                    let measured = measure::run_config(&c);
+                    let after = compute_floor(c.scenario, floor_ticks).cpu_us;
+                    eprintln!(
+                        "      floor: compute CPU before / after: {before:.2} / {after:.2} us/tick"
+                    );
+                    match measured {
                         Ok(m) => {
                             if let Some(p) = &m.probe {
                                 match timer_wake.as_mut() {
@@ -227,8 +237,12 @@ pub fn run(st: &Settings) -> Result<Option<Bench>> {
                                     None => timer_wake = Some(p.lateness.clone()),
                                 }
                             }
-                            let floor = (compute[&n], one_way(w, &p.name));
-                            let mut r = measure::result(&lab, &c, &m, st.rate_hz, floor);
+                            let floor = measure::Floors {
+                                compute_tick_us: compute[&n],
+                                one_way_us: one_way(w, &p.name),
+                                cpu_tick_us: [before, after],
+                            };
+                            let mut r = measure::result(&lab, &c, &m, st.rate_hz, &floor);
                             r.targets = targets::targets(&r, st.rate_hz, st.ticks);
                             results.push(r);
                         }
