@@ -539,8 +539,15 @@ fn realtime_bench_reports_cpu_per_agent_tick_beside_its_floor() {
     );
     assert!(all > 0.0 && world > 0.0 && agents > 0.0, "{c}");
     assert!(world + agents <= all + 1e-9, "{c}");
-    let compute = num(&b["floors"]["compute_tick_us"], "6");
-    assert!((floor - compute / 6.0).abs() < 1e-9, "{c}");
+    // The floor: the simulator's CPU per agent-tick in a pass before the configuration
+    // and one after, their mean; each near the wall-clock pass at the bench's start (the
+    // host's speed moves, not fourfold).
+    let (before, after) = (num(c, "floor_before_us"), num(c, "floor_after_us"));
+    assert!((floor - (before + after) / 2.0).abs() < 1e-9, "{c}");
+    let wall = num(&b["floors"]["compute_tick_us"], "6") / 6.0;
+    for pass in [before, after] {
+        assert!(pass > wall / 4.0 && pass < wall * 4.0, "{c} against {wall}");
+    }
     assert!((num(c, "to_floor") - all / floor).abs() < 1e-6, "{c}");
     // Every tick wakes the world and each of the six agent processes at least once.
     let (runs, world_runs) = (num(c, "runs_per_tick"), num(c, "world_runs_per_tick"));
