@@ -284,7 +284,8 @@ fn cpu(s: &mut String, doc: &Bench) {
     let _ = writeln!(
         s,
         "\nCPU per agent-tick while ticking (us; every process, from /proc between two progress \
-         reports), against the compute floor per agent-tick (in-process sim / n); runs/tick: \
+         reports), against the compute floor per agent-tick (the in-process sim's CPU per \
+         tick / n, the mean of a pass before and one after the configuration); runs/tick: \
          times a thread was put on a CPU per tick (all, world); wakes: what that many \
          wake-ups cost per agent-tick at the machine probe's CPU per wake-up"
     );
