@@ -50,7 +50,8 @@ struct Args {
     #[arg(long, value_name = "I,..", value_delimiter = ',')]
     external: Vec<u32>,
     /// Realtime: wake this many microseconds before a tick is due and spin to its start
-    /// (default: the lead of `--wait paced`, else 0: sleep to the start).
+    /// (default: the lead of `--wait paced`; with another wait 200 us for ticks of 2 ms or
+    /// less, else 0: sleep to the start).
     #[arg(long, value_name = "US")]
     spin_start_us: Option<u64>,
     /// Publish the swarm's state for a viewer (swarm-viewer) on the run's state service,
@@ -94,6 +95,10 @@ fn settings(a: &Args) -> Result<WorldSettings> {
     if let Some(i) = a.external.iter().find(|&&i| i >= n) {
         anyhow::bail!("--external: agent {i} is beyond the scenario's {n} agents");
     }
+    let spin_start = a.spin_start_us.map_or_else(
+        || world::runtime::spin_start_for(c.wait, c.scenario.dt),
+        Duration::from_micros,
+    );
     Ok(WorldSettings {
         run_id: c.run_id,
         scenario: c.scenario,
@@ -111,10 +116,7 @@ fn settings(a: &Args) -> Result<WorldSettings> {
         max_command: a.max_command,
         hosts: a.groups.0.clone(),
         external: a.external.clone(),
-        spin_start: a.spin_start_us.map_or_else(
-            || world::runtime::spin_start_for(c.wait),
-            Duration::from_micros,
-        ),
+        spin_start,
         state: a.state,
         rt: c.rt,
     })

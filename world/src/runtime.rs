@@ -45,6 +45,20 @@ mod tests {
     use super::Unit;
 
     #[test]
+    fn the_world_spins_into_fast_ticks_and_into_paced_ones_and_sleeps_into_the_rest() {
+        use super::{spin_start_for, Duration, Wait};
+        use transport::wait::PACED_LEAD;
+        let paced = Wait::Paced {
+            lead: Duration::from_micros(120),
+        };
+        assert_eq!(spin_start_for(paced, 0.01), Duration::from_micros(120));
+        assert_eq!(spin_start_for(Wait::Block, 0.001), PACED_LEAD);
+        assert_eq!(spin_start_for(Wait::Block, 0.002), PACED_LEAD);
+        assert_eq!(spin_start_for(Wait::Block, 0.0025), Duration::ZERO);
+        assert_eq!(spin_start_for(Wait::Spin, 0.01), Duration::ZERO);
+    }
+
+    #[test]
     fn a_host_process_is_one_unit_woken_on_its_first_agent() {
         let plan = super::publish_plan(7, &[1..=3, 5..=5]);
         assert_eq!(
@@ -193,12 +207,15 @@ pub struct WorldOutcome {
     pub interrupted: bool,
 }
 
-/// How long before a realtime tick is due the world wakes and spins, unless told
-/// otherwise (`swarm-world --spin-start-us`): the lead of `paced`, else none (it sleeps to
+/// How long before a realtime tick of `dt_s` is due the world wakes and spins, unless
+/// told otherwise (`swarm-world --spin-start-us`): the lead of `paced`; for the other
+/// waits `paced`'s default lead where ticks are fast (`launch::auto::FAST_TICK_S`: there
+/// a timer wake-up's lateness is a large share of the period), else none (it sleeps to
 /// the tick's start).
-pub fn spin_start_for(wait: Wait) -> Duration {
+pub fn spin_start_for(wait: Wait, dt_s: f64) -> Duration {
     match wait {
         Wait::Paced { lead } => lead,
+        _ if dt_s <= launch::auto::FAST_TICK_S => transport::wait::PACED_LEAD,
         _ => Duration::ZERO,
     }
 }
@@ -263,6 +280,7 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
     // Realtime ticks start on multiples of the period on CLOCK_MONOTONIC, which is where
     // `swarm bench`'s machine probe times its own wake-ups (`spin_start_for` before them).
     let start_ns = (mono_ns() + 2_000_000).next_multiple_of(dt_ns.max(1));
+    let realtime = s.mode == Mode::Realtime;
     let (mut ticks_skipped, mut skipped_in_a_row) = (0u64, 0u64);
     // When the world's work of the previous tick was done.
     let mut previous_end_ns: Option<u64> = None;
@@ -294,9 +312,13 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
             Mode::Lockstep => 0,
         };
         let skip = late_ns > dt_ns;
+        // The navigator is woken when its references run low: in lockstep before the
+        // world waits for this tick's; in realtime, where it runs ticks ahead, once the
+        // perceptions are out (woken before, it can take the world's CPU from it just as
+        // the tick begins).
+        let wake_navigator = !skip && notify && references.runs_low(tick, sc.ticks);
         if !skip {
-            let wake_navigator = notify && references.runs_low(tick, sc.ticks);
-            send_clock(&ports, tick, sc.ticks, false, wake_navigator)?;
+            send_clock(&ports, tick, sc.ticks, false, wake_navigator && !realtime)?;
         }
         // This tick's reference: lockstep waits for it; realtime holds the last one
         // while the navigator is late (it is normally published ticks ahead).
@@ -333,6 +355,9 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
             let published_ns = publish_perceptions(
                 &ports, &mut core, tick, tick_start, &reference, &plan, notify,
             )?;
+            if wake_navigator && realtime {
+                let _ = ports.navigator_wake.notify();
+            }
 
             // Collect the commands of this tick.
             let mut complete_ns = None;

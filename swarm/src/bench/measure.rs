@@ -450,7 +450,7 @@ pub fn run_config(c: &Config<'_>) -> Result<Measured> {
         let period = super::probe::period_for(Duration::from_nanos(dt_ns));
         // Room for the ticks and a minute of start-up.
         let expected = ((s.ticks as f64 * s.dt + 60.0) / period.as_secs_f64()) as usize;
-        let lead = world::runtime::spin_start_for(c.wait);
+        let lead = world::runtime::spin_start_for(c.wait, s.dt);
         let phases = super::probe::phases(Duration::from_nanos(dt_ns), lead);
         Some(Probe::start(period, &phases, fifo, expected)?)
     } else {
