@@ -649,20 +649,25 @@ fn publish_group(
         published_ns,
         tick_start_ns: tick_start,
     };
-    // Agent i's own record, then its list: the records before its list, one own
-    // record for each agent before it.
-    let own_at = |p: &shared::neighbours::Perception, i: usize| p.start(i) - base + (i - first);
+    // Record `at` of the flat lists (agent `i`'s) lies after one own record for each
+    // agent up to `i`: agent `i`'s own record at `slot(start(i), i)`, its list after it.
+    let slot = |at: usize, i: usize| at - base + (i - first);
     let slots = sample.payload_mut();
+    let p = core.perception();
     for i in agents.clone() {
-        let p = core.perception();
-        let count = (p.start(i + 1) - p.start(i)) as u32;
-        let own = PerceptionRecord::own(i as u32, count, core.x[i].into(), core.v[i].into());
-        slots[own_at(p, i)].write(own);
+        let (start, end) = (p.start(i), p.start(i + 1));
+        let own = PerceptionRecord::own(
+            i as u32,
+            (end - start) as u32,
+            core.x[i].into(),
+            core.v[i].into(),
+        );
+        slots[slot(start, i)].write(own);
     }
     let mut written = agents.len();
     core.place(agents.clone(), |at, i, nb| {
         let record = PerceptionRecord::neighbour(nb.id, nb.rel_x.into(), nb.rel_v.into());
-        slots[at - base + (i - first) + 1].write(record);
+        slots[slot(at, i) + 1].write(record);
         written += 1;
     });
     if written != len {
