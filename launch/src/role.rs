@@ -58,6 +58,32 @@ pub fn describe(status: ExitStatus) -> String {
     }
 }
 
+/// [`describe`], and for a process that exited with an error code, the cause it printed
+/// into `log` (its stderr goes there): "exited with code 1: <cause>".
+pub fn describe_with_log(status: ExitStatus, log: &std::path::Path) -> String {
+    let what = describe(status);
+    if status.code().is_none_or(|c| c == 0) {
+        return what;
+    }
+    match last_error_in(log) {
+        Some(cause) => format!("{what}: {cause}"),
+        None => what,
+    }
+}
+
+/// The last failure printed into the log file at `path` (its last 64 KiB are read).
+fn last_error_in(path: &std::path::Path) -> Option<String> {
+    use std::io::{Read, Seek, SeekFrom};
+    let mut f = std::fs::File::open(path).ok()?;
+    let len = f.metadata().ok()?.len();
+    f.seek(SeekFrom::Start(len.saturating_sub(64 * 1024)))
+        .ok()?;
+    let mut bytes = Vec::new();
+    f.read_to_end(&mut bytes).ok()?;
+    let text = String::from_utf8_lossy(&bytes);
+    transport::exit::last_error(&text).map(String::from)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -76,5 +102,34 @@ mod tests {
         assert_eq!(Role::World.id(), None);
         assert_eq!(describe(ExitStatus::from_raw(3 << 8)), "exited with code 3");
         assert_eq!(describe(ExitStatus::from_raw(9)), "killed by SIGKILL");
+    }
+
+    #[test]
+    fn an_error_exit_is_described_with_the_cause_the_process_printed() {
+        let dir = tempfile::tempdir().unwrap();
+        let log = dir.path().join("world.log");
+        std::fs::write(
+            &log,
+            "2026-12-24T00:40:54Z  WARN skipping\nswarm-world: error: cannot hold 100000 Hz\n",
+        )
+        .unwrap();
+        let failed = ExitStatus::from_raw(1 << 8);
+        assert_eq!(
+            describe_with_log(failed, &log),
+            "exited with code 1: cannot hold 100000 Hz"
+        );
+        // A clean exit or a signal says nothing more; nor does a log without the line.
+        assert_eq!(
+            describe_with_log(ExitStatus::from_raw(0), &log),
+            "exited with code 0"
+        );
+        assert_eq!(
+            describe_with_log(ExitStatus::from_raw(9), &log),
+            "killed by SIGKILL"
+        );
+        assert_eq!(
+            describe_with_log(failed, &dir.path().join("none.log")),
+            "exited with code 1"
+        );
     }
 }

@@ -6,7 +6,7 @@
 use crate::config::LaunchConfig;
 use crate::external::ExternalWatch;
 use crate::reap::Cpu;
-use crate::role::{describe, Role};
+use crate::role::{describe_with_log, Role};
 use crate::swarm::{Ended, Swarm};
 use anyhow::{Context, Result};
 use contract::progress::Progress;
@@ -193,7 +193,8 @@ impl Watch {
     /// A process ended: the world (on a far host: its link) ends the run; another one is
     /// the supervisor's to handle unless the run is ending anyway.
     fn ended(&mut self, swarm: &mut Swarm, sup: &mut dyn Supervisor, e: &Ended) {
-        let what = describe(e.status);
+        let log = crate::spawn::command_line(&swarm.cfg, e.role).log;
+        let what = describe_with_log(e.status, &log);
         if e.role == swarm.cfg.main_role() {
             if !e.status.success() && self.failure.is_none() && self.signalled.is_none() {
                 self.failure = Some(format!("{} (pid {}) {what}", e.role.label(), e.pid));
@@ -206,7 +207,6 @@ impl Watch {
         }
         if e.role == Role::Viewer {
             // Watching is not part of the run: it goes on without its viewer.
-            let log = crate::spawn::command_line(&swarm.cfg, Role::Viewer).log;
             tracing::warn!(pid = e.pid, status = %what, "viewer ended; the run goes on");
             eprintln!(
                 "swarm: viewer (pid {}) {what}; the run goes on without it (see {})",

@@ -552,10 +552,11 @@ fn a_crashed_runs_resources_are_cleaned_at_the_next_start() {
     assert_clean(&next);
 }
 
-/// A world stopped for 0.3 s (SIGSTOP: what a stall of the machine does to it) skips the
+/// A world stopped for 1.2 s (SIGSTOP: what a stall of the machine does to it) skips the
 /// ticks it fell behind by instead of running them late back to back: each is a
 /// `tick_skipped` event, counted in summary.json, every agent misses it, and the run
-/// still records every tick.
+/// still records every tick. The stall is longer than the second a world may stay behind
+/// (`world::behind::BEHIND_LIMIT`): it catches up at once after it, so the run goes on.
 #[test]
 fn a_world_that_falls_behind_skips_the_late_ticks_and_says_so() {
     let d = tmp();
@@ -568,7 +569,7 @@ fn a_world_that_falls_behind_skips_the_late_ticks_and_says_so() {
         .1;
     let world = nix::unistd::Pid::from_raw(world as i32);
     nix::sys::signal::kill(world, Signal::SIGSTOP).unwrap();
-    std::thread::sleep(Duration::from_millis(300));
+    std::thread::sleep(Duration::from_millis(1200));
     nix::sys::signal::kill(world, Signal::SIGCONT).unwrap();
     let o = p.wait(WATCHDOG);
     o.ok();
@@ -579,7 +580,7 @@ fn a_world_that_falls_behind_skips_the_late_ticks_and_says_so() {
         .filter(|e| e["kind"] == "tick_skipped")
         .map(|e| (e["tick"].as_u64().unwrap(), e["late_ms"].as_f64().unwrap()))
         .collect();
-    // The stop is at least 30 periods: one run of at least 25 consecutive skipped ticks,
+    // The stop is at least 120 periods: one run of at least 100 consecutive skipped ticks,
     // the first of them begun more than a period (10 ms) late.
     let mut longest = (0, 0);
     let mut run = (0, 0);
@@ -593,7 +594,7 @@ fn a_world_that_falls_behind_skips_the_late_ticks_and_says_so() {
         }
     }
     assert!(
-        longest.1 >= 25,
+        longest.1 >= 100,
         "longest run of skipped ticks {longest:?} in {skipped:?}"
     );
     assert!(skipped[longest.0].1 > 10.0, "{skipped:?}");
@@ -611,5 +612,64 @@ fn a_world_that_falls_behind_skips_the_late_ticks_and_says_so() {
         o.stdout
     );
     assert_eq!(assert_trajectory_whole(d.path(), 6), 301);
+    assert_clean(&id);
+}
+
+/// A rate no machine holds (1 MHz: a tick's work alone is longer than its period) is not
+/// run for its whole duration with every tick skipped and exit 0: after a second behind
+/// the world stops the run, and the launcher says why (the rate, the agents, what to
+/// change), exits 1 and keeps the run folder, its summary saying the same.
+#[test]
+fn a_rate_the_machine_cannot_hold_stops_the_run_and_says_why() {
+    let d = tmp();
+    let id = run_id("cannot-hold");
+    let out = arg(d.path());
+    let o = swarm(
+        &run_args(
+            "paper-triangle",
+            &out,
+            &id,
+            &[
+                "--mode",
+                "realtime",
+                "--set",
+                "run.dt=0.000001",
+                "--set",
+                "run.record_every=1000",
+                "--duration",
+                "30",
+            ],
+        ),
+        WATCHDOG,
+    );
+    o.expect_code(1);
+    let why = "this machine cannot hold 1000000 Hz with 6 agents: the world has been more than a tick behind for";
+    assert!(
+        o.stderr.contains("swarm: run stopped: world (pid ") && o.stderr.contains(why),
+        "{}",
+        o.stderr
+    );
+    assert!(
+        o.stderr
+            .contains("lower the rate (run.dt) or the number of agents"),
+        "{}",
+        o.stderr
+    );
+    let summary = json(&d.path().join("summary.json"));
+    assert_eq!(summary["interrupted"], true);
+    let reason = summary["interrupt_reason"].as_str().unwrap();
+    assert!(reason.contains(why), "{reason}");
+    // Every tick it ran was skipped, and it stopped long before the 30,000,000th.
+    let skipped = summary["ticks_skipped"].as_u64().unwrap();
+    let events = read(&d.path().join("events.jsonl"));
+    let last: serde_json::Value = serde_json::from_str(events.lines().last().unwrap()).unwrap();
+    assert_eq!(last["kind"], "interrupted");
+    assert!(last["reason"].as_str().unwrap().starts_with(why), "{last}");
+    let stopped_at = last["tick"].as_u64().unwrap();
+    assert!(stopped_at < 30_000_000, "{stopped_at}");
+    assert!(
+        skipped >= stopped_at.saturating_sub(1_000),
+        "{skipped} of {stopped_at}"
+    );
     assert_clean(&id);
 }

@@ -2,6 +2,7 @@
 //! simulator and the world process), the monitor, the run folder writer, the
 //! process's iceoryx2 ports and its loop.
 
+pub mod behind;
 pub mod bench;
 pub mod core;
 pub mod monitor;

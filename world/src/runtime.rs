@@ -3,6 +3,7 @@
 //! Lockstep waits for every command; realtime ticks on the wall clock and holds the
 //! last command of an agent that missed its deadline.
 
+use crate::behind::Behind;
 use crate::core::{CommandRules, Offer, TickCore};
 use crate::monitor::SafetyReport;
 use crate::ports::{GroupPorts, StatePort, WorldPorts};
@@ -281,7 +282,10 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
     // `swarm bench`'s machine probe times its own wake-ups (`spin_start_for` before them).
     let start_ns = (mono_ns() + 2_000_000).next_multiple_of(dt_ns.max(1));
     let realtime = s.mode == Mode::Realtime;
-    let (mut ticks_skipped, mut skipped_in_a_row) = (0u64, 0u64);
+    let mut ticks_skipped = 0u64;
+    let mut behind = Behind::default();
+    // Set when the world stops a run it cannot hold (`crate::behind`).
+    let mut cannot_hold = None::<String>;
     // When the world's work of the previous tick was done.
     let mut previous_end_ns: Option<u64> = None;
     let cpu_times = transport::steal::CpuTimes::read();
@@ -338,20 +342,26 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
         core.perceive_pairs(tick, t);
         let (published_ns, complete_ns) = if skip {
             let late_ms = late_ns as f64 / 1e6;
-            if skipped_in_a_row == 0 {
+            if behind.in_a_row() == 0 {
                 tracing::warn!(
                     tick,
                     late_ms,
                     "the world is more than a tick behind: skipping"
                 );
             }
-            skipped_in_a_row += 1;
+            if let Some((skipping, in_a_row)) = behind.skipped(woke_ns) {
+                // This tick is closed as any skipped one; the loop ends before the next.
+                let reason = crate::behind::cannot_hold(sc.dt, n, skipping, in_a_row);
+                tracing::error!("{reason}");
+                interrupted = Some(reason.clone());
+                cannot_hold = Some(reason);
+            }
             ticks_skipped += 1;
             writer.event(&Event::TickSkipped { tick, t, late_ms });
             core.miss_unanswered();
             (mono_ns(), None)
         } else {
-            skipped_in_a_row = 0;
+            behind.caught_up();
             let published_ns = publish_perceptions(
                 &ports, &mut core, tick, tick_start, &reference, &plan, notify,
             )?;
@@ -473,6 +483,10 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
     writer
         .finish(&summary)
         .context("finishing the run folder")?;
+    if let Some(reason) = cannot_hold {
+        // Everything is written; the run failed.
+        bail!(reason);
+    }
     Ok(WorldOutcome {
         summary,
         interrupted: interrupted.is_some(),
