@@ -15,7 +15,8 @@ use transport::wait::Wait;
 pub enum Mode {
     /// The world waits for every command (deterministic, equals `swarm sim`).
     Lockstep,
-    /// The world ticks on the wall clock at 1/dt and holds missed commands.
+    /// The world ticks on the wall clock at 1/dt and holds missed commands; it skips a
+    /// tick begun a period late, and stops the run if still behind 1 s later.
     Realtime,
 }
 
