@@ -352,7 +352,6 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
             if let Some((skipping, in_a_row)) = behind.skipped(woke_ns) {
                 // This tick is closed as any skipped one; the loop ends before the next.
                 let reason = crate::behind::cannot_hold(sc.dt, n, skipping, in_a_row);
-                tracing::error!("{reason}");
                 interrupted = Some(reason.clone());
                 cannot_hold = Some(reason);
             }
