@@ -1,7 +1,10 @@
-//! Experiment: the in-process world tick's CPU time back to back (how `swarm bench` times
-//! its compute floor) and after a sleep before each tick (how a realtime world meets its
-//! ticks), tick by tick in turn, so that what sleeping between ticks costs the same work
-//! is measured apart from what the processes and their IPC cost.
+//! Experiment: the in-process world tick's CPU time after a sleep before it (how a
+//! realtime world meets its ticks), after as long spent spinning (the CPU kept busy, by
+//! this thread), and straight after a tick (how `swarm bench` times its compute floor),
+//! tick by tick in turn, so that what a CPU left idle between ticks costs the same work
+//! is measured apart from what the processes and their IPC cost. Run beside a busy loop
+//! of the idle class on the same CPU (`taskset -c 0 chrt -i 0 sh -c 'while :; do :;
+//! done'`), the CPU never idles: the three kinds then cost the same.
 //! Run: `cargo bench -p world --bench cold -- [N] [SLEEP_US] [ROUNDS]` (default 384
 //! agents, 10000 us, 3 rounds of 800 ticks of each kind).
 
@@ -32,25 +35,39 @@ fn main() {
     for _ in 0..200 {
         sim.tick(&mut NullSink);
     }
-    // Ticks alternate, one straight after the last, one after a sleep, so that both
-    // kinds see the same swarm as it moves on.
+    // The kinds of tick take turns, so that all of them see the same swarm as it moves on.
     println!("n = {n}: CPU per agent-tick (us), {TICKS} ticks of each kind a round");
     for r in 1..=rounds {
-        let (mut hot_ns, mut slept_ns) = (0, 0);
+        let (mut slept_ns, mut spun_ns, mut hot_ns) = (0, 0, 0);
         for _ in 0..TICKS {
-            let t0 = thread_cpu_ns();
-            sim.tick(&mut NullSink);
-            hot_ns += thread_cpu_ns() - t0;
             std::thread::sleep(Duration::from_micros(sleep_us));
-            let t0 = thread_cpu_ns();
-            sim.tick(&mut NullSink);
-            slept_ns += thread_cpu_ns() - t0;
+            slept_ns += timed_tick(&mut sim);
+            spin_for(Duration::from_micros(sleep_us));
+            spun_ns += timed_tick(&mut sim);
+            hot_ns += timed_tick(&mut sim);
         }
         let per = |ns: u64| ns as f64 / 1e3 / (TICKS as f64 * n as f64);
-        let (hot, slept) = (per(hot_ns), per(slept_ns));
+        let (slept, spun, hot) = (per(slept_ns), per(spun_ns), per(hot_ns));
         println!(
-            "round {r}: straight after a tick {hot:.3}, after {sleep_us} us asleep {slept:.3}: {:.2} x",
+            "round {r}: after {sleep_us} us asleep {slept:.3}, after as long spinning {spun:.3}, \
+             straight after a tick {hot:.3}: asleep / spinning {:.2} x, asleep / straight {:.2} x",
+            slept / spun,
             slept / hot
         );
+    }
+}
+
+/// One tick's CPU time on this thread, ns.
+fn timed_tick(sim: &mut Sim) -> u64 {
+    let t0 = thread_cpu_ns();
+    sim.tick(&mut NullSink);
+    thread_cpu_ns() - t0
+}
+
+/// Busy-wait for `d`: the CPU stays with this thread, as if it had work.
+fn spin_for(d: Duration) {
+    let until = std::time::Instant::now() + d;
+    while std::time::Instant::now() < until {
+        std::hint::spin_loop();
     }
 }
