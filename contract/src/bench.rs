@@ -458,6 +458,15 @@ pub struct CpuPerAgentTick {
     /// `all_us / floor_us` (null, read back as NaN, if the floor was not measured).
     #[serde(deserialize_with = "nan_if_null")]
     pub to_floor: f64,
+    /// Realtime: the compute floor per agent-tick when the simulator ticks at the
+    /// configuration's period, sleeping (and spinning into each tick) as the world does:
+    /// what a CPU left idle between ticks costs the same work, before any process or IPC
+    /// (files from before Dec 24 2026 lack it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub floor_paced_us: Option<f64>,
+    /// `all_us / floor_paced_us`: what the processes and their IPC cost above it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub to_paced_floor: Option<f64>,
     /// Times a thread of the run was put on a CPU, per tick: every process's wake-ups
     /// (and returns after being preempted), and the world's alone.
     #[serde(default, skip_serializing_if = "Option::is_none")]

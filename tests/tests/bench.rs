@@ -98,6 +98,14 @@ fn tiny_bench_writes_every_key_histogram_log_and_plot() {
         } else {
             assert!(misses <= 191);
         }
+        // The paced floor is a realtime one: lockstep ticks do not wait for a period.
+        if let Some(c) = r.get("cpu_per_agent_tick").filter(|c| !c.is_null()) {
+            assert_eq!(
+                c.get("floor_paced_us").is_some(),
+                mode == "realtime",
+                "{mode}: {c}"
+            );
+        }
         for hop in ["deliver", "compute", "return"] {
             let h = &r["hops"][hop];
             let count = h["count"].as_u64().unwrap();
@@ -549,6 +557,16 @@ fn realtime_bench_reports_cpu_per_agent_tick_beside_its_floor() {
         assert!(pass > wall / 4.0 && pass < wall * 4.0, "{c} against {wall}");
     }
     assert!((num(c, "to_floor") - all / floor).abs() < 1e-6, "{c}");
+    // The paced floor: the same ticks at the 10 ms period, each after a sleep. A tick of
+    // six agents is a few microseconds, and after a sleep the CPU comes to it cold: seen
+    // 6.7 times dearer than back to back here, but the same work, not a hundredfold.
+    let paced = num(c, "floor_paced_us");
+    assert!(
+        paced > wall / 4.0 && paced < wall * 100.0,
+        "{c} against {wall}"
+    );
+    assert!((num(c, "to_paced_floor") - all / paced).abs() < 1e-6, "{c}");
+    assert!(o.stdout.contains("x paced"), "{}", o.stdout);
     // Every tick wakes the world and each of the six agent processes at least once.
     let (runs, world_runs) = (num(c, "runs_per_tick"), num(c, "world_runs_per_tick"));
     assert!(

@@ -1,5 +1,6 @@
 //! The floors `swarm bench` divides by, measured in the same run on the same machine:
-//! the compute floor (the in-process simulator's time per tick for the same n) and the
+//! the compute floor (the in-process simulator's time per tick for the same n, back to
+//! back and, for realtime, at the tick's period as the world meets it) and the
 //! IPC floor (a raw iceoryx2 round trip between this process and a `swarm ipc-pong`
 //! child, with the same wait strategy and placement as the swarm), and for placement
 //! `remote` the Zenoh floor (a ping-pong over Zenoh alone).
@@ -40,6 +41,37 @@ pub fn compute_floor(s: &Scenario, max_ticks: u64) -> ComputeFloor {
         wall_us: t0.elapsed().as_secs_f64() * 1e6 / ticks,
         cpu_us: cpu_ns as f64 / 1e3 / ticks,
     }
+}
+
+/// How long the paced pass of [`paced_floor`] ticks, and its bounds in ticks.
+pub const PACED_FLOOR_WALL: Duration = Duration::from_millis(1500);
+const PACED_FLOOR_TICKS: std::ops::RangeInclusive<u64> = 30..=1500;
+
+/// The in-process simulator's CPU time per tick (us) when it ticks at `s.dt`, sleeping to
+/// each tick's start the way a realtime world does (`spin_start` before it, then spinning:
+/// [`world::runtime::spin_start_for`] of the configuration's wait), for about `wall`.
+/// Against [`compute_floor`]'s back-to-back pass this is what a CPU left idle between
+/// ticks costs the same work on this machine, before any process or IPC.
+pub fn paced_floor(s: &Scenario, spin_start: Duration, wall: Duration) -> f64 {
+    let dt_ns = (s.dt * 1e9).round().max(1.0) as u64;
+    let ticks = ((wall.as_secs_f64() / s.dt).round() as u64)
+        .clamp(*PACED_FLOOR_TICKS.start(), *PACED_FLOOR_TICKS.end());
+    let mut s = s.clone();
+    s.ticks = s.ticks.max(ticks + 50);
+    let mut sim = world::sim::Sim::new(&s, None);
+    // Untimed, back to back: the buffers grow in the first ticks.
+    for _ in 0..50 {
+        sim.tick(&mut NullSink);
+    }
+    let start_ns = transport::time::mono_ns() + dt_ns;
+    let mut cpu_ns = 0;
+    for k in 0..ticks {
+        transport::time::sleep_until_ns_then_spin(start_ns + k * dt_ns, spin_start);
+        let cpu0 = transport::time::thread_cpu_ns();
+        sim.tick(&mut NullSink);
+        cpu_ns += transport::time::thread_cpu_ns().saturating_sub(cpu0);
+    }
+    cpu_ns as f64 / 1e3 / ticks as f64
 }
 
 /// One measured round-trip distribution.
@@ -213,4 +245,32 @@ pub fn pong(a: &crate::cli::IpcPongArgs) -> crate::CmdResult {
     }
     transport::floor::pong(a.run_id.as_str(), a.wait, Duration::from_secs(20))?;
     Ok(crate::exit::OK)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_paced_floor_ticks_at_the_period_and_times_the_ticks_alone() {
+        let mut s = shared::scenario::grow::lattice(24, 1.0);
+        s.dt = 0.004;
+        // 0.2 s at 4 ms: 50 ticks, the sleeps between them not counted.
+        let t0 = Instant::now();
+        let us = paced_floor(&s, Duration::ZERO, Duration::from_millis(200));
+        let wall = t0.elapsed();
+        assert!(
+            wall >= Duration::from_millis(196),
+            "ticked faster than the period: {wall:?}"
+        );
+        assert!(us > 0.0 && us < 4_000.0, "CPU per tick {us} us");
+        // Below 30 ticks' worth it still ticks 30 times.
+        let t0 = Instant::now();
+        let _ = paced_floor(&s, Duration::ZERO, Duration::from_millis(1));
+        assert!(
+            t0.elapsed() >= Duration::from_millis(29 * 4),
+            "{:?}",
+            t0.elapsed()
+        );
+    }
 }

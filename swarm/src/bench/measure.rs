@@ -191,13 +191,15 @@ fn cpu_of(swarm: &Swarm, tick: u64) -> CpuSample {
 
 /// CPU per agent-tick between two samples, beside the compute floor per agent-tick (the
 /// mean of the in-process simulator's CPU per tick in the passes before and after, `[us;
-/// 2]`) and (given the machine probe's CPU per wake-up) what the runs' wake-ups alone cost;
+/// 2]`), against the paced pass's (realtime: the same ticks at the period, per tick) and
+/// (given the machine probe's CPU per wake-up) what the runs' wake-ups alone cost;
 /// `None` without two samples a tick apart or if a process was restarted between them.
 fn per_agent_tick(
     first: Option<CpuSample>,
     last: Option<CpuSample>,
     n: usize,
     cpu_floor_tick_us: [f64; 2],
+    cpu_paced_tick_us: Option<f64>,
     cpu_per_wake_us: Option<f64>,
 ) -> Option<CpuPerAgentTick> {
     let (a, b) = (first?, last?);
@@ -211,6 +213,7 @@ fn per_agent_tick(
     let floor_us = (before + after) / 2.0;
     let all_us = per(a.all, b.all);
     let runs_per_tick = per_tick(a.all_runs, b.all_runs);
+    let paced_us = cpu_paced_tick_us.map(|us| us / n as f64);
     Some(CpuPerAgentTick {
         ticks,
         all_us,
@@ -220,6 +223,8 @@ fn per_agent_tick(
         floor_before_us: Some(before),
         floor_after_us: Some(after),
         to_floor: all_us / floor_us,
+        floor_paced_us: paced_us,
+        to_paced_floor: paced_us.map(|p| all_us / p),
         runs_per_tick: Some(runs_per_tick),
         world_runs_per_tick: Some(per_tick(a.world_runs, b.world_runs)),
         wakes_us: cpu_per_wake_us.map(|w| runs_per_tick * w / n as f64),
@@ -512,6 +517,9 @@ pub struct Floors {
     /// The in-process simulator's CPU per tick (us), right before and right after the
     /// configuration ran.
     pub cpu_tick_us: [f64; 2],
+    /// Realtime: its CPU per tick when ticking at the configuration's period
+    /// ([`crate::bench::floor::paced_floor`]), right before the configuration ran.
+    pub cpu_paced_tick_us: Option<f64>,
 }
 
 /// The row of `bench.json` for a measured configuration. Its targets are filled in by
@@ -599,6 +607,7 @@ pub fn result(
             m.cpu_ticking.1,
             n,
             floor.cpu_tick_us,
+            floor.cpu_paced_tick_us,
             m.probe.as_ref().and_then(|p| p.stats.cpu_per_wake_us),
         ),
     }
@@ -625,6 +634,7 @@ mod tests {
             Some(at(150, 1.003)),
             10,
             [8.0, 12.0],
+            Some(15.0),
             None,
         )
         .unwrap();
@@ -635,16 +645,31 @@ mod tests {
             (Some(0.8), Some(1.2))
         );
         assert!((c.floor_us - 1.0).abs() < 1e-12 && (c.to_floor - 3.0).abs() < 1e-9);
+        // The paced pass, 15 us per tick: 1.5 us per agent-tick, 2 x.
+        assert_eq!(c.floor_paced_us, Some(1.5));
+        assert!((c.to_paced_floor.unwrap() - 2.0).abs() < 1e-9);
         assert_eq!(
             (c.runs_per_tick, c.world_runs_per_tick),
             (Some(3.0), Some(2.0))
         );
         // No span, or a process restarted between the samples (its CPU fell): no figure.
-        assert!(
-            per_agent_tick(Some(at(50, 1.0)), Some(at(50, 1.0)), 10, [8.0, 12.0], None).is_none()
-        );
-        assert!(
-            per_agent_tick(Some(at(50, 1.0)), Some(at(150, 0.5)), 10, [8.0, 12.0], None).is_none()
-        );
+        assert!(per_agent_tick(
+            Some(at(50, 1.0)),
+            Some(at(50, 1.0)),
+            10,
+            [8.0, 12.0],
+            None,
+            None
+        )
+        .is_none());
+        assert!(per_agent_tick(
+            Some(at(50, 1.0)),
+            Some(at(150, 0.5)),
+            10,
+            [8.0, 12.0],
+            None,
+            None
+        )
+        .is_none());
     }
 }

@@ -11,7 +11,7 @@ pub mod targets;
 
 use anyhow::{Context, Result};
 use contract::bench::{Bench, BenchConfig, FailedConfig, Floors, Machine};
-use floor::{compute_floor, ipc_floor, IpcFloor};
+use floor::{compute_floor, ipc_floor, paced_floor, IpcFloor, PACED_FLOOR_WALL};
 use hdrhistogram::Histogram;
 use launch::{Mode, Placement, RunId};
 use shared::scenario::Scenario;
@@ -222,10 +222,16 @@ pub fn run(st: &Settings) -> Result<Option<Bench>> {
                     // one right after: the host's speed moves by tens of percent within
                     // minutes, and the swarm's CPU with it.
                     let before = compute_floor(c.scenario, floor_ticks).cpu_us;
+                    // Realtime: the same ticks at the configuration's period.
+                    let paced = (mode == Mode::Realtime).then(|| {
+                        let lead = world::runtime::spin_start_for(w, c.scenario.dt);
+                        paced_floor(c.scenario, lead, PACED_FLOOR_WALL)
+                    });
                     let measured = measure::run_config(&c);
                     let after = compute_floor(c.scenario, floor_ticks).cpu_us;
                     eprintln!(
-                        "      floor: compute CPU before / after: {before:.2} / {after:.2} us/tick"
+                        "      floor: compute CPU before / after: {before:.2} / {after:.2} us/tick{}",
+                        paced.map_or(String::new(), |p| format!(", at the tick's period {p:.2}"))
                     );
                     match measured {
                         Ok(m) => {
@@ -241,6 +247,7 @@ pub fn run(st: &Settings) -> Result<Option<Bench>> {
                                 compute_tick_us: compute[&n],
                                 one_way_us: one_way(w, &p.name),
                                 cpu_tick_us: [before, after],
+                                cpu_paced_tick_us: paced,
                             };
                             let mut r = measure::result(&lab, &c, &m, st.rate_hz, &floor);
                             r.targets = targets::targets(&r, st.rate_hz, st.ticks);

@@ -285,13 +285,15 @@ fn cpu(s: &mut String, doc: &Bench) {
         s,
         "\nCPU per agent-tick while ticking (us; every process, from /proc between two progress \
          reports), against the compute floor per agent-tick (the in-process sim's CPU per \
-         tick / n, the mean of a pass before and one after the configuration); runs/tick: \
+         tick / n, the mean of a pass before and one after the configuration) and the paced \
+         floor (the same ticks at the configuration's period, sleeping between them as the \
+         world does; realtime); runs/tick: \
          times a thread was put on a CPU per tick (all, world); wakes: what that many \
          wake-ups cost per agent-tick at the machine probe's CPU per wake-up"
     );
     let _ = writeln!(
         s,
-        "{:>8} {:<8} {:<7} {:<9} {:>7} {:>8} {:>8} {:>8} {:>8} {:>8} | {:>14} {:>7}",
+        "{:>8} {:<8} {:<7} {:<9} {:>7} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} | {:>14} {:>7}",
         "n/K",
         "mode",
         "wait",
@@ -302,6 +304,8 @@ fn cpu(s: &mut String, doc: &Bench) {
         "agents",
         "floor",
         "x floor",
+        "paced",
+        "x paced",
         "runs/tick",
         "wakes"
     );
@@ -312,7 +316,7 @@ fn cpu(s: &mut String, doc: &Bench) {
         };
         let _ = writeln!(
             s,
-            "{} {:>7} {:>8.2} {:>8.2} {:>8.2} {:>8.3} {:>8.1} | {:>14} {:>7}",
+            "{} {:>7} {:>8.2} {:>8.2} {:>8.2} {:>8.3} {:>8.1} {:>8} {:>8} | {:>14} {:>7}",
             config_cols(r),
             c.ticks,
             c.all_us,
@@ -320,6 +324,8 @@ fn cpu(s: &mut String, doc: &Bench) {
             c.agents_us,
             c.floor_us,
             c.to_floor,
+            c.floor_paced_us.map_or("-".into(), |p| format!("{p:.3}")),
+            c.to_paced_floor.map_or("-".into(), |x| format!("{x:.1}")),
             runs,
             c.wakes_us.map_or("-".into(), |w| format!("{w:.2}")),
         );
