@@ -55,6 +55,10 @@ pub struct BenchObserver {
     /// The current tick's start as the world saw it: its previous tick's end, its wake-up.
     began: (Option<u64>, u64),
     missed: Vec<MissedTick>,
+    /// Hops (deliver, compute, return, ns) not yet in their histograms, and how many
+    /// commands in a row had them: the commands of one group sample share their time
+    /// stamps, so a run is recorded once ([`BenchObserver::settle`]).
+    hops: Option<([u64; 3], u64)>,
 }
 
 impl BenchObserver {
@@ -78,6 +82,16 @@ impl BenchObserver {
             late: Vec::new(),
             began: (None, 0),
             missed: Vec::new(),
+            hops: None,
+        }
+    }
+
+    /// Record the pending run of equal hops.
+    fn settle(&mut self) {
+        if let Some(([deliver, compute, ret], count)) = self.hops.take() {
+            self.deliver.saturating_record_n(deliver, count);
+            self.compute.saturating_record_n(compute, count);
+            self.ret.saturating_record_n(ret, count);
         }
     }
 
@@ -97,7 +111,8 @@ impl BenchObserver {
     }
 
     /// The summary: microseconds, percentiles of every histogram.
-    pub fn summary(&self) -> WorldBench {
+    pub fn summary(&mut self) -> WorldBench {
+        self.settle();
         let span_ns = self
             .first_start
             .map_or(0, |s| self.last_end.saturating_sub(s));
@@ -126,7 +141,7 @@ impl BenchObserver {
     }
 
     /// Write `<base>.json` and `<base>.hlog`.
-    pub fn write(&self, base: &Path) -> Result<()> {
+    pub fn write(&mut self, base: &Path) -> Result<()> {
         let json_path = base.with_extension("json");
         let text = to_sorted_json(&self.summary())?;
         std::fs::write(&json_path, text)
@@ -167,12 +182,18 @@ impl TickObserver for BenchObserver {
             return;
         }
         self.first_pub = self.first_pub.min(c.perception_published_ns);
-        self.deliver
-            .saturating_record(c.received_ns.saturating_sub(c.perception_published_ns));
-        self.compute
-            .saturating_record(c.sent_ns.saturating_sub(c.received_ns));
-        self.ret
-            .saturating_record(recv_ns.saturating_sub(c.sent_ns));
+        let hops = [
+            c.received_ns.saturating_sub(c.perception_published_ns),
+            c.sent_ns.saturating_sub(c.received_ns),
+            recv_ns.saturating_sub(c.sent_ns),
+        ];
+        match &mut self.hops {
+            Some((same, count)) if *same == hops => *count += 1,
+            _ => {
+                self.settle();
+                self.hops = Some((hops, 1));
+            }
+        }
     }
 
     fn on_tick_start(&mut self, _tick: u64, previous_end_ns: Option<u64>, woke_ns: u64) {
@@ -202,6 +223,7 @@ impl TickObserver for BenchObserver {
     }
 
     fn on_tick(&mut self, tick: u64, start_ns: u64, published_ns: u64, complete_ns: Option<u64>) {
+        self.settle();
         let first_pub = std::mem::replace(&mut self.first_pub, u64::MAX);
         if tick < self.warmup {
             return;
@@ -260,6 +282,27 @@ mod tests {
             sent_ns: sent,
             ..Command::default()
         }
+    }
+
+    #[test]
+    fn commands_with_the_same_stamps_are_recorded_once_as_a_run_and_none_is_lost() {
+        let mut o = BenchObserver::new(Mode::Lockstep, 0.01, 20);
+        // Tick 5 (past the warm-up): a group sample of three commands, one of its own,
+        // and another group of two; the last run still pending when the summary is made.
+        for _ in 0..3 {
+            o.on_command(&cmd(5, 1_000, 3_000, 7_000), 12_000);
+        }
+        o.on_command(&cmd(5, 1_000, 4_000, 9_000), 12_000);
+        for _ in 0..2 {
+            o.on_command(&cmd(5, 1_000, 3_000, 7_000), 13_000);
+        }
+        let h = o.summary().histograms;
+        assert_eq!((h.deliver.count, h.compute.count, h.ret.count), (6, 6, 6));
+        assert!((h.deliver.max_us - 3.0).abs() < 0.01, "{:?}", h.deliver);
+        assert!((h.compute.max_us - 5.0).abs() < 0.01, "{:?}", h.compute);
+        assert!((h.ret.max_us - 6.0).abs() < 0.01 && (h.ret.p50_us - 5.0).abs() < 0.01);
+        // Settled once: a second summary counts the same.
+        assert_eq!(o.summary().histograms.deliver.count, 6);
     }
 
     #[test]

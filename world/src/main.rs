@@ -140,7 +140,7 @@ fn main() -> ExitCode {
         None => &mut NoObserver,
     };
     let result = runtime::run(&s, observer);
-    if let (Some(b), Some(path), Ok(_)) = (&bench, &a.bench, &result) {
+    if let (Some(b), Some(path), Ok(_)) = (&mut bench, &a.bench, &result) {
         if let Err(e) = b.write(path) {
             eprintln!("swarm-world: error: {e:#}");
             return ExitCode::from(1);
