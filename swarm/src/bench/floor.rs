@@ -43,18 +43,23 @@ pub fn compute_floor(s: &Scenario, max_ticks: u64) -> ComputeFloor {
     }
 }
 
-/// How long the paced pass of [`paced_floor`] ticks, and its bounds in ticks.
+/// How long the paced pass of [`paced_floor`] ticks, its bounds in ticks, and the longest
+/// period it sleeps (a CPU idle that long is as idle as it gets; a 10 s period would
+/// make the pass minutes long).
 pub const PACED_FLOOR_WALL: Duration = Duration::from_millis(1500);
-const PACED_FLOOR_TICKS: std::ops::RangeInclusive<u64> = 30..=1500;
+const PACED_FLOOR_TICKS: std::ops::RangeInclusive<u64> = 10..=1500;
+const PACED_FLOOR_MAX_PERIOD_S: f64 = 0.1;
 
-/// The in-process simulator's CPU time per tick (us) when it ticks at `s.dt`, sleeping to
-/// each tick's start the way a realtime world does (`spin_start` before it, then spinning:
-/// [`world::runtime::spin_start_for`] of the configuration's wait), for about `wall`.
-/// Against [`compute_floor`]'s back-to-back pass this is what a CPU left idle between
-/// ticks costs the same work on this machine, before any process or IPC.
+/// The in-process simulator's CPU time per tick (us) when it ticks at `s.dt` (at most
+/// 100 ms), sleeping to each tick's start the way a realtime world does (`spin_start`
+/// before it, then spinning: [`world::runtime::spin_start_for`] of the configuration's
+/// wait), for about `wall`. Against [`compute_floor`]'s back-to-back pass this is what a
+/// CPU left idle between ticks costs the same work on this machine, before any process
+/// or IPC.
 pub fn paced_floor(s: &Scenario, spin_start: Duration, wall: Duration) -> f64 {
-    let dt_ns = (s.dt * 1e9).round().max(1.0) as u64;
-    let ticks = ((wall.as_secs_f64() / s.dt).round() as u64)
+    let period = s.dt.min(PACED_FLOOR_MAX_PERIOD_S);
+    let dt_ns = (period * 1e9).round().max(1.0) as u64;
+    let ticks = ((wall.as_secs_f64() / period).round() as u64)
         .clamp(*PACED_FLOOR_TICKS.start(), *PACED_FLOOR_TICKS.end());
     let mut s = s.clone();
     s.ticks = s.ticks.max(ticks + 50);
@@ -264,13 +269,20 @@ mod tests {
             "ticked faster than the period: {wall:?}"
         );
         assert!(us > 0.0 && us < 4_000.0, "CPU per tick {us} us");
-        // Below 30 ticks' worth it still ticks 30 times.
+        // Below 10 ticks' worth it still ticks 10 times.
         let t0 = Instant::now();
         let _ = paced_floor(&s, Duration::ZERO, Duration::from_millis(1));
+        let wall = t0.elapsed();
+        assert!(wall >= Duration::from_millis(9 * 4), "{wall:?}");
+        // A period of 10 s sleeps 100 ms: 0.2 s is two ticks' worth, ten are ticked.
+        s.dt = 10.0;
+        let t0 = Instant::now();
+        let us = paced_floor(&s, Duration::ZERO, Duration::from_millis(200));
+        let wall = t0.elapsed();
+        assert!(us > 0.0, "{us}");
         assert!(
-            t0.elapsed() >= Duration::from_millis(29 * 4),
-            "{:?}",
-            t0.elapsed()
+            wall >= Duration::from_millis(900) && wall < Duration::from_secs(5),
+            "{wall:?}"
         );
     }
 }
