@@ -588,5 +588,10 @@ fn realtime_bench_reports_cpu_per_agent_tick_beside_its_floor() {
         .find(|t| t["target"] == "realtime: CPU per agent-tick <= 3x the compute floor")
         .expect("the CPU target");
     assert_eq!(t["met"], all / floor <= 3.0, "{t}");
+    let detail = t["detail"].as_str().unwrap();
+    assert!(
+        detail.contains(&format!("{:.1}x the paced floor", all / paced)),
+        "{t}"
+    );
     assert_clean(&format!("{id}-c1"));
 }

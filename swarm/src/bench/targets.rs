@@ -1,7 +1,7 @@
 //! The performance targets `swarm bench` states, and whether a measured configuration
 //! met them (printed as met / not met; docs/performance.md explains them).
 
-use contract::bench::{BenchResult, Target};
+use contract::bench::{BenchResult, CpuPerAgentTick, Target};
 
 fn target(name: impl Into<String>, met: bool, detail: String) -> Target {
     Target {
@@ -61,8 +61,11 @@ pub fn targets(r: &BenchResult, rate: f64, ticks: u64) -> Vec<Target> {
                     "realtime: CPU per agent-tick <= 3x the compute floor",
                     c.to_floor <= 3.0,
                     format!(
-                        "{:.2} us per agent-tick vs floor {:.3} us: {:.1}x",
-                        c.all_us, c.floor_us, c.to_floor
+                        "{:.2} us per agent-tick vs floor {:.3} us: {:.1}x{}",
+                        c.all_us,
+                        c.floor_us,
+                        c.to_floor,
+                        cpu_caveats(c)
                     ),
                 ));
             }
@@ -83,6 +86,31 @@ pub fn targets(r: &BenchResult, rate: f64, ticks: u64) -> Vec<Target> {
 /// The 1 kHz target against the machine probe of the same run: tick p99 within 100 us
 /// and start jitter p99 within 20 us of the probe's p99, no miss the probe does not
 /// explain, and on a quiet host (probe p99 < 100 us) tick p99 < 200 us.
+/// Passes of the floor before and after a configuration further apart than this (the
+/// larger over the smaller, less one) say the host's speed moved while it ran.
+const FLOOR_PASSES_APART: f64 = 0.2;
+
+/// What the CPU target's figure needs beside it: the paced floor's ratio, and a warning
+/// when the floor passes before and after disagree (the ratio then rests on a host
+/// whose speed moved: the swarm's CPU was measured between two different machines).
+fn cpu_caveats(c: &CpuPerAgentTick) -> String {
+    let mut s = String::new();
+    if let Some(x) = c.to_paced_floor {
+        s += &format!(" ({x:.1}x the paced floor)");
+    }
+    if let (Some(b), Some(a)) = (c.floor_before_us, c.floor_after_us) {
+        let apart = b.max(a) / b.min(a) - 1.0;
+        if apart > FLOOR_PASSES_APART {
+            s += &format!(
+                "; the floor passes before and after were {:.0} % apart ({b:.3} / {a:.3} us): \
+                 the host's speed moved, the ratio is uncertain",
+                100.0 * apart
+            );
+        }
+    }
+    s
+}
+
 fn machine_target(r: &BenchResult, probe_p99: f64, unexplained: u64, secs: f64) -> Target {
     let p99 = r.tick_p99_us;
     let jitter = r.jitter.as_ref().map_or(f64::NAN, |j| j.p99_us);
@@ -145,6 +173,36 @@ mod tests {
             }
         }
         assert!(checked >= 14, "{checked}");
+    }
+
+    #[test]
+    fn the_cpu_figure_gives_the_paced_floor_and_warns_when_the_floor_passes_disagree() {
+        let mut c = CpuPerAgentTick {
+            ticks: 900,
+            all_us: 0.9,
+            world_us: 0.6,
+            agents_us: 0.3,
+            floor_us: 0.3,
+            floor_before_us: Some(0.29),
+            floor_after_us: Some(0.31),
+            to_floor: 3.0,
+            floor_paced_us: Some(0.45),
+            to_paced_floor: Some(2.0),
+            runs_per_tick: None,
+            world_runs_per_tick: None,
+            wakes_us: None,
+        };
+        assert_eq!(cpu_caveats(&c), " (2.0x the paced floor)");
+        // 0.250 and 0.350: 40 % apart.
+        (c.floor_before_us, c.floor_after_us) = (Some(0.25), Some(0.35));
+        assert_eq!(
+            cpu_caveats(&c),
+            " (2.0x the paced floor); the floor passes before and after were 40 % apart \
+             (0.250 / 0.350 us): the host's speed moved, the ratio is uncertain"
+        );
+        // Files from before either field: nothing added.
+        (c.floor_before_us, c.to_paced_floor) = (None, None);
+        assert_eq!(cpu_caveats(&c), "");
     }
 
     #[test]
