@@ -284,8 +284,9 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
     let realtime = s.mode == Mode::Realtime;
     let mut ticks_skipped = 0u64;
     let mut behind = Behind::default();
-    // Set when the world stops a run it cannot hold (`crate::behind`).
-    let mut cannot_hold = None::<String>;
+    // Set when the world stops a run it cannot hold (`crate::behind`): `interrupted`
+    // holds why, and the world fails once the run folder is written.
+    let mut cannot_hold = false;
     // When the world's work of the previous tick was done.
     let mut previous_end_ns: Option<u64> = None;
     let cpu_times = transport::steal::CpuTimes::read();
@@ -351,9 +352,8 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
             }
             if let Some((skipping, in_a_row)) = behind.skipped(woke_ns) {
                 // This tick is closed as any skipped one; the loop ends before the next.
-                let reason = crate::behind::cannot_hold(sc.dt, n, skipping, in_a_row);
-                interrupted = Some(reason.clone());
-                cannot_hold = Some(reason);
+                interrupted = Some(crate::behind::cannot_hold(sc.dt, n, skipping, in_a_row));
+                cannot_hold = true;
             }
             ticks_skipped += 1;
             writer.event(&Event::TickSkipped { tick, t, late_ms });
@@ -482,14 +482,14 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
     writer
         .finish(&summary)
         .context("finishing the run folder")?;
-    if let Some(reason) = cannot_hold {
+    match interrupted {
         // Everything is written; the run failed.
-        bail!(reason);
+        Some(reason) if cannot_hold => bail!(reason),
+        _ => Ok(WorldOutcome {
+            summary,
+            interrupted: interrupted.is_some(),
+        }),
     }
-    Ok(WorldOutcome {
-        summary,
-        interrupted: interrupted.is_some(),
-    })
 }
 
 /// Judge command `c` from publisher `speaker`, received at `recv` (the latency benchmark
