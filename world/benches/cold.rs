@@ -10,7 +10,7 @@
 
 use shared::scenario::grow;
 use std::time::Duration;
-use transport::time::thread_cpu_ns;
+use transport::time::{mono_ns, sleep_until_ns_then_spin, thread_cpu_ns};
 use world::monitor::Monitor;
 use world::record::NullSink;
 use world::sim::Sim;
@@ -42,7 +42,9 @@ fn main() {
         for _ in 0..TICKS {
             std::thread::sleep(Duration::from_micros(sleep_us));
             slept_ns += timed_tick(&mut sim);
-            spin_for(Duration::from_micros(sleep_us));
+            // Spun, not slept: the sleep ends where it begins.
+            let spin = Duration::from_micros(sleep_us);
+            sleep_until_ns_then_spin(mono_ns() + spin.as_nanos() as u64, spin);
             spun_ns += timed_tick(&mut sim);
             hot_ns += timed_tick(&mut sim);
         }
@@ -62,12 +64,4 @@ fn timed_tick(sim: &mut Sim) -> u64 {
     let t0 = thread_cpu_ns();
     sim.tick(&mut NullSink);
     thread_cpu_ns() - t0
-}
-
-/// Busy-wait for `d`: the CPU stays with this thread, as if it had work.
-fn spin_for(d: Duration) {
-    let until = std::time::Instant::now() + d;
-    while std::time::Instant::now() < until {
-        std::hint::spin_loop();
-    }
 }
