@@ -57,6 +57,19 @@ fn tiny_bench_writes_every_key_histogram_log_and_plot() {
             o.stdout
         );
     }
+    // The floor passes beside each of the four configurations; the paced one (the ticks
+    // at the period) beside the two realtime ones only: lockstep ticks wait for no period.
+    let floor_lines: Vec<&str> = o
+        .stderr
+        .lines()
+        .filter(|l| l.contains("floor: compute CPU before / after"))
+        .collect();
+    assert_eq!(floor_lines.len(), 4, "{}", o.stderr);
+    let paced = floor_lines
+        .iter()
+        .filter(|l| l.contains(", at the tick's period "))
+        .count();
+    assert_eq!(paced, 2, "{}", o.stderr);
     let b = json(&out.join("bench.json"));
     let m = &b["machine"];
     assert!(!m["cpu_model"].as_str().unwrap().is_empty());
@@ -97,14 +110,6 @@ fn tiny_bench_writes_every_key_histogram_log_and_plot() {
             assert_eq!(misses, 0, "lockstep never misses");
         } else {
             assert!(misses <= 191);
-        }
-        // The paced floor is a realtime one: lockstep ticks do not wait for a period.
-        if let Some(c) = r.get("cpu_per_agent_tick").filter(|c| !c.is_null()) {
-            assert_eq!(
-                c.get("floor_paced_us").is_some(),
-                mode == "realtime",
-                "{mode}: {c}"
-            );
         }
         for hop in ["deliver", "compute", "return"] {
             let h = &r["hops"][hop];
