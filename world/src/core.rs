@@ -164,6 +164,11 @@ impl TickCore {
         self.perception.place(&self.x, &self.v, agents, put);
     }
 
+    /// The tick begun last ([`TickCore::perceive_pairs`]).
+    pub fn tick(&self) -> u64 {
+        self.tick
+    }
+
     /// The tick's perception: its pairs and counts, and its lists once filled in.
     pub fn perception(&self) -> &Perception {
         &self.perception

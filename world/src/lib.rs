@@ -7,6 +7,7 @@ pub mod bench;
 pub mod core;
 pub mod monitor;
 pub mod ports;
+pub mod publish;
 pub mod record;
 pub mod relay;
 pub mod runtime;

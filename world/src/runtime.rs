@@ -6,17 +6,15 @@
 use crate::behind::Behind;
 use crate::core::{CommandRules, Offer, TickCore};
 use crate::monitor::SafetyReport;
-use crate::ports::{GroupPorts, StatePort, WorldPorts};
+use crate::ports::{StatePort, WorldPorts};
+use crate::publish::{publish_plan, Prepared, Unit};
 use crate::record::RunSink;
 use anyhow::{anyhow, bail, Context, Result};
 use contract::events::Event;
 use contract::names::ServiceNames;
 use contract::progress::{Progress, Ready};
 use contract::summary::Summary;
-use contract::wire::{
-    Clock, Command, GroupPerceptionHeader, NeighbourSample, PerceptionHeader, PerceptionRecord,
-    Reference,
-};
+use contract::wire::{Clock, Command, Reference};
 use iceoryx2::prelude::{CallbackProgression, PortFactory};
 use iceoryx2::service::dynamic_config::publish_subscribe::PublisherDetails;
 use shared::control::RefState;
@@ -43,8 +41,6 @@ fn report_of(c: &Command) -> SafetyReport {
 
 #[cfg(test)]
 mod tests {
-    use super::Unit;
-
     #[test]
     fn the_world_spins_into_fast_ticks_and_into_paced_ones_and_sleeps_into_the_rest() {
         use super::{spin_start_for, Duration, Wait};
@@ -57,31 +53,6 @@ mod tests {
         assert_eq!(spin_start_for(Wait::Block, 0.002), PACED_LEAD);
         assert_eq!(spin_start_for(Wait::Block, 0.0025), Duration::ZERO);
         assert_eq!(spin_start_for(Wait::Spin, 0.01), Duration::ZERO);
-    }
-
-    #[test]
-    fn a_host_process_is_one_unit_woken_on_its_first_agent() {
-        let plan = super::publish_plan(7, &[1..=3, 5..=5]);
-        assert_eq!(
-            plan,
-            [
-                Unit::Alone(0),
-                Unit::Group {
-                    agents: 1..=3,
-                    batch: Some(0)
-                },
-                Unit::Alone(4),
-                Unit::Group {
-                    agents: 5..=5,
-                    batch: None
-                },
-                Unit::Alone(6),
-            ]
-        );
-        assert_eq!(
-            super::publish_plan(2, &[]),
-            [Unit::Alone(0), Unit::Alone(1)]
-        );
     }
 }
 
@@ -140,42 +111,6 @@ pub struct WorldSettings {
     pub state: bool,
     /// The process's scheduling (`--rt-priority`, `--mlock`), for the summary.
     pub rt: transport::rt::InForce,
-}
-
-/// What the world publishes each tick, in id order: an agent alone (its perception, then
-/// its wake event), or the agents of one process (`WorldSettings::hosts`): their group
-/// perception (`batch`: the index of its ports, for groups of two or more) when their
-/// process reads it, else each agent's own; then the wake event of the first agent, once.
-#[derive(Debug, Clone, PartialEq, Eq)]
-enum Unit {
-    Alone(usize),
-    Group {
-        agents: std::ops::RangeInclusive<usize>,
-        batch: Option<usize>,
-    },
-}
-
-/// The [`Unit`]s of `n` agents when `hosts` (ascending, disjoint, below `n`) share a
-/// process each.
-fn publish_plan(n: usize, hosts: &[std::ops::RangeInclusive<u32>]) -> Vec<Unit> {
-    let mut plan = Vec::new();
-    let mut next = 0;
-    let mut batches = 0;
-    for h in hosts {
-        let (first, last) = (*h.start() as usize, *h.end() as usize);
-        plan.extend((next..first).map(Unit::Alone));
-        let batch = (last > first).then(|| {
-            batches += 1;
-            batches - 1
-        });
-        plan.push(Unit::Group {
-            agents: first..=last,
-            batch,
-        });
-        next = last + 1;
-    }
-    plan.extend((next..n).map(Unit::Alone));
-    plan
 }
 
 /// Hooks for the latency benchmark; the default does nothing.
@@ -255,6 +190,9 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
     };
     let mut core = TickCore::new(sc, rules);
     let plan = publish_plan(n, &s.hosts);
+    // Each tick's perceptions are written as soon as its state is known (tick 0's now,
+    // every later one's right after the integration before it) and sent at its start.
+    let mut next = Some(prepare(&ports, &mut core, &plan, 0, sc.time(0))?);
     let mut references = References::default();
     let dt_ns = (sc.dt * 1e9).round() as u64;
     let start_wall = Instant::now();
@@ -340,7 +278,10 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
                 sc.trajectory.eval(t).into_wire(tick)
             }),
         };
-        core.perceive_pairs(tick, t);
+        let ready = next
+            .take()
+            .filter(|p| p.tick() == tick)
+            .ok_or_else(|| anyhow!("the perceptions of tick {tick} were not written"))?;
         let (published_ns, complete_ns) = if skip {
             let late_ms = late_ns as f64 / 1e6;
             if behind.in_a_row() == 0 {
@@ -361,9 +302,7 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
             (mono_ns(), None)
         } else {
             behind.caught_up();
-            let published_ns = publish_perceptions(
-                &ports, &mut core, tick, tick_start, &reference, &plan, notify,
-            )?;
+            let published_ns = ready.send(&ports, &reference, tick_start, notify)?;
             if wake_navigator && realtime {
                 let _ = ports.navigator_wake.notify();
             }
@@ -432,6 +371,15 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
             let _ = o.flush();
         }
         core.step();
+        if tick < sc.ticks && interrupted.is_none() {
+            next = Some(prepare(
+                &ports,
+                &mut core,
+                &plan,
+                tick + 1,
+                sc.time(tick + 1),
+            )?);
+        }
         previous_end_ns = Some(mono_ns());
     }
 
@@ -490,6 +438,19 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
             interrupted: interrupted.is_some(),
         }),
     }
+}
+
+/// Begin `tick` at time `t` in `core` (the sensing filter on its state) and write its
+/// perceptions.
+fn prepare(
+    ports: &WorldPorts,
+    core: &mut TickCore,
+    plan: &[Unit],
+    tick: u64,
+    t: f64,
+) -> Result<Prepared> {
+    core.perceive_pairs(tick, t);
+    Prepared::write(ports, core, plan)
 }
 
 /// Judge command `c` from publisher `speaker`, received at `recv` (the latency benchmark
@@ -560,139 +521,6 @@ fn send_clock(
         let _ = ports.navigator_wake.notify();
     }
     Ok(())
-}
-
-/// Every agent's perception for the tick, written straight into loaned shared memory:
-/// the agent's own state, the tick's reference, every neighbour within R; one sample per
-/// agent alone, one per group its process reads. Each process is woken once its
-/// perceptions are out (`notify`; else peers spin). Returns the time the last one went out.
-fn publish_perceptions(
-    ports: &WorldPorts,
-    core: &mut TickCore,
-    tick: u64,
-    tick_start: u64,
-    reference: &Reference,
-    plan: &[Unit],
-    notify: bool,
-) -> Result<u64> {
-    let mut published_ns = 0;
-    for unit in plan {
-        let woken = match unit {
-            Unit::Alone(i) => {
-                published_ns = publish_one(ports, core, *i, tick, tick_start, reference)?;
-                *i
-            }
-            Unit::Group { agents, batch } => {
-                match batch.map(|b| &ports.groups[b]).filter(|g| g.subscribed()) {
-                    Some(g) => published_ns = publish_group(g, core, tick, tick_start, reference)?,
-                    None => {
-                        for i in agents.clone() {
-                            published_ns =
-                                publish_one(ports, core, i, tick, tick_start, reference)?;
-                        }
-                    }
-                }
-                *agents.start()
-            }
-        };
-        if notify {
-            let _ = ports.agents[woken].wake.notify();
-        }
-    }
-    Ok(published_ns)
-}
-
-/// Agent `i`'s perception on its own service; returns when it was written.
-fn publish_one(
-    ports: &WorldPorts,
-    core: &mut TickCore,
-    i: usize,
-    tick: u64,
-    tick_start: u64,
-    reference: &Reference,
-) -> Result<u64> {
-    let a = &ports.agents[i];
-    core.fill_lists();
-    let list = core.perception().neighbours(i);
-    let mut sample = a.publisher.loan_slice_uninit(list.len())?;
-    let published_ns = mono_ns();
-    *sample.user_header_mut() = PerceptionHeader {
-        tick,
-        agent: i as u32,
-        neighbours: list.len() as u32,
-        x: core.x[i].into(),
-        v: core.v[i].into(),
-        reference: *reference,
-        published_ns,
-        tick_start_ns: tick_start,
-    };
-    let sample = sample.write_from_fn(|k| {
-        let nb = &list[k];
-        NeighbourSample {
-            id: nb.id,
-            _reserved: 0,
-            rel_x: nb.rel_x.into(),
-            rel_v: nb.rel_v.into(),
-        }
-    });
-    a.publisher.send(sample)?;
-    Ok(published_ns)
-}
-
-/// The group perception of `g`'s agents in one sample (layout: `contract::wire::group_parts`),
-/// each record written once, straight into the loaned shared memory: agent `i`'s own
-/// record, then its neighbours, `i` ascending. Returns when it was written.
-fn publish_group(
-    g: &GroupPorts,
-    core: &mut TickCore,
-    tick: u64,
-    tick_start: u64,
-    reference: &Reference,
-) -> Result<u64> {
-    let agents = *g.agents.start() as usize..*g.agents.end() as usize + 1;
-    let (first, base) = (agents.start, core.perception().start(agents.start));
-    let len = agents.len() + core.perception().records_of(agents.clone());
-    let mut sample = g.publisher.loan_slice_uninit(len)?;
-    let published_ns = mono_ns();
-    *sample.user_header_mut() = GroupPerceptionHeader {
-        tick,
-        first: first as u32,
-        agents: agents.len() as u32,
-        reference: *reference,
-        published_ns,
-        tick_start_ns: tick_start,
-    };
-    // Record `at` of the flat lists (agent `i`'s) lies after one own record for each
-    // agent up to `i`: agent `i`'s own record at `slot(start(i), i)`, its list after it.
-    let slot = |at: usize, i: usize| at - base + (i - first);
-    let slots = sample.payload_mut();
-    let p = core.perception();
-    for i in agents.clone() {
-        let (start, end) = (p.start(i), p.start(i + 1));
-        let own = PerceptionRecord::own(
-            i as u32,
-            (end - start) as u32,
-            core.x[i].into(),
-            core.v[i].into(),
-        );
-        slots[slot(start, i)].write(own);
-    }
-    let mut written = agents.len();
-    core.place(agents.clone(), |at, i, nb| {
-        let record = PerceptionRecord::neighbour(nb.id, nb.rel_x.into(), nb.rel_v.into());
-        slots[slot(at, i) + 1].write(record);
-        written += 1;
-    });
-    if written != len {
-        bail!("group perception of agents {agents:?}: {written} records written of {len}");
-    }
-    // SAFETY: every slot is written: the own records at each agent's place, and `place`
-    // hands each agent's `start(i + 1) - start(i)` records at `start(i)..start(i + 1)`,
-    // the slots after its own; `len` writes in all (checked above), none out of bounds
-    // (slice indexing).
-    let sample = unsafe { sample.assume_init() };
-    g.publisher.send(sample)?;
-    Ok(published_ns)
 }
 
 /// The navigator's references as they arrive (it publishes ticks ahead, a batch each time
