@@ -8,10 +8,10 @@
 //! Run: `cargo bench -p world --bench cold -- [N] [SLEEP_US] [ROUNDS]` (default 384
 //! agents, 10000 us, 3 rounds of 800 ticks of each kind).
 
-use shared::scenario::grow;
+mod common;
+
 use std::time::Duration;
 use transport::time::{mono_ns, sleep_until_ns_then_spin, thread_cpu_ns};
-use world::monitor::Monitor;
 use world::record::NullSink;
 use world::sim::Sim;
 
@@ -19,22 +19,12 @@ use world::sim::Sim;
 const TICKS: u64 = 800;
 
 fn main() {
-    // `cargo bench` passes `--bench`; only numbers are ours.
-    let args: Vec<u64> = std::env::args()
-        .skip(1)
-        .filter_map(|a| a.parse().ok())
-        .collect();
-    let arg = |k: usize, default: u64| args.get(k).copied().unwrap_or(default);
+    let arg = common::numbers();
     let (n, sleep_us, rounds) = (arg(0, 384) as usize, arg(1, 10_000), arg(2, 3));
-    let s = grow::lattice(n, 1e6);
-    let mut sim = Sim::new(&s, None);
     // The monitor's metrics every 101st tick: about as often as `swarm bench` records
     // (every 100th), but odd, so that both kinds of tick get them in turn.
-    sim.core.monitor = Monitor::new(s.params, s.offsets.clone(), 101, u64::MAX);
-    // Past the first ticks (their buffers grow) before anything is timed.
-    for _ in 0..200 {
-        sim.tick(&mut NullSink);
-    }
+    let s = common::lattice(n);
+    let mut sim = common::ticking(&s, 101);
     // The kinds of tick take turns, so that all of them see the same swarm as it moves on.
     println!("n = {n}: CPU per agent-tick (us), {TICKS} ticks of each kind a round");
     for r in 1..=rounds {

@@ -7,32 +7,21 @@
 //! Run: `cargo bench -p world --bench sustained -- [N] [SECONDS] [REST_MS] [ROUNDS]`
 //! (default 384 agents, 3 s, 1000 ms, 3 rounds).
 
-use shared::scenario::grow;
+mod common;
+
 use std::time::{Duration, Instant};
 use transport::time::thread_cpu_ns;
-use world::monitor::Monitor;
 use world::record::NullSink;
-use world::sim::Sim;
 
 /// Ticks per chunk.
 const CHUNK: u64 = 100;
 
 fn main() {
-    // `cargo bench` passes `--bench`; only numbers are ours.
-    let args: Vec<u64> = std::env::args()
-        .skip(1)
-        .filter_map(|a| a.parse().ok())
-        .collect();
-    let arg = |k: usize, default: u64| args.get(k).copied().unwrap_or(default);
+    let arg = common::numbers();
     let (n, seconds, rest_ms, rounds) = (arg(0, 384) as usize, arg(1, 3), arg(2, 1000), arg(3, 3));
-    let s = grow::lattice(n, 1e6);
-    let mut sim = Sim::new(&s, None);
     // The monitor's metrics every 100th tick, as `swarm bench` records.
-    sim.core.monitor = Monitor::new(s.params, s.offsets.clone(), 100, u64::MAX);
-    // Past the first ticks (their buffers grow) before anything is timed.
-    for _ in 0..200 {
-        sim.tick(&mut NullSink);
-    }
+    let s = common::lattice(n);
+    let mut sim = common::ticking(&s, 100);
     println!(
         "n = {n}: CPU per tick (us), {CHUNK} ticks a chunk, {seconds} s back to back after {rest_ms} ms asleep"
     );

@@ -121,19 +121,14 @@ impl Prepared {
         let mut published_ns = 0;
         for (written, wake) in self.samples {
             published_ns = mono_ns();
+            let stamp = (reference, published_ns, tick_start);
             match written {
                 Written::Own { agent, mut sample } => {
-                    let h = sample.user_header_mut();
-                    h.reference = *reference;
-                    h.published_ns = published_ns;
-                    h.tick_start_ns = tick_start;
+                    sample.user_header_mut().stamp(stamp);
                     ports.agents[agent].publisher.send(sample)?;
                 }
                 Written::Group { batch, mut sample } => {
-                    let h = sample.user_header_mut();
-                    h.reference = *reference;
-                    h.published_ns = published_ns;
-                    h.tick_start_ns = tick_start;
+                    sample.user_header_mut().stamp(stamp);
                     ports.groups[batch].publisher.send(sample)?;
                 }
             }
@@ -142,6 +137,28 @@ impl Prepared {
             }
         }
         Ok(published_ns)
+    }
+}
+
+/// A perception header's fields known only when it is sent: the tick's reference, when it
+/// went out, the tick's (scheduled) start.
+trait Stamp {
+    fn stamp(&mut self, at: (&Reference, u64, u64));
+}
+
+impl Stamp for PerceptionHeader {
+    fn stamp(&mut self, (reference, published_ns, tick_start_ns): (&Reference, u64, u64)) {
+        self.reference = *reference;
+        self.published_ns = published_ns;
+        self.tick_start_ns = tick_start_ns;
+    }
+}
+
+impl Stamp for GroupPerceptionHeader {
+    fn stamp(&mut self, (reference, published_ns, tick_start_ns): (&Reference, u64, u64)) {
+        self.reference = *reference;
+        self.published_ns = published_ns;
+        self.tick_start_ns = tick_start_ns;
     }
 }
 
