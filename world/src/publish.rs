@@ -64,62 +64,70 @@ enum Written {
 }
 
 /// A tick's perceptions written into loaned shared memory, each with the agent whose wake
-/// event follows its unit; sent by [`Prepared::send`], or released when dropped (a tick
-/// skipped, a run stopped).
+/// event follows its unit; sent by [`Prepared::send`], or released by [`Prepared::release`]
+/// (a tick skipped) or when dropped (a run stopped). One buffer for the whole run: no
+/// allocation a tick.
+#[derive(Default)]
 pub struct Prepared {
-    tick: u64,
+    /// The tick the samples are for (none once sent or released).
+    tick: Option<u64>,
     /// The samples in the order of the plan; after the last of a unit, `Some(agent)`:
     /// the wake event to notify.
     samples: Vec<(Written, Option<usize>)>,
 }
 
 impl Prepared {
-    /// Every perception of the tick `core` has perceived ([`TickCore::perceive_pairs`]),
-    /// written from its state: a group's sample where its process reads it, else each
-    /// agent's own.
-    pub fn write(ports: &WorldPorts, core: &mut TickCore, plan: &[Unit]) -> Result<Self> {
-        let mut samples = Vec::with_capacity(plan.len());
+    /// Write every perception of the tick `core` has perceived
+    /// ([`TickCore::perceive_pairs`]) from its state, in place of any still held: a
+    /// group's sample where its process reads it, else each agent's own.
+    pub fn write(&mut self, ports: &WorldPorts, core: &mut TickCore, plan: &[Unit]) -> Result<()> {
+        self.release();
         for unit in plan {
             match unit {
-                Unit::Alone(i) => samples.push((write_own(ports, core, *i)?, Some(*i))),
+                Unit::Alone(i) => self.samples.push((write_own(ports, core, *i)?, Some(*i))),
                 Unit::Group { agents, batch } => {
                     match batch.filter(|&b| ports.groups[b].subscribed()) {
-                        Some(b) => samples.push((write_group(ports, core, b)?, None)),
+                        Some(b) => self.samples.push((write_group(ports, core, b)?, None)),
                         None => {
                             for i in agents.clone() {
-                                samples.push((write_own(ports, core, i)?, None));
+                                self.samples.push((write_own(ports, core, i)?, None));
                             }
                         }
                     }
-                    if let Some(last) = samples.last_mut() {
+                    if let Some(last) = self.samples.last_mut() {
                         last.1 = Some(*agents.start());
                     }
                 }
             }
         }
-        Ok(Self {
-            tick: core.tick(),
-            samples,
-        })
+        self.tick = Some(core.tick());
+        Ok(())
     }
 
-    /// The tick the perceptions are for.
-    pub fn tick(&self) -> u64 {
+    /// The tick the perceptions held are for, if any are.
+    pub fn tick(&self) -> Option<u64> {
         self.tick
+    }
+
+    /// Give back every loaned sample unsent.
+    pub fn release(&mut self) {
+        self.tick = None;
+        self.samples.clear();
     }
 
     /// Send every perception with `reference` and the tick's (scheduled) start, each
     /// unit's process woken once its perceptions are out (`notify`; else peers spin).
     /// Returns when the last one went out.
     pub fn send(
-        self,
+        &mut self,
         ports: &WorldPorts,
         reference: &Reference,
         tick_start: u64,
         notify: bool,
     ) -> Result<u64> {
+        self.tick = None;
         let mut published_ns = 0;
-        for (written, wake) in self.samples {
+        for (written, wake) in self.samples.drain(..) {
             published_ns = mono_ns();
             let stamp = (reference, published_ns, tick_start);
             match written {

@@ -192,7 +192,8 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
     let plan = publish_plan(n, &s.hosts);
     // Each tick's perceptions are written as soon as its state is known (tick 0's now,
     // every later one's right after the integration before it) and sent at its start.
-    let mut next = Some(prepare(&ports, &mut core, &plan, 0, sc.time(0))?);
+    let mut next = Prepared::default();
+    prepare(&ports, &mut core, &plan, 0, sc.time(0), &mut next)?;
     let mut references = References::default();
     let dt_ns = (sc.dt * 1e9).round() as u64;
     let start_wall = Instant::now();
@@ -278,10 +279,9 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
                 sc.trajectory.eval(t).into_wire(tick)
             }),
         };
-        let ready = next
-            .take()
-            .filter(|p| p.tick() == tick)
-            .ok_or_else(|| anyhow!("the perceptions of tick {tick} were not written"))?;
+        if next.tick() != Some(tick) {
+            bail!("the perceptions of tick {tick} were not written");
+        }
         let (published_ns, complete_ns) = if skip {
             let late_ms = late_ns as f64 / 1e6;
             if behind.in_a_row() == 0 {
@@ -299,10 +299,12 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
             ticks_skipped += 1;
             writer.event(&Event::TickSkipped { tick, t, late_ms });
             core.miss_unanswered();
+            // Its perceptions go back unsent.
+            next.release();
             (mono_ns(), None)
         } else {
             behind.caught_up();
-            let published_ns = ready.send(&ports, &reference, tick_start, notify)?;
+            let published_ns = next.send(&ports, &reference, tick_start, notify)?;
             if wake_navigator && realtime {
                 let _ = ports.navigator_wake.notify();
             }
@@ -372,13 +374,14 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
         }
         core.step();
         if tick < sc.ticks && interrupted.is_none() {
-            next = Some(prepare(
+            prepare(
                 &ports,
                 &mut core,
                 &plan,
                 tick + 1,
                 sc.time(tick + 1),
-            )?);
+                &mut next,
+            )?;
         }
         previous_end_ns = Some(mono_ns());
     }
@@ -441,16 +444,17 @@ pub fn run(s: &WorldSettings, observer: &mut dyn TickObserver) -> Result<WorldOu
 }
 
 /// Begin `tick` at time `t` in `core` (the sensing filter on its state) and write its
-/// perceptions.
+/// perceptions `into` the run's buffer.
 fn prepare(
     ports: &WorldPorts,
     core: &mut TickCore,
     plan: &[Unit],
     tick: u64,
     t: f64,
-) -> Result<Prepared> {
+    into: &mut Prepared,
+) -> Result<()> {
     core.perceive_pairs(tick, t);
-    Prepared::write(ports, core, plan)
+    into.write(ports, core, plan)
 }
 
 /// Judge command `c` from publisher `speaker`, received at `recv` (the latency benchmark
