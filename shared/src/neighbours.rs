@@ -198,12 +198,12 @@ impl CellIndex {
 
 /// The sensing filter's result for one tick: every pair within `R`, each agent's count of
 /// neighbours, and (from [`Perception::update`]) every agent's neighbour records in one
-/// flat buffer, reused from tick to tick, agent by agent. The world runs the filter
-/// between its wake-ups (right after integrating the previous tick's commands, having
-/// slept while the agents computed them), on cooled caches, where a list per agent (a heap buffer
-/// each, anywhere in memory) cost it more than the filter's arithmetic, and it writes the
-/// records straight into shared memory ([`Perception::find`], then [`Perception::place`])
-/// rather than into this buffer first.
+/// flat buffer, reused from tick to tick, agent by agent. The world runs the filter right
+/// after integrating the previous tick's commands, having slept while the agents computed
+/// them, on cooled caches, where a list per agent (a heap buffer each, anywhere in memory)
+/// cost it more than the filter's arithmetic, and it writes the records straight into
+/// shared memory ([`Perception::find`], then [`Perception::place`]) rather than into this
+/// buffer first.
 #[derive(Debug, Default)]
 pub struct Perception {
     /// `records[start[i]..start[i + 1]]`: the neighbours of agent i with `d < R`,

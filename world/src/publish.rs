@@ -1,7 +1,7 @@
 //! The tick's perceptions: what the world publishes to whom ([`publish_plan`]), written
 //! into loaned shared memory as soon as the tick's state is known ([`Prepared::write`],
-//! right after the previous tick's integration, while the world's CPU is still busy),
-//! and sent with their headers when the tick starts ([`Prepared::send`]).
+//! right after the previous tick's integration), and sent with their headers when the
+//! tick starts ([`Prepared::send`]), so that the agents wait for no filtering then.
 
 use crate::core::TickCore;
 use crate::ports::WorldPorts;
