@@ -401,6 +401,10 @@ pub struct BenchResult {
     /// The host's steal time over the configuration's run, percent of all CPU time.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub steal_percent: Option<f64>,
+    /// Realtime on CPUs of its own: the kernel threads the launcher kept off them for
+    /// the run (`None`: none were steered).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kernel_threads_moved: Option<Vec<String>>,
     /// Realtime: missed ticks during which no probe saw a stall of a whole period or
     /// longer (a miss the machine does not explain).
     #[serde(default, skip_serializing_if = "Option::is_none")]

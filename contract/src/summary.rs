@@ -70,6 +70,14 @@ pub struct Summary {
     /// (`/proc/stat`: the hypervisor ran something else on our virtual CPUs).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub steal_percent: Option<f64>,
+    /// Multi-process runs: the processes' CPU placement (`default`, `split`,
+    /// `one-core`), as `--placement auto` resolved it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub placement: Option<String>,
+    /// Realtime runs pinned to some of the CPUs: the kernel threads the launcher kept
+    /// off the swarm's CPUs for the run (`None`: none were steered).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kernel_threads_moved: Option<Vec<String>>,
     /// Multi-process runs: the world's scheduling, `"fifo"` (`--rt`) or `"none"`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub realtime_scheduling: Option<String>,
@@ -135,6 +143,8 @@ impl Summary {
             max_correction: None,
             infeasible_ticks: None,
             steal_percent: None,
+            placement: None,
+            kernel_threads_moved: None,
             realtime_scheduling: None,
             rt_priorities: None,
             memory_locked: None,

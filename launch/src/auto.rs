@@ -60,11 +60,29 @@ pub fn wait(mode: Mode, dt_s: f64, agent_processes: usize, cores: usize, fifo: b
 
 /// `auto` placement: agents that wait `paced` poll on CPUs of their own, away from the
 /// world's (`split`: measured 1.3 us p50 from perception to agent against 30 us when the
-/// kernel placed them); every other wait lets the kernel decide.
-pub fn placement(wait: Wait, cores: usize) -> crate::placement::PlacementKind {
+/// kernel placed them). Fast realtime ticks of a few agents in one blocking process run
+/// on one CPU (`one-core`), the kernel's movable threads kept off it
+/// ([`crate::kthreads`]): no hop of the tick wakes another vCPU, and a reclaim thread of
+/// the kernel that takes a millisecond every half second no longer lands on the swarm's
+/// (at 1 kHz, 6 agents, 60 s: 6 agent misses against 120-168 on the kernel's placement;
+/// tick p99 75-83 us against 125-131). Every other run lets the kernel decide.
+pub fn placement(
+    mode: Mode,
+    dt_s: f64,
+    n: usize,
+    wait: Wait,
+    agent_processes: usize,
+    cores: usize,
+) -> crate::placement::PlacementKind {
     use crate::placement::PlacementKind;
+    let few_fast = mode == Mode::Realtime
+        && dt_s <= FAST_TICK_S
+        && n <= MANY_AGENTS
+        && agent_processes == 1
+        && wait == Wait::Block;
     match wait {
         Wait::Paced { .. } if cores >= 2 => PlacementKind::Split,
+        _ if few_fast && cores >= 2 => PlacementKind::OneCore,
         _ => PlacementKind::Default,
     }
 }
@@ -138,17 +156,33 @@ mod tests {
     fn paced_agents_get_cpus_of_their_own() {
         use crate::placement::{Placement, PlacementKind};
         let paced = Wait::Paced { lead: PACED_LEAD };
-        let p = Placement::for_cores(placement(paced, 2), 2).unwrap();
+        let rt = Mode::Realtime;
+        let p = Placement::for_cores(placement(rt, 0.001, 6, paced, 1, 2), 2).unwrap();
         assert_eq!(
             (p.name.as_str(), p.world.as_deref(), p.agents.as_deref()),
             ("split", Some("0"), Some("1"))
         );
-        let p = Placement::for_cores(placement(Wait::Block, 2), 2).unwrap();
+        let p = Placement::for_cores(placement(rt, 0.01, 6, Wait::Block, 6, 2), 2).unwrap();
         assert_eq!(
             (p.name.as_str(), p.world, p.agents),
             ("default", None, None)
         );
-        assert_eq!(placement(paced, 1), PlacementKind::Default);
+        assert_eq!(placement(rt, 0.001, 6, paced, 1, 1), PlacementKind::Default);
+    }
+
+    #[test]
+    fn a_few_agents_at_fast_ticks_in_one_blocking_process_share_one_cpu() {
+        use crate::placement::PlacementKind::{Default, OneCore};
+        let (rt, block) = (Mode::Realtime, Wait::Block);
+        // The paper's six agents at 1 kHz without --rt: one process, block.
+        assert_eq!(placement(rt, 0.001, 6, block, 1, 2), OneCore);
+        assert_eq!(placement(rt, 0.002, 64, block, 1, 2), OneCore);
+        // Slower ticks, more agents, more processes, lockstep, one core: the kernel's.
+        assert_eq!(placement(rt, 0.0021, 6, block, 1, 2), Default);
+        assert_eq!(placement(rt, 0.001, 65, block, 1, 2), Default);
+        assert_eq!(placement(rt, 0.001, 6, block, 2, 4), Default);
+        assert_eq!(placement(Mode::Lockstep, 0.001, 6, block, 1, 2), Default);
+        assert_eq!(placement(rt, 0.001, 6, block, 1, 1), Default);
     }
 
     #[test]

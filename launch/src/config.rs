@@ -147,6 +147,10 @@ pub struct LaunchConfig {
     /// `--rt` where it is in force: SCHED_FIFO (and locked memory) in world, navigator
     /// and agents.
     pub rt: Option<crate::rt::RtPlan>,
+    /// Realtime on a placement that leaves CPUs free of the swarm (`one-core` on 2 or
+    /// more): keep the kernel's movable threads off the swarm's CPUs for the run
+    /// ([`crate::kthreads`]).
+    pub steer_kernel_threads: bool,
 }
 
 impl LaunchConfig {
@@ -271,6 +275,7 @@ mod tests {
             external: Vec::new(),
             viewer: None,
             rt: None,
+            steer_kernel_threads: false,
         }
     }
 

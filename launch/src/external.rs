@@ -265,6 +265,7 @@ mod tests {
             external: vec![1, 4],
             viewer: None,
             rt: None,
+            steer_kernel_threads: false,
         };
         let s = instructions(&cfg);
         assert!(

@@ -8,6 +8,7 @@ pub mod child;
 pub mod config;
 pub mod external;
 pub mod hosts;
+pub mod kthreads;
 pub mod placement;
 pub mod procfs;
 pub mod progress;

@@ -7,7 +7,8 @@ use anyhow::{bail, Result};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum PlacementKind {
     /// `split` when the processes wait `paced` (the agents poll on CPUs of their own),
-    /// else `default`.
+    /// `one-core` for a few agents in one blocking process at fast realtime ticks, else
+    /// `default` ([`crate::auto::placement`]).
     Auto,
     /// The kernel decides.
     Default,

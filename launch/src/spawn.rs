@@ -257,6 +257,7 @@ mod tests {
             external: Vec::new(),
             viewer: None,
             rt: None,
+            steer_kernel_threads: false,
         }
     }
 

@@ -75,6 +75,32 @@ pub struct Outcome {
     pub all_stopped: Instant,
     /// The host's steal time from the start to `all_stopped`, percent of all CPU time.
     pub steal_percent: Option<f64>,
+    /// The kernel threads kept off the swarm's CPUs during the run (`None`: not done).
+    pub kernel_threads_moved: Option<Vec<String>>,
+    /// The processes' placement (`default`, `split`, `one-core`), `auto` resolved.
+    pub placement: String,
+}
+
+/// Keep the kernel's movable threads off the CPUs of a realtime run pinned to some of
+/// the CPUs, where `cfg` asks for it; says so (or why not) in a line on stderr.
+fn steer_kernel_threads(cfg: &LaunchConfig) -> Option<crate::kthreads::Steering> {
+    if cfg.mode != crate::Mode::Realtime || !cfg.steer_kernel_threads {
+        return None;
+    }
+    let online = std::fs::read_to_string("/sys/devices/system/cpu/online")
+        .ok()
+        .and_then(|s| transport::time::parse_cpus(s.trim()).ok())
+        .or_else(|| transport::time::allowed_cpus().ok())?;
+    let p = &cfg.placement;
+    let roles = [
+        p.world.as_deref(),
+        p.navigator.as_deref(),
+        p.agents.as_deref(),
+    ];
+    let cpus = crate::kthreads::swarm_cpus(&roles, &online)?;
+    let s = crate::kthreads::steer(&cpus);
+    eprintln!("{}", s.line(&cpus));
+    Some(s)
 }
 
 /// Start the run of `cfg`, supervise it to the end, stop everything and clean up.
@@ -95,6 +121,9 @@ pub fn supervise(
     if external.is_some() {
         eprint!("{}", crate::external::instructions(&cfg));
     }
+    let steering = steer_kernel_threads(&cfg);
+    let placement = cfg.placement.name.clone();
+    let kernel_threads_moved = steering.as_ref().and_then(|s| s.names());
     let mut swarm = Swarm::start(cfg)?;
     let mut w = Watch::default();
     loop {
@@ -146,6 +175,7 @@ pub fn supervise(
     let processes = swarm.history().to_vec();
     let cpu = swarm.cpu();
     drop(swarm);
+    drop(steering); // the kernel's threads get their CPUs back
     drop(external); // its node is the launcher's only part of the run
     let cleaned = transport::clean::clean_run(run_id.as_str())
         .with_context(|| format!("cleaning run {run_id}"))?;
@@ -169,6 +199,8 @@ pub fn supervise(
         started,
         all_stopped,
         steal_percent,
+        kernel_threads_moved,
+        placement,
     })
 }
 

@@ -107,6 +107,7 @@ fn settings(a: &BenchArgs) -> Result<(Settings, Option<Bench>), Failure> {
         external,
         agent_delays,
         rt,
+        steer_kernel_threads: !a.leave_kernel_threads,
     };
     if st.configurations() >= 10_000 {
         return Err(bad(format!(

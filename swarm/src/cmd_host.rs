@@ -56,6 +56,7 @@ pub fn host(a: &HostArgs) -> CmdResult {
         viewer: None,
         // A joining host runs with normal scheduling (`--rt` is host 0's option).
         rt: None,
+        steer_kernel_threads: false,
     };
     let agents = launch::hosts::range_text(&a.agents);
     eprintln!(

@@ -21,6 +21,8 @@ pub fn finish(
     let mut summary = read_summary(out, s, mode.name());
     summary.processes = Some(o.processes.clone());
     summary.agents_per_process = Some(per_process);
+    summary.placement = Some(o.placement.clone());
+    summary.kernel_threads_moved = o.kernel_threads_moved.clone();
     if summary.wall_seconds == 0.0 {
         summary.wall_seconds = o.all_stopped.duration_since(o.started).as_secs_f64();
     }

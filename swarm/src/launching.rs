@@ -58,13 +58,21 @@ pub fn launch_config(
         external,
         viewer: o.live.foxglove.map(|addr| ViewerOptions { addr }),
         rt,
+        steer_kernel_threads: !p.leave_kernel_threads,
     };
     // `auto` counts the agent processes this launcher starts, as they are: a group cut
     // around an external agent is two, the hosts' processes on this machine count too.
     let agent_processes = cfg.agent_processes().len();
     cfg.wait = p.wait.resolve(mode, s.dt, agent_processes, rt.is_some());
     let kind = match p.placement {
-        PlacementKind::Auto => launch::auto::placement(cfg.wait, launch::auto::cores()),
+        PlacementKind::Auto => launch::auto::placement(
+            mode,
+            s.dt,
+            s.n(),
+            cfg.wait,
+            agent_processes,
+            launch::auto::cores(),
+        ),
         k => k,
     };
     cfg.placement =

@@ -226,6 +226,91 @@ fn a_1_khz_realtime_run_puts_its_agents_in_a_process_beside_the_world() {
     assert_eq!(assert_trajectory_whole(d.path(), 6), 2001);
 }
 
+/// Without `--rt`, the paper's six agents at 1 kHz block in one process, and `auto` runs
+/// the swarm on CPU 0 with the kernel's movable threads kept off it for the run (as
+/// root; another run steering at the same moment leaves them to it), then gives them
+/// their CPUs back; `--leave-kernel-threads` leaves them where they are.
+#[test]
+fn a_1_khz_run_without_rt_runs_on_one_cpu_with_the_kernel_threads_kept_off_it() {
+    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+    let root = nix::unistd::geteuid().is_root();
+    for attempt in 1..=5 {
+        let d = tmp();
+        let id = run_id("kthr");
+        let out = arg(d.path());
+        let args = run_args(
+            "paper-triangle",
+            &out,
+            &id,
+            &[
+                "--mode",
+                "realtime",
+                "--duration",
+                "0.5",
+                "--set",
+                "run.dt=0.001",
+            ],
+        );
+        let o = swarm(&args, WATCHDOG);
+        o.ok();
+        assert_clean(&id);
+        let s = json(&d.path().join("summary.json"));
+        assert_eq!(s["wait"], "block", "{s}");
+        if cores < 2 {
+            assert_eq!(s["placement"], "default", "{s}");
+            return;
+        }
+        assert_eq!(s["placement"], "one-core", "{s}");
+        let err = &o.stderr;
+        if err.contains("another swarm run is keeping them off its CPUs") {
+            eprintln!("attempt {attempt}: another run was steering; retrying");
+            continue;
+        }
+        if !root {
+            assert!(err.contains("beside the swarm"), "{err}");
+            assert!(s.get("kernel_threads_moved").is_none(), "{s}");
+            return;
+        }
+        let line = err
+            .lines()
+            .find(|l| l.starts_with("swarm: kept "))
+            .unwrap_or_else(|| panic!("no steering line in {err}"));
+        assert!(line.ends_with("off CPU 0 for the run (--leave-kernel-threads: don't)"));
+        let moved = s["kernel_threads_moved"]
+            .as_array()
+            .expect("the threads moved");
+        assert!(!moved.is_empty(), "{s}");
+        assert!(line.starts_with(&format!("swarm: kept {} kernel thread(s)", moved.len())));
+
+        let d = tmp();
+        let id = run_id("kthl");
+        let out = arg(d.path());
+        let leave = run_args(
+            "paper-triangle",
+            &out,
+            &id,
+            &[
+                "--mode",
+                "realtime",
+                "--duration",
+                "0.2",
+                "--set",
+                "run.dt=0.001",
+                "--leave-kernel-threads",
+            ],
+        );
+        let o = swarm(&leave, WATCHDOG);
+        o.ok();
+        assert_clean(&id);
+        let s = json(&d.path().join("summary.json"));
+        assert!(!o.stderr.contains("kernel thread"), "{}", o.stderr);
+        assert!(s.get("kernel_threads_moved").is_none(), "{s}");
+        assert_eq!(s["placement"], "one-core", "{s}");
+        return;
+    }
+    panic!("five runs found another run steering the kernel threads");
+}
+
 #[test]
 fn a_slow_agent_misses_deadlines_and_the_run_still_completes() {
     let d = tmp();

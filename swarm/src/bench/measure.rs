@@ -63,6 +63,8 @@ pub struct Config<'a> {
     pub agent_delays: &'a [(u32, u64)],
     /// `--rt` where it is in force.
     pub rt: Option<RtPlan>,
+    /// Keep the kernel's movable threads off a realtime configuration's own CPUs.
+    pub steer_kernel_threads: bool,
     /// Agents to an agent process (`--agents-per-process`).
     pub per_process: usize,
     /// Hosts the agents are split over on this machine (placement `remote`: 2), 1 for none.
@@ -77,6 +79,8 @@ pub struct Measured {
     pub cpu: Cpu,
     pub wall_s: f64,
     pub steal_percent: Option<f64>,
+    /// The kernel threads kept off the swarm's CPUs (`None`: not steered).
+    pub kernel_threads_moved: Option<Vec<String>>,
     /// Realtime: what the probe saw over the recorded ticks.
     pub probe: Option<Probed>,
     pub pss_kb: Option<PssKb>,
@@ -426,6 +430,7 @@ pub fn run_config(c: &Config<'_>) -> Result<Measured> {
         external: c.external.to_vec(),
         viewer: None,
         rt: c.rt,
+        steer_kernel_threads: c.steer_kernel_threads,
     };
     let mut cfg = cfg;
     if c.hosts > 1 {
@@ -492,6 +497,7 @@ pub fn run_config(c: &Config<'_>) -> Result<Measured> {
         cpu: o.cpu,
         wall_s: o.all_stopped.duration_since(o.started).as_secs_f64(),
         steal_percent: o.steal_percent,
+        kernel_threads_moved: o.kernel_threads_moved.clone(),
         probe,
         pss_kb: watch.pss_kb,
         cpu_ticking: (watch.cpu_first, watch.cpu_last),
@@ -591,6 +597,7 @@ pub fn result(
         targets: Vec::new(),
         probe: m.probe.as_ref().map(|p| p.stats.clone()),
         steal_percent: m.steal_percent,
+        kernel_threads_moved: m.kernel_threads_moved.clone(),
         misses_unexplained: m.probe.as_ref().and_then(|p| p.misses_unexplained),
         misses_without_half_stall: m.probe.as_ref().and_then(|p| p.misses_without_half_stall),
         late_commands: m.probe.as_ref().and_then(|p| p.late),

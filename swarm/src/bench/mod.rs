@@ -56,6 +56,9 @@ pub struct Settings {
     pub agent_delays: Vec<(u32, u64)>,
     /// `--rt` where it is in force.
     pub rt: Option<launch::RtPlan>,
+    /// Keep the kernel's movable threads off a realtime configuration's own CPUs (not
+    /// `--leave-kernel-threads`).
+    pub steer_kernel_threads: bool,
 }
 
 impl Settings {
@@ -215,6 +218,7 @@ pub fn run(st: &Settings) -> Result<Option<Bench>> {
                         external: &st.external,
                         agent_delays: &st.agent_delays,
                         rt: st.rt,
+                        steer_kernel_threads: st.steer_kernel_threads,
                         per_process,
                         hosts: hosts_of(p),
                     };

@@ -45,9 +45,18 @@ pub struct ProcessArgs {
     /// block (the fastest and the cheapest measured on 2 cores; README, Performance).
     #[arg(long, default_value = "auto", value_name = "WAIT", value_parser = values::wait_choice)]
     pub wait: WaitChoice,
-    /// CPU placement of the processes.
+    /// CPU placement of the processes: auto (`one-core` for realtime ticks of 2 ms or
+    /// less with the agents in one blocking process, at most 64 of them; `split` with
+    /// paced waits; else default), default (the kernel decides), split (world and
+    /// navigator on CPU 0, agents on the others), one-core (everything on CPU 0).
     #[arg(long, value_enum, default_value_t = PlacementKind::Auto)]
     pub placement: PlacementKind,
+    /// Realtime on a placement that leaves CPUs free of the swarm (`one-core`): leave the
+    /// kernel's movable threads where they are. By default the launcher keeps them off
+    /// the swarm's CPU for the run, where it may (root or CAP_SYS_NICE), and gives them
+    /// their CPUs back at the end; summary.json lists them (`kernel_threads_moved`).
+    #[arg(long)]
+    pub leave_kernel_threads: bool,
     /// Seconds the processes wait for each other at start (and a restarted one to rejoin).
     #[arg(long, default_value = "60", value_name = "SECONDS", value_parser = values::seconds)]
     pub start_timeout: f64,
