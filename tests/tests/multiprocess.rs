@@ -4,9 +4,10 @@
 use nix::sys::signal::Signal;
 use std::path::Path;
 use std::time::Duration;
+use tempfile::TempDir;
 use tests::{
     arg, assert_clean, cmd, json, read, run_id, shm_files, sim_folder, swarm, tmp, wait_until,
-    Proc, WATCHDOG,
+    Output, Proc, WATCHDOG,
 };
 
 /// `swarm run` of `scenario` with `extra` args into `out` under run id `id`.
@@ -182,30 +183,31 @@ fn realtime_without_misses_equals_lockstep() {
 /// under SCHED_FIFO (`--rt`, where this user may) paces their waits (pinned apart from
 /// the world: `launch::auto`'s tests); without it they block. At 100 Hz (the test above
 /// and `processes_are_distinct_and_alive_during_the_run`) a process per agent blocks.
-#[test]
-fn a_1_khz_realtime_run_puts_its_agents_in_a_process_beside_the_world() {
+/// `swarm run paper-triangle` in realtime at 1 kHz for `duration` s with `extra` (run id
+/// `tag-...`): its folder, what it printed and its summary, once it ended well and clean.
+fn khz_run(tag: &str, duration: &str, extra: &[&str]) -> (TempDir, Output, serde_json::Value) {
     let d = tmp();
-    let id = run_id("khz");
+    let id = run_id(tag);
     let out = arg(d.path());
-    let args = run_args(
-        "paper-triangle",
-        &out,
-        &id,
-        &[
-            "--mode",
-            "realtime",
-            "--duration",
-            "2",
-            "--set",
-            "run.dt=0.001",
-            "--rt",
-            "--json",
-        ],
-    );
-    let o = swarm(&args, WATCHDOG);
+    let mut rest = vec![
+        "--mode",
+        "realtime",
+        "--duration",
+        duration,
+        "--set",
+        "run.dt=0.001",
+    ];
+    rest.extend_from_slice(extra);
+    let o = swarm(&run_args("paper-triangle", &out, &id, &rest), WATCHDOG);
     o.ok();
     assert_clean(&id);
     let s = json(&d.path().join("summary.json"));
+    (d, o, s)
+}
+
+#[test]
+fn a_1_khz_realtime_run_puts_its_agents_in_a_process_beside_the_world() {
+    let (d, _, s) = khz_run("khz", "2", &["--rt", "--json"]);
     let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
     let fifo = s["realtime_scheduling"] == "fifo";
     let k = match cores {
@@ -235,26 +237,7 @@ fn a_1_khz_run_without_rt_runs_on_one_cpu_with_the_kernel_threads_kept_off_it() 
     let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
     let root = nix::unistd::geteuid().is_root();
     for attempt in 1..=5 {
-        let d = tmp();
-        let id = run_id("kthr");
-        let out = arg(d.path());
-        let args = run_args(
-            "paper-triangle",
-            &out,
-            &id,
-            &[
-                "--mode",
-                "realtime",
-                "--duration",
-                "0.5",
-                "--set",
-                "run.dt=0.001",
-            ],
-        );
-        let o = swarm(&args, WATCHDOG);
-        o.ok();
-        assert_clean(&id);
-        let s = json(&d.path().join("summary.json"));
+        let (_d, o, s) = khz_run("kthr", "0.5", &[]);
         assert_eq!(s["wait"], "block", "{s}");
         if cores < 2 {
             assert_eq!(s["placement"], "default", "{s}");
@@ -282,27 +265,7 @@ fn a_1_khz_run_without_rt_runs_on_one_cpu_with_the_kernel_threads_kept_off_it() 
         assert!(!moved.is_empty(), "{s}");
         assert!(line.starts_with(&format!("swarm: kept {} kernel thread(s)", moved.len())));
 
-        let d = tmp();
-        let id = run_id("kthl");
-        let out = arg(d.path());
-        let leave = run_args(
-            "paper-triangle",
-            &out,
-            &id,
-            &[
-                "--mode",
-                "realtime",
-                "--duration",
-                "0.2",
-                "--set",
-                "run.dt=0.001",
-                "--leave-kernel-threads",
-            ],
-        );
-        let o = swarm(&leave, WATCHDOG);
-        o.ok();
-        assert_clean(&id);
-        let s = json(&d.path().join("summary.json"));
+        let (_d, o, s) = khz_run("kthl", "0.2", &["--leave-kernel-threads"]);
         assert!(!o.stderr.contains("kernel thread"), "{}", o.stderr);
         assert!(s.get("kernel_threads_moved").is_none(), "{s}");
         assert_eq!(s["placement"], "one-core", "{s}");
