@@ -233,7 +233,10 @@ fn try_steer(cpus: &[usize], state: &Path) -> Result<Steering> {
         let Some(rest) = narrowed(&mask, cpus) else {
             continue;
         };
-        match sched_setaffinity(p, &set_of(&rest)?) {
+        let Ok(set) = set_of(&rest) else {
+            continue;
+        };
+        match sched_setaffinity(p, &set) {
             Ok(()) => moved.push(Moved { pid, comm, mask }),
             // Per-CPU threads and the workqueues' own workers refuse (EINVAL).
             Err(Errno::EINVAL) | Err(Errno::ESRCH) => {}
@@ -254,15 +257,17 @@ fn try_steer(cpus: &[usize], state: &Path) -> Result<Steering> {
     if let Some(w) = &workqueue {
         text.push_str(&format!("workqueue {w}\n"));
     }
-    lock.set_len(0)?;
-    lock.rewind()?;
-    lock.write_all(text.as_bytes())?;
-    Ok(Steering::Steered(Steered {
+    // Dropped on an error below, it puts every mask back at once.
+    let mut steered = Steered {
         cpus: cpus.to_vec(),
         moved,
         workqueue,
         lock,
-    }))
+    };
+    steered.lock.set_len(0)?;
+    steered.lock.rewind()?;
+    steered.lock.write_all(text.as_bytes())?;
+    Ok(Steering::Steered(steered))
 }
 
 /// The unbound workqueues' mask narrowed to the CPUs besides `cpus`; the mask before.
