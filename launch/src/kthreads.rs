@@ -8,11 +8,12 @@
 use anyhow::{Context, Result};
 use nix::errno::Errno;
 use nix::fcntl::{Flock, FlockArg};
-use nix::sched::{sched_getaffinity, sched_setaffinity, CpuSet};
+use nix::sched::{sched_getaffinity, sched_setaffinity};
 use nix::unistd::Pid;
 use std::fs::File;
 use std::io::{Read, Seek, Write};
 use std::path::{Path, PathBuf};
+use transport::time::{cpu_set, cpus_in};
 
 /// `PF_KTHREAD` in the flags field of /proc/PID/stat.
 const PF_KTHREAD: u64 = 0x0020_0000;
@@ -74,20 +75,6 @@ pub fn hex_mask(cpus: &[usize]) -> Option<String> {
     Some(format!("{bits:x}"))
 }
 
-fn cpus_of(set: &CpuSet) -> Vec<usize> {
-    (0..CpuSet::count())
-        .filter(|&c| set.is_set(c).unwrap_or(false))
-        .collect()
-}
-
-fn set_of(cpus: &[usize]) -> Result<CpuSet> {
-    let mut set = CpuSet::new();
-    for &c in cpus {
-        set.set(c).with_context(|| format!("cpu {c}"))?;
-    }
-    Ok(set)
-}
-
 /// One kernel thread whose mask was narrowed.
 #[derive(Debug, Clone, PartialEq, Eq)]
 struct Moved {
@@ -117,7 +104,7 @@ impl Moved {
             .and_then(|s| comm_and_flags(&s))
             .is_some_and(|(comm, flags)| comm == self.comm && flags & PF_KTHREAD != 0);
         if still {
-            if let Ok(set) = set_of(&self.mask) {
+            if let Ok(set) = cpu_set(&self.mask) {
                 let _ = sched_setaffinity(Pid::from_raw(self.pid as i32), &set);
             }
         }
@@ -127,8 +114,6 @@ impl Moved {
 /// The kernel's threads kept off the swarm's CPUs while this lasts; dropping it gives
 /// them their masks back.
 pub struct Steered {
-    /// The CPUs kept for the swarm.
-    pub cpus: Vec<usize>,
     moved: Vec<Moved>,
     /// The unbound workqueues' mask before, when it was narrowed.
     workqueue: Option<String>,
@@ -227,13 +212,13 @@ fn try_steer(cpus: &[usize], state: &Path) -> Result<Steering> {
             continue;
         }
         let p = Pid::from_raw(pid as i32);
-        let Ok(mask) = sched_getaffinity(p).map(|s| cpus_of(&s)) else {
+        let Ok(mask) = sched_getaffinity(p).map(|s| cpus_in(&s)) else {
             continue;
         };
         let Some(rest) = narrowed(&mask, cpus) else {
             continue;
         };
-        let Ok(set) = set_of(&rest) else {
+        let Ok(set) = cpu_set(&rest) else {
             continue;
         };
         match sched_setaffinity(p, &set) {
@@ -259,7 +244,6 @@ fn try_steer(cpus: &[usize], state: &Path) -> Result<Steering> {
     }
     // Dropped on an error below, it puts every mask back at once.
     let mut steered = Steered {
-        cpus: cpus.to_vec(),
         moved,
         workqueue,
         lock,
@@ -380,7 +364,7 @@ mod tests {
             if let Some((comm, flags)) = comm_and_flags(&stat) {
                 if flags & PF_KTHREAD != 0 {
                     if let Ok(s) = sched_getaffinity(Pid::from_raw(pid as i32)) {
-                        m.insert(pid, (comm, cpus_of(&s)));
+                        m.insert(pid, (comm, cpus_in(&s)));
                     }
                 }
             }

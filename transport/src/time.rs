@@ -75,23 +75,33 @@ pub fn parse_cpus(s: &str) -> Result<Vec<usize>> {
     Ok(out)
 }
 
+/// The CPUs of an affinity mask, ascending.
+pub fn cpus_in(set: &nix::sched::CpuSet) -> Vec<usize> {
+    (0..nix::sched::CpuSet::count())
+        .filter(|&c| set.is_set(c).unwrap_or(false))
+        .collect()
+}
+
+/// The affinity mask of `cpus`.
+pub fn cpu_set(cpus: &[usize]) -> Result<nix::sched::CpuSet> {
+    let mut set = nix::sched::CpuSet::new();
+    for &c in cpus {
+        set.set(c).with_context(|| format!("cpu {c}"))?;
+    }
+    Ok(set)
+}
+
 /// The CPUs the calling thread may run on (its `sched_getaffinity` mask).
 pub fn allowed_cpus() -> Result<Vec<usize>> {
     let set = nix::sched::sched_getaffinity(nix::unistd::Pid::from_raw(0))
         .context("reading this thread's CPU affinity")?;
-    Ok((0..nix::sched::CpuSet::count())
-        .filter(|&c| set.is_set(c).unwrap_or(false))
-        .collect())
+    Ok(cpus_in(&set))
 }
 
 /// Pin the calling thread to `cpus` (`sched_setaffinity(0)` sets the mask of the caller
 /// only). Threads it starts afterwards inherit the mask, so called at start-up, before
 /// any other thread exists, it places the whole process.
 pub fn pin(cpus: &[usize]) -> Result<()> {
-    let mut set = nix::sched::CpuSet::new();
-    for &c in cpus {
-        set.set(c).with_context(|| format!("cpu {c}"))?;
-    }
-    nix::sched::sched_setaffinity(nix::unistd::Pid::from_raw(0), &set)
+    nix::sched::sched_setaffinity(nix::unistd::Pid::from_raw(0), &cpu_set(cpus)?)
         .with_context(|| format!("pinning to cpus {cpus:?}"))
 }

@@ -97,10 +97,10 @@ pub struct BenchArgs {
     /// Placements, comma-separated.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "default")]
     pub placement: Vec<BenchPlacement>,
-    /// Realtime on a placement that leaves CPUs free of the swarm (`one-core`): leave the
-    /// kernel's movable threads where they are. By default the launcher keeps them off
-    /// the swarm's CPU for the run, where it may (root or CAP_SYS_NICE), and gives them
-    /// their CPUs back at the end; summary.json lists them (`kernel_threads_moved`).
+    /// Realtime configurations on `one-core`: leave the kernel's movable threads where
+    /// they are (as `swarm run --leave-kernel-threads`; by default each such
+    /// configuration keeps them off its CPU and bench.json lists them per result,
+    /// `kernel_threads_moved`).
     #[arg(long)]
     pub leave_kernel_threads: bool,
     /// Ticks per configuration (default 3 s worth at --rate; --quick 1000).
