@@ -3,6 +3,7 @@
 //! and, if asked for, the live viewer. `swarm run`, `bench` and `soak` all
 //! launch through [`supervise::supervise`]; the children's own command line is [`child`].
 
+pub mod aside;
 pub mod auto;
 pub mod child;
 pub mod config;

@@ -81,12 +81,9 @@ pub struct Outcome {
     pub placement: String,
 }
 
-/// Keep the kernel's movable threads off the CPUs of a realtime run pinned to some of
-/// the CPUs, where `cfg` asks for it; says so (or why not) in a line on stderr.
-fn steer_kernel_threads(cfg: &LaunchConfig) -> Option<crate::kthreads::Steering> {
-    if cfg.mode != crate::Mode::Realtime || !cfg.steer_kernel_threads {
-        return None;
-    }
+/// The CPUs every role of `cfg` is pinned to, when that leaves one of the online CPUs
+/// free (`one-core` on two or more).
+fn swarm_cpus(cfg: &LaunchConfig) -> Option<Vec<usize>> {
     let online = std::fs::read_to_string("/sys/devices/system/cpu/online")
         .ok()
         .and_then(|s| transport::time::parse_cpus(s.trim()).ok())
@@ -97,9 +94,17 @@ fn steer_kernel_threads(cfg: &LaunchConfig) -> Option<crate::kthreads::Steering>
         p.navigator.as_deref(),
         p.agents.as_deref(),
     ];
-    let cpus = crate::kthreads::swarm_cpus(&roles, &online)?;
-    let s = crate::kthreads::steer(&cpus);
-    eprintln!("{}", s.line(&cpus));
+    crate::kthreads::swarm_cpus(&roles, &online)
+}
+
+/// Keep the kernel's movable threads off `cpus`, a realtime run's own, where `cfg` asks
+/// for it; says so (or why not) in a line on stderr.
+fn steer_kernel_threads(cfg: &LaunchConfig, cpus: &[usize]) -> Option<crate::kthreads::Steering> {
+    if cfg.mode != crate::Mode::Realtime || !cfg.steer_kernel_threads {
+        return None;
+    }
+    let s = crate::kthreads::steer(cpus);
+    eprintln!("{}", s.line(cpus));
     Some(s)
 }
 
@@ -121,9 +126,13 @@ pub fn supervise(
     if external.is_some() {
         eprint!("{}", crate::external::instructions(&cfg));
     }
-    let steering = steer_kernel_threads(&cfg);
+    let cpus = swarm_cpus(&cfg);
+    let steering = cpus.as_deref().and_then(|c| steer_kernel_threads(&cfg, c));
     let placement = cfg.placement.name.clone();
     let kernel_threads_moved = steering.as_ref().and_then(|s| s.names());
+    // Before the start: the threads reading the children's output inherit it, and every
+    // child pins itself to its role's CPUs.
+    let aside = cpus.as_deref().and_then(crate::aside::step_aside);
     let mut swarm = Swarm::start(cfg)?;
     let mut w = Watch::default();
     loop {
@@ -175,6 +184,7 @@ pub fn supervise(
     let processes = swarm.history().to_vec();
     let cpu = swarm.cpu();
     drop(swarm);
+    drop(aside); // the launcher's thread too
     drop(steering); // the kernel's threads get their CPUs back
     drop(external); // its node is the launcher's only part of the run
     let cleaned = transport::clean::clean_run(run_id.as_str())

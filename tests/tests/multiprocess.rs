@@ -274,6 +274,62 @@ fn a_1_khz_run_without_rt_runs_on_one_cpu_with_the_kernel_threads_kept_off_it() 
     panic!("five runs found another run steering the kernel threads");
 }
 
+/// The CPUs a thread may run on, from its /proc status (`Cpus_allowed_list`).
+fn cpus_allowed(task: &Path) -> Vec<usize> {
+    let status = read(&task.join("status"));
+    let line = status
+        .lines()
+        .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))
+        .unwrap_or_else(|| panic!("no Cpus_allowed_list in {}", task.display()));
+    transport::time::parse_cpus(line.trim()).unwrap()
+}
+
+/// A run on CPU 0 alone (`one-core`, what `auto` picks at 1 kHz without `--rt`) has the
+/// launcher's threads on the other CPUs while it lasts, the world on CPU 0.
+#[test]
+fn the_launcher_keeps_off_the_cpu_of_a_one_core_run() {
+    let allowed = transport::time::allowed_cpus().unwrap();
+    if allowed.len() < 2 || allowed[0] != 0 {
+        eprintln!("CPUs {allowed:?}: no other CPU to keep the launcher on");
+        return;
+    }
+    let d = tmp();
+    let id = run_id("aside");
+    let p = start_realtime_with(
+        d.path(),
+        &id,
+        "3",
+        &["--set", "run.dt=0.001", "--leave-kernel-threads"],
+    );
+    let tasks = Path::new("/proc").join(p.pid().to_string()).join("task");
+    let threads: Vec<(String, Vec<usize>)> = std::fs::read_dir(&tasks)
+        .unwrap()
+        .flatten()
+        .map(|t| {
+            (
+                t.file_name().to_string_lossy().into(),
+                cpus_allowed(&t.path()),
+            )
+        })
+        .collect();
+    let world = pids(d.path())
+        .into_iter()
+        .find(|(label, _)| label == "world")
+        .expect("the world's pid")
+        .1;
+    let world_cpus = cpus_allowed(&Path::new("/proc").join(world.to_string()));
+    p.wait(WATCHDOG).ok();
+    assert_clean(&id);
+    let s = json(&d.path().join("summary.json"));
+    assert_eq!(s["placement"], "one-core", "{s}");
+    assert_eq!(world_cpus, [0]);
+    // The supervising thread and the one reading the world's reports, at least.
+    assert!(threads.len() >= 2, "{threads:?}");
+    for (tid, cpus) in &threads {
+        assert_eq!(cpus, &allowed[1..], "launcher thread {tid}: {threads:?}");
+    }
+}
+
 #[test]
 fn a_slow_agent_misses_deadlines_and_the_run_still_completes() {
     let d = tmp();
@@ -341,14 +397,16 @@ fn pids(dir: &Path) -> Vec<(String, u32)> {
 
 /// Start a realtime run of `secs` seconds and wait until it has recorded tick 50.
 fn start_realtime(dir: &Path, id: &str, secs: &str) -> Proc {
+    start_realtime_with(dir, id, secs, &[])
+}
+
+/// [`start_realtime`] with `extra` options.
+fn start_realtime_with(dir: &Path, id: &str, secs: &str, extra: &[&str]) -> Proc {
+    let mut rest = vec!["--mode", "realtime", "--duration", secs];
+    rest.extend_from_slice(extra);
     let p = Proc::spawn(cmd(
         "swarm",
-        &run_args(
-            "paper-triangle",
-            &arg(dir),
-            id,
-            &["--mode", "realtime", "--duration", secs],
-        ),
+        &run_args("paper-triangle", &arg(dir), id, &rest),
     ));
     let traj = dir.join("trajectory.csv");
     let going = wait_until(Duration::from_secs(120), || {
