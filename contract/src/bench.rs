@@ -631,6 +631,10 @@ pub struct Bench {
     pub floors: Floors,
     pub results: Vec<BenchResult>,
     pub failed: Vec<FailedConfig>,
+    /// The labels of the configurations a signal (SIGINT, SIGTERM) kept from running or
+    /// cut short: the run stopped there and kept what it had measured before.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub not_run: Vec<String>,
 }
 
 impl BenchResult {

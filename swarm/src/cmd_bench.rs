@@ -138,8 +138,36 @@ fn placement(k: BenchPlacement) -> anyhow::Result<Placement> {
     }
 }
 
+/// The output folder, made and checked before the first floor: a file the run writes at
+/// its end whose path a folder holds, or a folder it may not write in, would cost the
+/// whole run.
+fn check_out(out: &std::path::Path) -> Result<(), Failure> {
+    let bad = |m: String| Failure::bad_input(anyhow!("--out {}: {m}", out.display()));
+    std::fs::create_dir_all(out).map_err(|e| bad(format!("cannot make the folder: {e}")))?;
+    for f in std::iter::once(BENCH_FILE).chain(report::PLOTS) {
+        if out.join(f).is_dir() {
+            return Err(bad(format!(
+                "{f} there is a folder; the run writes a file of that name"
+            )));
+        }
+    }
+    for d in ["hlog", "runs"] {
+        let p = out.join(d);
+        if p.exists() && !p.is_dir() {
+            return Err(bad(format!(
+                "{d} there is a file; the run writes a folder of that name"
+            )));
+        }
+    }
+    let probe = out.join(".swarm-bench-can-write");
+    std::fs::write(&probe, b"").map_err(|e| bad(format!("cannot write in it: {e}")))?;
+    let _ = std::fs::remove_file(probe);
+    Ok(())
+}
+
 pub fn bench(a: &BenchArgs) -> CmdResult {
     let (st, base) = settings(a)?;
+    check_out(&st.out)?;
     transport::signals::install();
     eprintln!(
         "swarm bench: {} configuration(s), {} ticks each at {} Hz, out {}",
@@ -149,6 +177,7 @@ pub fn bench(a: &BenchArgs) -> CmdResult {
         st.out.display()
     );
     let Some(doc) = bench::run(&st)? else {
+        eprintln!("swarm bench: stopped by a signal while measuring the floors; nothing written");
         return Ok(exit::INTERRUPTED);
     };
     let path = st.out.join(BENCH_FILE);
@@ -173,6 +202,11 @@ pub fn bench(a: &BenchArgs) -> CmdResult {
             "swarm bench: {} configuration(s) failed (see `failed` in bench.json)",
             doc.failed.len()
         );
+    }
+    if !doc.not_run.is_empty() {
+        return Ok(exit::INTERRUPTED);
+    }
+    if !doc.failed.is_empty() {
         return Ok(exit::FAILED);
     }
     Ok(exit::OK)

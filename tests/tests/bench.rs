@@ -600,3 +600,92 @@ fn realtime_bench_reports_cpu_per_agent_tick_beside_its_floor() {
     );
     assert_clean(&format!("{id}-c1"));
 }
+
+/// An output folder whose bench.json is a folder, or that is a file, is refused before
+/// the first floor: nothing measured is lost at the end for a place to put it.
+#[test]
+fn an_output_folder_the_bench_cannot_write_exits_2_before_it_measures() {
+    let dir = tmp();
+    let out = dir.path().join("b");
+    std::fs::create_dir_all(out.join("bench.json")).unwrap();
+    let o = bench(
+        &out,
+        &run_id("bench-out"),
+        &["--agents", "2", "--ticks", "100"],
+    );
+    o.expect_code(2);
+    assert!(
+        o.stderr
+            .contains("bench.json there is a folder; the run writes a file of that name"),
+        "{}",
+        o.stderr
+    );
+    assert!(!out.join("hlog").exists(), "it measured: {}", o.stderr);
+
+    let file = dir.path().join("f");
+    std::fs::write(&file, "not a folder").unwrap();
+    let o = bench(
+        &file,
+        &run_id("bench-out"),
+        &["--agents", "2", "--ticks", "100"],
+    );
+    o.expect_code(2);
+    assert!(o.stderr.contains("cannot make the folder"), "{}", o.stderr);
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "not a folder");
+}
+
+/// SIGINT during the second configuration: exit 130, and bench.json keeps the first
+/// configuration's result and names the one cut short.
+#[test]
+fn an_interrupted_bench_keeps_what_it_measured() {
+    let dir = tmp();
+    let out = dir.path().join("b");
+    let id = run_id("bench-int");
+    let out_arg = arg(&out);
+    let p = tests::Proc::spawn(tests::cmd(
+        "swarm",
+        &[
+            "bench",
+            "--agents",
+            "2",
+            "--modes",
+            "lockstep,realtime",
+            "--wait",
+            "block",
+            "--ticks",
+            "30000",
+            "--out",
+            &out_arg,
+            "--run-id",
+            &id,
+        ],
+    ));
+    let second = out.join("runs").join("n2-realtime-block-default");
+    let started = tests::wait_until(WATCHDOG, || second.join("processes.json").exists());
+    assert!(started, "the second configuration did not start");
+    p.signal(nix::sys::signal::Signal::SIGINT);
+    let o = p.wait(WATCHDOG);
+    o.expect_code(130);
+    assert!(
+        o.stderr
+            .contains("stopped by a signal; 1 configuration(s) not measured"),
+        "{}",
+        o.stderr
+    );
+    let doc = json(&out.join("bench.json"));
+    let labels: Vec<&str> = doc["results"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["label"].as_str().unwrap())
+        .collect();
+    assert_eq!(labels, ["n2-lockstep-block-default"]);
+    assert_eq!(
+        doc["not_run"],
+        serde_json::json!(["n2-realtime-block-default"])
+    );
+    assert_eq!(doc["failed"], serde_json::json!([]));
+    for id in [format!("{id}-c1"), format!("{id}-c2"), format!("{id}-f0")] {
+        assert_clean(&id);
+    }
+}

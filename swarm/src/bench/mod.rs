@@ -193,89 +193,100 @@ pub fn run(st: &Settings) -> Result<Option<Bench>> {
     let mut results = Vec::new();
     let mut failed = Vec::new();
     let mut k = 0;
-    let combos = st
-        .agents
-        .iter()
-        .flat_map(|&n| st.per_process.iter().map(move |&k| (n, k)));
-    for (n, per_process) in combos {
-        for &mode in &st.modes {
-            for &w in &st.waits {
-                for p in &st.placements {
-                    if transport::signals::stop_requested() {
-                        return Ok(None);
-                    }
-                    k += 1;
-                    let lab = label(n, per_process, mode, w, &p.name);
-                    eprintln!("  [{k}/{total}] {lab} ...");
-                    let c = measure::Config {
-                        run_id: st.run_id.with_suffix('c', k)?,
-                        scenario: &st.scenarios[&n],
-                        mode,
-                        wait: w,
-                        placement: p,
-                        dir: st.out.join("runs").join(&lab),
-                        bench_base: st.out.join("hlog").join(&lab),
-                        external: &st.external,
-                        agent_delays: &st.agent_delays,
-                        rt: st.rt,
-                        steer_kernel_threads: st.steer_kernel_threads,
-                        per_process,
-                        hosts: hosts_of(p),
-                    };
-                    // The CPU floor beside the configuration, a pass right before and
-                    // one right after: the host's speed moves by tens of percent within
-                    // minutes, and the swarm's CPU with it.
-                    let before = compute_floor(c.scenario, floor_ticks).cpu_us;
-                    // Realtime: the same ticks at the configuration's period.
-                    let paced = (mode == Mode::Realtime).then(|| {
-                        let lead = world::runtime::spin_start_for(w, c.scenario.dt);
-                        paced_floor(c.scenario, lead, PACED_FLOOR_WALL)
-                    });
-                    let measured = measure::run_config(&c);
-                    let after = compute_floor(c.scenario, floor_ticks).cpu_us;
-                    eprintln!(
-                        "      floor: compute CPU before / after: {before:.2} / {after:.2} us/tick{}",
-                        paced.map_or(String::new(), |p| format!(", at the tick's period {p:.2}"))
-                    );
-                    match measured {
-                        Ok(m) => {
-                            if let Some(p) = &m.probe {
-                                match timer_wake.as_mut() {
-                                    Some(h) => h.add(&p.lateness).map_err(|e| {
-                                        anyhow::anyhow!("merging probe histograms: {e}")
-                                    })?,
-                                    None => timer_wake = Some(p.lateness.clone()),
-                                }
-                            }
-                            let floor = measure::Floors {
-                                compute_tick_us: compute[&n],
-                                one_way_us: one_way(w, &p.name),
-                                cpu_tick_us: [before, after],
-                                cpu_paced_tick_us: paced,
-                            };
-                            let mut r = measure::result(&lab, &c, &m, st.rate_hz, &floor);
-                            r.targets = targets::targets(&r, st.rate_hz, st.ticks);
-                            results.push(r);
-                        }
-                        Err(e) => {
-                            if transport::signals::stop_requested() {
-                                return Ok(None);
-                            }
-                            eprintln!("swarm bench: configuration {lab} failed: {e:#}");
-                            failed.push(FailedConfig {
-                                label: lab,
-                                agents: n,
-                                agents_per_process: per_process,
-                                mode: mode.to_string(),
-                                wait: w.to_string(),
-                                placement: p.name.clone(),
-                                error: format!("{e:#}"),
-                            });
-                        }
+    // Every configuration in the order they run; those a signal cut short or kept from
+    // running go to `not_run`, and what was measured before it is kept.
+    let mut not_run = Vec::new();
+    let combos = st.agents.iter().flat_map(|&n| {
+        st.per_process.iter().flat_map(move |&k| {
+            st.modes.iter().flat_map(move |&mode| {
+                st.waits
+                    .iter()
+                    .flat_map(move |&w| st.placements.iter().map(move |p| (n, k, mode, w, p)))
+            })
+        })
+    });
+    for (n, per_process, mode, w, p) in combos {
+        let lab = label(n, per_process, mode, w, &p.name);
+        if transport::signals::stop_requested() {
+            not_run.push(lab);
+            continue;
+        }
+        k += 1;
+        eprintln!("  [{k}/{total}] {lab} ...");
+        let c = measure::Config {
+            run_id: st.run_id.with_suffix('c', k)?,
+            scenario: &st.scenarios[&n],
+            mode,
+            wait: w,
+            placement: p,
+            dir: st.out.join("runs").join(&lab),
+            bench_base: st.out.join("hlog").join(&lab),
+            external: &st.external,
+            agent_delays: &st.agent_delays,
+            rt: st.rt,
+            steer_kernel_threads: st.steer_kernel_threads,
+            per_process,
+            hosts: hosts_of(p),
+        };
+        // The CPU floor beside the configuration, a pass right before and
+        // one right after: the host's speed moves by tens of percent within
+        // minutes, and the swarm's CPU with it.
+        let before = compute_floor(c.scenario, floor_ticks).cpu_us;
+        // Realtime: the same ticks at the configuration's period.
+        let paced = (mode == Mode::Realtime).then(|| {
+            let lead = world::runtime::spin_start_for(w, c.scenario.dt);
+            paced_floor(c.scenario, lead, PACED_FLOOR_WALL)
+        });
+        let measured = measure::run_config(&c);
+        let after = compute_floor(c.scenario, floor_ticks).cpu_us;
+        eprintln!(
+            "      floor: compute CPU before / after: {before:.2} / {after:.2} us/tick{}",
+            paced.map_or(String::new(), |p| format!(", at the tick's period {p:.2}"))
+        );
+        match measured {
+            Ok(m) => {
+                if let Some(p) = &m.probe {
+                    match timer_wake.as_mut() {
+                        Some(h) => h
+                            .add(&p.lateness)
+                            .map_err(|e| anyhow::anyhow!("merging probe histograms: {e}"))?,
+                        None => timer_wake = Some(p.lateness.clone()),
                     }
                 }
+                let floor = measure::Floors {
+                    compute_tick_us: compute[&n],
+                    one_way_us: one_way(w, &p.name),
+                    cpu_tick_us: [before, after],
+                    cpu_paced_tick_us: paced,
+                };
+                let mut r = measure::result(&lab, &c, &m, st.rate_hz, &floor);
+                r.targets = targets::targets(&r, st.rate_hz, st.ticks);
+                results.push(r);
+            }
+            Err(e) => {
+                if transport::signals::stop_requested() {
+                    not_run.push(lab);
+                    continue;
+                }
+                eprintln!("swarm bench: configuration {lab} failed: {e:#}");
+                failed.push(FailedConfig {
+                    label: lab,
+                    agents: n,
+                    agents_per_process: per_process,
+                    mode: mode.to_string(),
+                    wait: w.to_string(),
+                    placement: p.name.clone(),
+                    error: format!("{e:#}"),
+                });
             }
         }
+    }
+    if !not_run.is_empty() {
+        eprintln!(
+            "swarm bench: stopped by a signal; {} configuration(s) not measured (`not_run` in bench.json), {} kept",
+            not_run.len(),
+            results.len() + failed.len()
+        );
     }
 
     machine.loadavg_end = loadavg();
@@ -313,5 +324,6 @@ pub fn run(st: &Settings) -> Result<Option<Bench>> {
         },
         results,
         failed,
+        not_run,
     }))
 }

@@ -573,6 +573,9 @@ pub fn compare(doc: &Bench, old: &Bench) -> String {
     s
 }
 
+/// The figures' file names in the output folder: percentiles against n, distributions.
+pub const PLOTS: [&str; 2] = ["tick_latency_vs_n.png", "latency_distribution.png"];
+
 /// Write the percentile and distribution figures; returns their paths.
 pub fn plots(doc: &Bench, out: &Path) -> Result<Vec<PathBuf>> {
     let mut series: Vec<PercentileSeries> = Vec::new();
@@ -616,13 +619,8 @@ pub fn plots(doc: &Bench, out: &Path) -> Result<Vec<PathBuf>> {
         .iter()
         .map(|&(n, c)| (n, c + 1.5 * n * block_oneway))
         .collect();
-    let a = plot_percentiles(
-        &out.join("tick_latency_vs_n.png"),
-        &series,
-        &compute,
-        &bound,
-    )?;
-    let b = plot_distribution(&out.join("latency_distribution.png"), &dists)?;
+    let a = plot_percentiles(&out.join(PLOTS[0]), &series, &compute, &bound)?;
+    let b = plot_distribution(&out.join(PLOTS[1]), &dists)?;
     Ok(vec![a, b])
 }
 
