@@ -634,8 +634,8 @@ fn an_output_folder_the_bench_cannot_write_exits_2_before_it_measures() {
     assert_eq!(std::fs::read_to_string(&file).unwrap(), "not a folder");
 }
 
-/// SIGINT during the second configuration: exit 130, and bench.json keeps the first
-/// configuration's result and names the one cut short.
+/// SIGINT during the second configuration, after its first progress line: exit 130, and
+/// bench.json keeps the first configuration's result and names the one cut short.
 #[test]
 fn an_interrupted_bench_keeps_what_it_measured() {
     let dir = tmp();
@@ -663,6 +663,8 @@ fn an_interrupted_bench_keeps_what_it_measured() {
     let second = out.join("runs").join("n2-realtime-block-default");
     let started = tests::wait_until(WATCHDOG, || second.join("processes.json").exists());
     assert!(started, "the second configuration did not start");
+    // Off a terminal the ticks done are a line every 5 s: one at least.
+    std::thread::sleep(std::time::Duration::from_secs(6));
     p.signal(nix::sys::signal::Signal::SIGINT);
     let o = p.wait(WATCHDOG);
     o.expect_code(130);
@@ -672,6 +674,11 @@ fn an_interrupted_bench_keeps_what_it_measured() {
         "{}",
         o.stderr
     );
+    let progress = o
+        .stderr
+        .lines()
+        .find(|l| l.starts_with("      ticks: ") && l.contains("/30000 ("));
+    assert!(progress.is_some(), "no progress line in {}", o.stderr);
     let doc = json(&out.join("bench.json"));
     let labels: Vec<&str> = doc["results"]
         .as_array()

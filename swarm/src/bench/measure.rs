@@ -125,6 +125,8 @@ struct Watch {
     /// The first sample after the warm-up, and the latest one.
     cpu_first: Option<CpuSample>,
     cpu_last: Option<CpuSample>,
+    /// The ticks done so far, on stderr (in place on a terminal, else every few seconds).
+    line: crate::progress::Progress,
 }
 
 /// The CPU seconds of the run's processes at one progress report, and the times their
@@ -146,6 +148,12 @@ impl Supervisor for Watch {
             self.progress_tick = Some(p.tick);
             self.sampled = false;
         }
+        let misses = format!("misses {}", p.misses);
+        self.line.update(p.tick, self.ticks, &misses);
+    }
+
+    fn on_stop(&mut self, _swarm: &mut Swarm) {
+        self.line.finish();
     }
 
     fn round(&mut self, swarm: &mut Swarm) -> Option<String> {
@@ -454,6 +462,7 @@ pub fn run_config(c: &Config<'_>) -> Result<Measured> {
         sampled: false,
         cpu_first: None,
         cpu_last: None,
+        line: crate::progress::Progress::new("      ticks"),
     };
     let probe = if realtime {
         let fifo = c.rt.map(|_| transport::rt::PROBE_PRIORITY);
