@@ -358,8 +358,13 @@ pub struct Target {
 /// One measured configuration (agents x mode x wait x placement).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BenchResult {
-    /// `n<agents>[-k<K>]-<mode>-<wait>-<placement>`: the run folder and hlog name.
+    /// `n<agents>[-k<K>]-<mode>-<wait>-<placement>[-r<round>]`: the run folder and hlog
+    /// name.
     pub label: String,
+    /// With `--repeat`: the round (from 1) this result is of; its label ends in
+    /// `-r<round>`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub round: Option<u32>,
     pub agents: usize,
     /// Agents hosted by one agent process (`--agents-per-process`); absent when 1.
     #[serde(default = "one", skip_serializing_if = "is_one")]
@@ -583,6 +588,9 @@ pub struct BenchConfig {
     /// `"fifo"` with `--rt` where it could be used, else `"none"`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub realtime_scheduling: Option<String>,
+    /// `--repeat N`, N > 1: every configuration was measured N times, in rounds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rounds: Option<u32>,
 }
 
 /// One IPC round-trip floor (a raw iceoryx2 ping-pong).
@@ -638,9 +646,22 @@ pub struct Bench {
 }
 
 impl BenchResult {
-    /// What a baseline's result is matched by: the same configuration at the same rate.
+    /// The configuration's label without its round (`-r<round>`), the same in every round.
+    pub fn configuration(&self) -> &str {
+        match self.round {
+            Some(r) => self
+                .label
+                .strip_suffix(&format!("-r{r}"))
+                .unwrap_or(&self.label),
+            None => &self.label,
+        }
+    }
+
+    /// What a baseline's result is matched by: the same configuration at the same rate,
+    /// in the same round (a run without rounds counts as round 1).
     pub fn same_config(&self, o: &BenchResult) -> bool {
-        self.agents == o.agents
+        self.round.unwrap_or(1) == o.round.unwrap_or(1)
+            && self.agents == o.agents
             && self.agents_per_process == o.agents_per_process
             && self.mode == o.mode
             && self.wait == o.wait

@@ -108,11 +108,12 @@ fn settings(a: &BenchArgs) -> Result<(Settings, Option<Bench>), Failure> {
         agent_delays,
         rt,
         steer_kernel_threads: !a.leave_kernel_threads,
+        rounds: a.repeat,
     };
-    if st.configurations() >= 10_000 {
+    if st.runs() >= 10_000 {
         return Err(bad(format!(
-            "{} configurations: at most 9999 (--agents x --agents-per-process x --modes x --wait x --placement)",
-            st.configurations()
+            "{} configurations: at most 9999 (--agents x --agents-per-process x --modes x --wait x --placement x --repeat)",
+            st.runs()
         )));
     }
     let base = a.baseline.as_deref().map(baseline).transpose()?;
@@ -170,8 +171,13 @@ pub fn bench(a: &BenchArgs) -> CmdResult {
     check_out(&st.out)?;
     transport::signals::install();
     eprintln!(
-        "swarm bench: {} configuration(s), {} ticks each at {} Hz, out {}",
+        "swarm bench: {} configuration(s){}, {} ticks each at {} Hz, out {}",
         st.configurations(),
+        if st.rounds > 1 {
+            format!(" x {} rounds", st.rounds)
+        } else {
+            String::new()
+        },
         st.ticks,
         st.rate_hz,
         st.out.display()

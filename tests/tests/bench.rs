@@ -323,6 +323,7 @@ fn bad_bench_options_exit_2_naming_the_option() {
         (vec!["--rate=-5"], "--rate"),
         (vec!["--rate", "abc"], "--rate"),
         (vec!["--ticks", "5"], "--ticks"),
+        (vec!["--repeat", "0"], "--repeat"),
         (vec!["--duration", "0"], "--duration"),
         (vec!["--ticks", "100", "--duration", "1"], "--duration"),
         (vec!["--baseline", "/nonexistent/bench.json"], "--baseline"),
@@ -695,4 +696,69 @@ fn an_interrupted_bench_keeps_what_it_measured() {
     for id in [format!("{id}-c1"), format!("{id}-c2"), format!("{id}-f0")] {
         assert_clean(&id);
     }
+}
+
+/// `--repeat 2`: the configuration measured twice, in rounds, each round its own labelled
+/// result, and each target counted over the two.
+#[test]
+fn a_repeated_configuration_runs_in_rounds_and_its_targets_are_counted() {
+    let dir = tmp();
+    let out = dir.path().join("bench");
+    let id = run_id("bench-rep");
+    let o = bench(
+        &out,
+        &id,
+        &[
+            "--agents", "6", "--modes", "lockstep", "--wait", "block", "--ticks", "100",
+            "--repeat", "2",
+        ],
+    );
+    o.ok();
+    for id in [format!("{id}-c1"), format!("{id}-c2"), format!("{id}-f0")] {
+        assert_clean(&id);
+    }
+    let doc = json(&out.join("bench.json"));
+    assert_eq!(doc["config"]["rounds"], 2);
+    let results = doc["results"].as_array().unwrap();
+    let got: Vec<(&str, u64)> = results
+        .iter()
+        .map(|r| (r["label"].as_str().unwrap(), r["round"].as_u64().unwrap()))
+        .collect();
+    assert_eq!(
+        got,
+        [
+            ("n6-lockstep-block-default-r1", 1),
+            ("n6-lockstep-block-default-r2", 2)
+        ]
+    );
+    for (label, _) in &got {
+        assert!(out.join("runs").join(label).join("summary.json").exists());
+    }
+    assert!(
+        o.stderr.contains("[2/2] n6-lockstep-block-default-r2 ..."),
+        "{}",
+        o.stderr
+    );
+    // The ticks/s target over both rounds, as many met as bench.json says.
+    let target = "lockstep n=6: >= 25000 ticks/s";
+    let met = results
+        .iter()
+        .filter(|r| {
+            r["targets"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .any(|t| t["target"] == target && t["met"] == true)
+        })
+        .count();
+    let block = o
+        .stdout
+        .split("targets over the 2 rounds:\n")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no rounds block in {}", o.stdout));
+    let line = format!("  [met in {met} of 2] {target} (n6-lockstep-block-default)");
+    assert!(
+        block.lines().any(|l| l.starts_with(&line)),
+        "no `{line}` in {block}"
+    );
 }

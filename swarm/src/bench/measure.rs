@@ -555,6 +555,7 @@ pub fn result(
     let misses = m.world.deadline_misses;
     BenchResult {
         label: label.into(),
+        round: None,
         agents: n,
         agents_per_process: c.per_process,
         mode: c.mode.to_string(),

@@ -59,15 +59,23 @@ pub struct Settings {
     /// Keep the kernel's movable threads off a realtime configuration's own CPUs (not
     /// `--leave-kernel-threads`).
     pub steer_kernel_threads: bool,
+    /// `--repeat`: how many times every configuration is measured, in rounds.
+    pub rounds: u32,
 }
 
 impl Settings {
+    /// The configurations of one round.
     pub fn configurations(&self) -> usize {
         self.agents.len()
             * self.per_process.len()
             * self.modes.len()
             * self.waits.len()
             * self.placements.len()
+    }
+
+    /// The configurations' runs in all: every round's.
+    pub fn runs(&self) -> usize {
+        self.configurations() * self.rounds as usize
     }
 }
 
@@ -187,7 +195,7 @@ pub fn run(st: &Settings) -> Result<Option<Bench>> {
             .map_or(f64::NAN, IpcFloor::one_way_us)
     };
 
-    let total = st.configurations();
+    let total = st.runs();
     // The probe's wake-ups over every realtime configuration: the timer floor.
     let mut timer_wake: Option<Histogram<u64>> = None;
     let mut results = Vec::new();
@@ -196,17 +204,24 @@ pub fn run(st: &Settings) -> Result<Option<Bench>> {
     // Every configuration in the order they run; those a signal cut short or kept from
     // running go to `not_run`, and what was measured before it is kept.
     let mut not_run = Vec::new();
-    let combos = st.agents.iter().flat_map(|&n| {
-        st.per_process.iter().flat_map(move |&k| {
-            st.modes.iter().flat_map(move |&mode| {
-                st.waits
-                    .iter()
-                    .flat_map(move |&w| st.placements.iter().map(move |p| (n, k, mode, w, p)))
+    let combos = || {
+        st.agents.iter().flat_map(|&n| {
+            st.per_process.iter().flat_map(move |&k| {
+                st.modes.iter().flat_map(move |&mode| {
+                    st.waits
+                        .iter()
+                        .flat_map(move |&w| st.placements.iter().map(move |p| (n, k, mode, w, p)))
+                })
             })
         })
-    });
-    for (n, per_process, mode, w, p) in combos {
-        let lab = label(n, per_process, mode, w, &p.name);
+    };
+    let rounds = (1..=st.rounds).flat_map(|r| combos().map(move |c| (r, c)));
+    for (round, (n, per_process, mode, w, p)) in rounds {
+        let round = (st.rounds > 1).then_some(round);
+        let mut lab = label(n, per_process, mode, w, &p.name);
+        if let Some(r) = round {
+            lab += &format!("-r{r}");
+        }
         if transport::signals::stop_requested() {
             not_run.push(lab);
             continue;
@@ -260,6 +275,7 @@ pub fn run(st: &Settings) -> Result<Option<Bench>> {
                     cpu_paced_tick_us: paced,
                 };
                 let mut r = measure::result(&lab, &c, &m, st.rate_hz, &floor);
+                r.round = round;
                 r.targets = targets::targets(&r, st.rate_hz, st.ticks);
                 results.push(r);
             }
@@ -310,6 +326,7 @@ pub fn run(st: &Settings) -> Result<Option<Bench>> {
             ipc_round_trips: st.round_trips,
             wall_s: started.elapsed().as_secs_f64(),
             realtime_scheduling: Some(if st.rt.is_some() { "fifo" } else { "none" }.into()),
+            rounds: (st.rounds > 1).then_some(st.rounds),
         },
         floors: Floors {
             compute_tick_us: compute,

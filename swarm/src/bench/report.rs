@@ -471,6 +471,66 @@ fn links(s: &mut String, doc: &Bench) {
     }
 }
 
+/// With `--repeat`: every target of every configuration counted over the rounds that
+/// measured it, and the rounds it was not met in.
+fn over_rounds(s: &mut String, doc: &Bench) {
+    let Some(rounds) = doc.config.rounds else {
+        return;
+    };
+    // (configuration, target, rounds met, rounds not met), in the order of the results.
+    let mut rows: Vec<(&str, &str, Vec<u32>, Vec<u32>)> = Vec::new();
+    for r in &doc.results {
+        let round = r.round.unwrap_or(1);
+        for t in &r.targets {
+            let key = (r.configuration(), t.target.as_str());
+            let i = match rows.iter().position(|x| (x.0, x.1) == key) {
+                Some(i) => i,
+                None => {
+                    rows.push((key.0, key.1, Vec::new(), Vec::new()));
+                    rows.len() - 1
+                }
+            };
+            let row = &mut rows[i];
+            if t.met {
+                row.2.push(round);
+            } else {
+                row.3.push(round);
+            }
+        }
+    }
+    if rows.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "
+targets over the {rounds} rounds:"
+    );
+    for (config, target, met, not) in rows {
+        let measured = met.len() + not.len();
+        let of = if measured < rounds as usize {
+            format!(" ({} not measured)", rounds as usize - measured)
+        } else {
+            String::new()
+        };
+        let list: Vec<String> = not.iter().map(u32::to_string).collect();
+        let _ = writeln!(
+            s,
+            "  [met in {} of {measured}{of}] {target} ({config}){}",
+            met.len(),
+            if list.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    ": not in round{} {}",
+                    if list.len() > 1 { "s" } else { "" },
+                    list.join(", ")
+                )
+            }
+        );
+    }
+}
+
 /// The readable table.
 pub fn table(doc: &Bench) -> String {
     let mut s = String::new();
@@ -500,6 +560,7 @@ pub fn table(doc: &Bench) -> String {
         let _ = writeln!(s, "FAILED {}: {}", r.label, r.error);
     }
     targets(&mut s, doc);
+    over_rounds(&mut s, doc);
     s
 }
 
@@ -585,7 +646,8 @@ pub fn plots(doc: &Bench, out: &Path) -> Result<Vec<PathBuf>> {
             0 | 1 => String::new(),
             k => format!(" k{k}"),
         };
-        let label = format!("{} {} {}{per}", r.mode, r.wait, r.placement);
+        let round = r.round.map_or(String::new(), |k| format!(" r{k}"));
+        let label = format!("{} {} {}{per}{round}", r.mode, r.wait, r.placement);
         let point = (
             r.agents as f64,
             r.tick_p50_us,
@@ -733,6 +795,74 @@ mod tests {
             "      9.5/61.0/1500      1   90     41.5 |   4.50 | {misses:>6}       1        0 |    10.0     5.0    30.0    45.0"
         );
         assert!(t.contains(&row), "{row}\n{t}");
+    }
+
+    /// `recorded()`'s first two configurations measured in three rounds, the first's
+    /// second target not met in round 2, the second configuration not measured in round 3.
+    fn in_rounds() -> Bench {
+        let mut b = recorded();
+        let two: Vec<_> = b.results[..2].to_vec();
+        b.results.clear();
+        for round in 1..=3u32 {
+            for r in &two {
+                if round == 3 && r.label == two[1].label {
+                    continue;
+                }
+                let mut r = r.clone();
+                r.label = format!("{}-r{round}", r.label);
+                r.round = Some(round);
+                for t in &mut r.targets {
+                    t.met = true;
+                }
+                if round == 2 && r.label.starts_with(&two[0].label) {
+                    r.targets[1].met = false;
+                }
+                b.results.push(r);
+            }
+        }
+        b.config.rounds = Some(3);
+        b
+    }
+
+    #[test]
+    fn each_target_is_counted_over_the_rounds_that_measured_it() {
+        let b = in_rounds();
+        let t = table(&b);
+        let over = t
+            .split("targets over the 3 rounds:\n")
+            .nth(1)
+            .expect("the block");
+        let lines: Vec<&str> = over.lines().take(4).collect();
+        assert_eq!(
+            lines,
+            [
+                "  [met in 3 of 3] lockstep n=6: >= 25000 ticks/s (n6-lockstep-block-default)",
+                "  [met in 2 of 3] lockstep n=6: p50 <= compute + 1.5 n one-way IPC \
+                 (n6-lockstep-block-default): not in round 2",
+                "  [met in 2 of 2 (1 not measured)] lockstep n=6: >= 25000 ticks/s \
+                 (n6-lockstep-spin-default)",
+                "  [met in 2 of 2 (1 not measured)] lockstep n=6: p50 <= compute + 1.5 n \
+                 one-way IPC (n6-lockstep-spin-default)",
+            ]
+        );
+        assert!(
+            !table(&recorded()).contains("targets over"),
+            "no rounds, no block"
+        );
+    }
+
+    #[test]
+    fn a_round_is_compared_with_the_same_round_and_a_single_run_as_round_one() {
+        let b = in_rounds();
+        let single = recorded();
+        let c = compare(&b, &single);
+        // Round 1 of both configurations matches the file without rounds; 2 and 3 do not.
+        assert_eq!(c.matches("  n=6    lockstep").count(), 2, "{c}");
+        assert_eq!(
+            compare(&b, &b).matches("  n=6    lockstep").count(),
+            b.results.len()
+        );
+        assert_eq!(b.results[2].configuration(), "n6-lockstep-block-default");
     }
 
     #[test]

@@ -110,6 +110,12 @@ pub struct BenchArgs {
     /// Time per configuration (ticks = duration x rate): 90s, 30m, 1h30m or seconds.
     #[arg(long, value_parser = values::duration)]
     pub duration: Option<Seconds>,
+    /// Measure every configuration this many times, in rounds (each configuration once,
+    /// then each again), so that a host whose speed drifts meets them alike; results are
+    /// labelled `-r<round>` and each target is counted over the rounds (met in k of N).
+    #[arg(long, default_value_t = 1, value_name = "N",
+          value_parser = clap::value_parser!(u32).range(1..=100))]
+    pub repeat: u32,
     /// Output folder (default: a new folder under runs/).
     #[arg(long)]
     pub out: Option<PathBuf>,
