@@ -645,13 +645,19 @@ pub struct Bench {
     pub not_run: Vec<String>,
 }
 
+/// What a result's label ends in with `--repeat`: `-r<round>`.
+pub fn round_suffix(round: u32) -> String {
+    format!("-r{round}")
+}
+
 impl BenchResult {
-    /// The configuration's label without its round (`-r<round>`), the same in every round.
+    /// The configuration's label without its round ([`round_suffix`]), the same in every
+    /// round.
     pub fn configuration(&self) -> &str {
         match self.round {
             Some(r) => self
                 .label
-                .strip_suffix(&format!("-r{r}"))
+                .strip_suffix(&round_suffix(r))
                 .unwrap_or(&self.label),
             None => &self.label,
         }

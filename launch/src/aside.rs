@@ -10,8 +10,6 @@ use transport::time::{allowed_cpus, pin};
 #[derive(Debug)]
 pub struct Aside {
     before: Vec<usize>,
-    /// Where the thread runs while this lasts.
-    pub on: Vec<usize>,
 }
 
 /// Move the calling thread off `swarm` (the CPUs every role of the run is pinned to), if
@@ -21,7 +19,7 @@ pub fn step_aside(swarm: &[usize]) -> Option<Aside> {
     let before = allowed_cpus().ok()?;
     let on = narrowed(&before, swarm)?;
     pin(&on).ok()?;
-    Some(Aside { before, on })
+    Some(Aside { before })
 }
 
 impl Drop for Aside {
@@ -45,7 +43,6 @@ mod tests {
         std::thread::spawn(move || {
             let swarm = [allowed[0]];
             let a = step_aside(&swarm).expect("a second CPU to step aside to");
-            assert_eq!(a.on, allowed[1..]);
             assert_eq!(transport::time::allowed_cpus().unwrap(), allowed[1..]);
             drop(a);
             assert_eq!(transport::time::allowed_cpus().unwrap(), allowed);

@@ -5,13 +5,18 @@
 use base64::Engine;
 use tests::{arg, assert_clean, json, run_id, swarm, tmp, WATCHDOG};
 
-/// `swarm bench ARGS.. --out OUT --run-id ID`.
-fn bench(out: &std::path::Path, id: &str, args: &[&str]) -> tests::Output {
+/// `swarm bench ARGS.. --out OUT --run-id ID`, started.
+fn start_bench(out: &std::path::Path, id: &str, args: &[&str]) -> tests::Proc {
     let out = arg(out);
     let mut all = vec!["bench"];
     all.extend_from_slice(args);
     all.extend(["--out", &out, "--run-id", id]);
-    swarm(&all, WATCHDOG)
+    tests::Proc::spawn(tests::cmd("swarm", &all))
+}
+
+/// `swarm bench ARGS.. --out OUT --run-id ID`, to its end.
+fn bench(out: &std::path::Path, id: &str, args: &[&str]) -> tests::Output {
+    start_bench(out, id, args).wait(WATCHDOG)
 }
 
 fn num(v: &serde_json::Value, k: &str) -> f64 {
@@ -642,11 +647,10 @@ fn an_interrupted_bench_keeps_what_it_measured() {
     let dir = tmp();
     let out = dir.path().join("b");
     let id = run_id("bench-int");
-    let out_arg = arg(&out);
-    let p = tests::Proc::spawn(tests::cmd(
-        "swarm",
+    let p = start_bench(
+        &out,
+        &id,
         &[
-            "bench",
             "--agents",
             "2",
             "--modes",
@@ -655,12 +659,8 @@ fn an_interrupted_bench_keeps_what_it_measured() {
             "block",
             "--ticks",
             "30000",
-            "--out",
-            &out_arg,
-            "--run-id",
-            &id,
         ],
-    ));
+    );
     let second = out.join("runs").join("n2-realtime-block-default");
     let started = tests::wait_until(WATCHDOG, || second.join("processes.json").exists());
     assert!(started, "the second configuration did not start");

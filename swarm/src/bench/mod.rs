@@ -220,7 +220,7 @@ pub fn run(st: &Settings) -> Result<Option<Bench>> {
         let round = (st.rounds > 1).then_some(round);
         let mut lab = label(n, per_process, mode, w, &p.name);
         if let Some(r) = round {
-            lab += &format!("-r{r}");
+            lab += &contract::bench::round_suffix(r);
         }
         if transport::signals::stop_requested() {
             not_run.push(lab);

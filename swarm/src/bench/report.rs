@@ -471,62 +471,72 @@ fn links(s: &mut String, doc: &Bench) {
     }
 }
 
+/// One target of one configuration over the rounds: the rounds it was met in and not.
+struct Tally<'a> {
+    config: &'a str,
+    target: &'a str,
+    met: Vec<u32>,
+    not: Vec<u32>,
+}
+
 /// With `--repeat`: every target of every configuration counted over the rounds that
 /// measured it, and the rounds it was not met in.
 fn over_rounds(s: &mut String, doc: &Bench) {
     let Some(rounds) = doc.config.rounds else {
         return;
     };
-    // (configuration, target, rounds met, rounds not met), in the order of the results.
-    let mut rows: Vec<(&str, &str, Vec<u32>, Vec<u32>)> = Vec::new();
+    // In the order of the results.
+    let mut tallies: Vec<Tally> = Vec::new();
     for r in &doc.results {
         let round = r.round.unwrap_or(1);
         for t in &r.targets {
-            let key = (r.configuration(), t.target.as_str());
-            let i = match rows.iter().position(|x| (x.0, x.1) == key) {
+            let (config, target) = (r.configuration(), t.target.as_str());
+            let i = match tallies
+                .iter()
+                .position(|x| x.config == config && x.target == target)
+            {
                 Some(i) => i,
                 None => {
-                    rows.push((key.0, key.1, Vec::new(), Vec::new()));
-                    rows.len() - 1
+                    tallies.push(Tally {
+                        config,
+                        target,
+                        met: Vec::new(),
+                        not: Vec::new(),
+                    });
+                    tallies.len() - 1
                 }
             };
-            let row = &mut rows[i];
+            let tally = &mut tallies[i];
             if t.met {
-                row.2.push(round);
+                tally.met.push(round);
             } else {
-                row.3.push(round);
+                tally.not.push(round);
             }
         }
     }
-    if rows.is_empty() {
+    if tallies.is_empty() {
         return;
     }
-    let _ = writeln!(
-        s,
-        "
-targets over the {rounds} rounds:"
-    );
-    for (config, target, met, not) in rows {
-        let measured = met.len() + not.len();
+    let _ = writeln!(s, "\ntargets over the {rounds} rounds:");
+    for t in tallies {
+        let measured = t.met.len() + t.not.len();
         let of = if measured < rounds as usize {
             format!(" ({} not measured)", rounds as usize - measured)
         } else {
             String::new()
         };
-        let list: Vec<String> = not.iter().map(u32::to_string).collect();
+        let not: Vec<String> = t.not.iter().map(u32::to_string).collect();
+        let not = match not.len() {
+            0 => String::new(),
+            1 => format!(": not in round {}", not[0]),
+            _ => format!(": not in rounds {}", not.join(", ")),
+        };
         let _ = writeln!(
             s,
-            "  [met in {} of {measured}{of}] {target} ({config}){}",
-            met.len(),
-            if list.is_empty() {
-                String::new()
-            } else {
-                format!(
-                    ": not in round{} {}",
-                    if list.len() > 1 { "s" } else { "" },
-                    list.join(", ")
-                )
-            }
+            "  [met in {} of {measured}{of}] {} ({}){not}",
+            t.met.len(),
+            t.target,
+            t.config
         );
     }
 }
